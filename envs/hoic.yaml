@@ -1,0 +1,28 @@
+# Conda environment for `snakemake --use-conda` users. Same pins as pyproject.toml
+# (tests/test_packaging.py checks that the two agree).
+name: hoic
+channels:
+  - conda-forge
+dependencies:
+  - python=3.11
+  - pip
+  - pip:
+      - numpy>=2.0,<3
+      - scipy>=1.13
+      - pyyaml>=6.0
+      - jsonschema>=4.20
+      - tqdm>=4.66
+      - matplotlib>=3.8
+      - mujoco==4.0.1
+      - torch==2.13.0
+      - open3d==0.19.0
+      - rsl-rl-lib==5.5.1
+      - snakemake==9.27.1
+      - coacd==1.0.14
+      - osqp==1.1.3
+      - rerun-sdk==0.41.0
+      - gymnasium==1.4.0
+      - trimesh>=4.4
+      - opencv-python-headless>=4.10
+      - tensorboard>=2.16
+      - onnx>=1.16

@@ -1,0 +1,90 @@
+"""``hoic`` command line: one sub-command per pipeline stage, for one-off use outside Snakemake.
+
+Each sub-command is a small function ``cmd_<name>(args)`` registered in ``build_parser``; it loads
+config.yaml (``--config``), calls one library function and reports problems without a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+from hoic import config as config_mod
+from hoic.capture import CaptureError
+
+
+def _config(args) -> dict:
+    return config_mod.load(args.config)
+
+
+def cmd_validate(args) -> int:
+    """Check raw/<object>/ (object.yaml and every capture); print every problem with its file."""
+    from hoic.capture import validate_object
+
+    total = 0
+    for obj in args.objects:
+        probs = validate_object(obj, check_pixels=not args.quick)
+        for p in probs:
+            print(p)
+        total += len(probs)
+        if not probs:
+            print(f"{obj}: ok")
+    return 1 if total else 0
+
+
+def cmd_object_model(args) -> int:
+    """Build the simulator's object model (visual mesh, CoACD parts, MJCF) from a mesh file."""
+    import trimesh
+
+    from hoic import object_model
+    from hoic.capture import load_object_yaml
+
+    cfg = _config(args)["object_model"]
+    meta = load_object_yaml(args.object_dir)
+    mesh = trimesh.load(args.mesh, force="mesh")
+    parts = object_model.convex_parts(
+        mesh, threshold=cfg["coacd_threshold"], max_convex_hull=cfg["max_convex_hull"],
+        max_ch_vertex=cfg["max_ch_vertex"], shrink_mm=cfg["shrink_mm"],
+    )
+    props = object_model.write_object_model(
+        args.out, meta["name"], mesh, parts, mass=meta.get("mass"), density=meta.get("density")
+    )
+    print(f"{args.out}: {len(parts)} convex parts, mass {props.mass * 1e3:.1f} g")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="hoic", description=__doc__.splitlines()[0])
+    p.add_argument("--config", default="config.yaml", help="pipeline configuration (default: config.yaml)")
+    p.add_argument("-v", "--verbose", action="store_true")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    s = sub.add_parser("validate", help="check raw captures and object.yaml")
+    s.add_argument("objects", nargs="+", help="raw/<object> folders")
+    s.add_argument("--quick", action="store_true", help="skip decoding every image")
+    s.set_defaults(func=cmd_validate)
+
+    s = sub.add_parser("object-model", help="mesh + object.yaml -> CoACD parts + object MJCF")
+    s.add_argument("object_dir", help="raw/<object> (for object.yaml)")
+    s.add_argument("mesh", help="triangle mesh in metres")
+    s.add_argument("out", help="output folder")
+    s.set_defaults(func=cmd_object_model)
+
+    # Further stages register here (synth, track, package, train, refine, evaluate, live).
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="%(levelname)s %(message)s")
+    try:
+        return int(args.func(args) or 0)
+    except (CaptureError, config_mod.ConfigError, FileNotFoundError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,55 @@
+"""config.yaml loading and validation against hoic/config.schema.yaml (one place for both the
+Snakefile and the ``hoic`` command line)."""
+
+from __future__ import annotations
+
+import copy
+import os
+from pathlib import Path
+
+import yaml
+
+SCHEMA = Path(__file__).with_name("config.schema.yaml")
+
+
+class ConfigError(ValueError):
+    pass
+
+
+def validate(config: dict) -> dict:
+    """Validate ``config`` in place, filling defaults; raises ConfigError naming the key."""
+    import jsonschema
+    from snakemake.utils import validate as sm_validate
+
+    try:
+        sm_validate(config, str(SCHEMA), set_default=True)
+    except Exception as e:  # snakemake wraps jsonschema's error; recover the key path
+        cause = e.__cause__ if isinstance(e.__cause__, jsonschema.ValidationError) else None
+        if cause is None:
+            for err in jsonschema.Draft202012Validator(yaml.safe_load(SCHEMA.read_text())).iter_errors(config):
+                cause = err
+                break
+        if cause is not None:
+            key = ".".join(str(p) for p in cause.absolute_path) or "(top level)"
+            raise ConfigError(f"config key {key}: {cause.message}") from None
+        raise ConfigError(str(e)) from None
+    return config
+
+
+def load(path: str | os.PathLike = "config.yaml") -> dict:
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: not found") from None
+    except yaml.YAMLError as e:
+        raise ConfigError(f"{path}: not valid YAML ({e})") from None
+    try:
+        return validate(data)
+    except ConfigError as e:
+        raise ConfigError(f"{path}: {e}") from None
+
+
+def section(config: dict, key: str) -> dict:
+    """A deep copy of one top-level section, safe to hand to code that edits dicts (rsl-rl)."""
+    return copy.deepcopy(config.get(key, {}))

@@ -1,0 +1,203 @@
+"""Object model for the simulator: visual mesh -> CoACD convex parts -> MJCF free body (Sec. 4.1).
+
+Files written per object (``write_object_model``)::
+
+    <out>/mesh.obj              visual mesh, metres, canonical object frame
+    <out>/collision/part_NNN.obj  convex collision parts, offset inwards by ``shrink_mm``
+    <out>/object.xml            MJCF: one free body ``object`` with explicit mass and inertia
+
+Mass comes from ``mass`` (kg) or ``density`` (kg/m^3). Inertia is computed from a closed volume:
+the visual mesh when it is watertight, else the union of the convex parts (scans and TSDF meshes
+need not be closed, and a shell inertia of an open scan would be wrong).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+import trimesh
+from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+log = logging.getLogger(__name__)
+
+OBJECT_BODY = "object"
+OBJECT_JOINT = "object_root"
+
+
+@dataclass(frozen=True)
+class MassProperties:
+    """Mass (kg), centre of mass (3,) in the object frame, inertia (3, 3) about the centre of mass."""
+
+    mass: float
+    com: np.ndarray
+    inertia: np.ndarray
+    volume: float
+
+
+def mass_properties(
+    mesh: trimesh.Trimesh, parts: list[trimesh.Trimesh], mass: float | None = None, density: float | None = None
+) -> MassProperties:
+    """Mass properties of the object volume; exactly one of ``mass`` / ``density`` is given."""
+    if (mass is None) == (density is None):
+        raise ValueError("give exactly one of mass or density")
+    solids = [mesh] if mesh.is_watertight and mesh.volume > 0 else parts
+    vol = float(sum(s.volume for s in solids))
+    if vol <= 0:
+        raise ValueError("object volume is not positive: the mesh is empty or inside out")
+    rho = density if density is not None else mass / vol
+    m = rho * vol
+    com = sum(s.volume * s.center_mass for s in solids) / vol
+    inertia = np.zeros((3, 3))
+    for s in solids:
+        # trimesh gives the inertia about the part's own centre of mass for unit density
+        c = s.center_mass - com
+        ms = rho * s.volume
+        inertia += rho * s.moment_inertia + ms * (np.dot(c, c) * np.eye(3) - np.outer(c, c))
+    return MassProperties(float(m), np.asarray(com), inertia, vol)
+
+
+def shrink_convex(part: trimesh.Trimesh, offset: float) -> trimesh.Trimesh:
+    """Move every face plane of a convex part inwards by ``offset`` metres (exact inward offset).
+
+    Scaling about the centroid, as the paper did by hand, does not keep a non-convex object's
+    parts inside the visual surface; an inward offset of each convex part does.
+    """
+    hull = ConvexHull(part.vertices)
+    eq = hull.equations.copy()  # n . x + d <= 0, unit outward n
+    eq[:, 3] += offset
+    interior = part.vertices.mean(axis=0)
+    if np.max(eq[:, :3] @ interior + eq[:, 3]) >= 0:
+        # part thinner than 2 * offset: keep a scaled-down copy instead of deleting material
+        scaled = part.copy()
+        scaled.apply_translation(-interior)
+        scaled.apply_scale(0.5)
+        scaled.apply_translation(interior)
+        return scaled
+    pts = HalfspaceIntersection(eq, interior).intersections
+    return trimesh.convex.convex_hull(pts)
+
+
+def convex_parts(
+    mesh: trimesh.Trimesh,
+    threshold: float = 0.05,
+    max_convex_hull: int = 16,
+    max_ch_vertex: int = 48,
+    shrink_mm: float = 1.5,
+    seed: int = 0,
+) -> list[trimesh.Trimesh]:
+    """CoACD decomposition, capped in hull count and vertices per hull for MuJoCo speed,
+    each hull offset inwards by ``shrink_mm`` so the collision model sits inside the mesh."""
+    import coacd
+
+    coacd.set_log_level("error")
+    cm = coacd.Mesh(np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int32))
+    t0 = time.time()
+    raw = coacd.run_coacd(
+        cm,
+        threshold=threshold,
+        max_convex_hull=max_convex_hull,
+        max_ch_vertex=max_ch_vertex,
+        decimate=True,
+        seed=seed,
+    )
+    log.info("CoACD: %d parts in %.1f s", len(raw), time.time() - t0)
+    parts = []
+    for v, f in raw:
+        hull = trimesh.Trimesh(np.asarray(v), np.asarray(f), process=True).convex_hull
+        if hull.volume <= 1e-12:
+            continue
+        parts.append(shrink_convex(hull, shrink_mm * 1e-3))
+    if not parts:
+        raise ValueError("CoACD returned no convex part with volume")
+    return parts
+
+
+def _atomic_dir(out: Path):
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    return Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+
+
+def write_object_model(
+    out_dir: str | os.PathLike,
+    name: str,
+    mesh: trimesh.Trimesh,
+    parts: list[trimesh.Trimesh],
+    mass: float | None = None,
+    density: float | None = None,
+    friction: float = 1.0,
+    rgba: tuple[float, float, float, float] = (0.8, 0.3, 0.2, 1.0),
+) -> MassProperties:
+    """Write mesh.obj, collision/part_*.obj and object.xml into ``out_dir`` atomically
+    (a temporary folder renamed into place, so a killed run leaves no half-written model)."""
+    out = Path(out_dir)
+    props = mass_properties(mesh, parts, mass=mass, density=density)
+    tmp = _atomic_dir(out)
+    try:
+        (tmp / "collision").mkdir()
+        mesh.export(tmp / "mesh.obj")
+        for i, p in enumerate(parts):
+            p.export(tmp / "collision" / f"part_{i:03d}.obj")
+        (tmp / "object.xml").write_text(object_mjcf(name, props, len(parts), friction, rgba))
+        if out.exists():
+            shutil.rmtree(out)
+        tmp.rename(out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return props
+
+
+def object_mjcf(
+    name: str, props: MassProperties, n_parts: int, friction: float, rgba: tuple[float, ...]
+) -> str:
+    """MJCF text of the object (data written to a file, read back by MuJoCo's parser).
+
+    Collision parts: group 3, contype = conaffinity = 1 (see the bit table in hand.xml).
+    Visual mesh: group 1, no collision.
+    """
+    evals, evecs = np.linalg.eigh(props.inertia)
+    if np.linalg.det(evecs) < 0:
+        evecs[:, 0] *= -1
+    from hoic.geometry import mat_to_quat
+
+    iquat = mat_to_quat(evecs)
+    f = lambda a: " ".join(f"{x:.9g}" for x in np.ravel(a))  # noqa: E731
+    assets = ['    <mesh name="visual" file="mesh.obj" inertia="shell"/>']
+    geoms = [
+        f'      <geom name="visual" type="mesh" mesh="visual" group="1" contype="0" conaffinity="0" '
+        f'mass="0" rgba="{f(rgba)}"/>'
+    ]
+    for i in range(n_parts):
+        assets.append(f'    <mesh name="part_{i:03d}" file="collision/part_{i:03d}.obj"/>')
+        geoms.append(
+            f'      <geom name="collision_{i:03d}" type="mesh" mesh="part_{i:03d}" group="3" contype="1" '
+            f'conaffinity="1" condim="3" friction="{friction:g} 0.005 0.0001" mass="0" rgba="0.3 0.6 0.9 0.4"/>'
+        )
+    return "\n".join(
+        [
+            f"<mujoco model={quoteattr(name)}>",
+            '  <compiler angle="radian" inertiafromgeom="false"/>',
+            "  <asset>",
+            *assets,
+            "  </asset>",
+            "  <worldbody>",
+            f'    <body name="{OBJECT_BODY}">',
+            f'      <freejoint name="{OBJECT_JOINT}"/>',
+            f'      <inertial pos="{f(props.com)}" quat="{f(iquat)}" mass="{props.mass:.9g}" '
+            f'diaginertia="{f(np.maximum(evals, 1e-12))}"/>',
+            *geoms,
+            "    </body>",
+            "  </worldbody>",
+            "</mujoco>",
+            "",
+        ]
+    )

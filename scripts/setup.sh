@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# One-time set-up on a fresh Debian machine with Python 3.11: system libraries for headless
+# rendering (MuJoCo EGL on Mesa, Open3D), then a virtual environment in .venv with the pins of
+# pyproject.toml. Safe to re-run.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+need=()
+for pkg in libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri libgomp1; do
+  dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")
+done
+if [ ${#need[@]} -gt 0 ]; then
+  SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+  $SUDO apt-get update -qq && $SUDO apt-get install -y -qq "${need[@]}"
+fi
+PY=${PYTHON:-python3.11}
+command -v "$PY" >/dev/null || PY=python3
+[ -d .venv ] || "$PY" -m venv .venv
+. .venv/bin/activate
+python -m pip install -q --upgrade pip
+# torch first and pinned: the CPU wheel, never the multi-GB CUDA build an unpinned torch pulls.
+python -m pip install -q "torch==2.13.0"
+python -m pip install -q -e ".[test]"
