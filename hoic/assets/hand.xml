@@ -30,7 +30,7 @@
   <default>
     <default class="hand">
       <geom friction="1 0.005 0.0001" condim="3" rgba="0.85 0.65 0.55 1" group="2"/>
-      <joint damping="0.0" armature="0.0005" limited="true"/>
+      <joint damping="0.0" armature="0.0005" limited="true" solreflimit="0.005 1" solimplimit="0.95 0.99 0.001"/>
       <position ctrllimited="false" forcelimited="true"/>
       <default class="finger">
         <position kp="1" kv="0.1" forcerange="-1 1"/>
