@@ -22,7 +22,7 @@ synth:
 
 # Object model (rule object): CoACD collision parts inside the visual mesh.
 object_model:
-  coacd_threshold: 0.05
+  coacd_threshold: 0.02
   max_convex_hull: 16
   max_ch_vertex: 48
   shrink_mm: 1.5

@@ -40,7 +40,7 @@ properties:
     additionalProperties: false
     default: {}
     properties:
-      coacd_threshold: {type: number, exclusiveMinimum: 0, default: 0.05, description: CoACD concavity threshold}
+      coacd_threshold: {type: number, exclusiveMinimum: 0, default: 0.02, description: "CoACD concavity threshold (0.02 keeps parts inside the mesh after the inward offset)"}
       max_convex_hull: {type: integer, minimum: 1, default: 16, description: cap on the number of convex parts}
       max_ch_vertex: {type: integer, minimum: 8, default: 48, description: cap on vertices per convex part}
       shrink_mm: {type: number, minimum: 0, default: 1.5, description: inward offset of every part (mm)}

@@ -87,7 +87,7 @@ def shrink_convex(part: trimesh.Trimesh, offset: float) -> trimesh.Trimesh:
 
 def convex_parts(
     mesh: trimesh.Trimesh,
-    threshold: float = 0.05,
+    threshold: float = 0.02,
     max_convex_hull: int = 16,
     max_ch_vertex: int = 48,
     shrink_mm: float = 1.5,
