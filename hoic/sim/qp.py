@@ -1,0 +1,173 @@
+"""The contact-model QP of Sec. 3.2 (Eq. 10-13) and its exact solver.
+
+Problem (one object, n = 4 P pyramid-edge multipliers, 6 wrench rows)::
+
+    minimise  E(l) = ||J l - b||^2 + q . l      subject to  l >= 0
+
+with J (6, n) the wrench of every pyramid edge (force rows, then torque rows about the centre of
+mass), b (6,) the target wrench (f_target, tau_target) and q (n,) >= 0 the E_rel linear term.
+E_force + E_torque = ||J l - b||^2; E_rel = q . l.
+
+Why not a generic QP: the Hessian 2 J^T J has rank <= 6 however many contacts there are. The
+Lagrangian dual of the problem lives in the 6-D wrench space: the residual wrench
+w = b - J l is the Euclidean projection of b onto the polyhedron {w : J_k . w <= q_k / 2}. That
+is a least-distance program (LDP), which Lawson & Hanson (1974, ch. 23) turn *exactly* into a
+non-negative least-squares problem with only 7 rows:
+
+    min_u ||E u - e_7||,  u >= 0,   E = [[-J], [h^T]] (7, n),   h = J^T b - q / 2.
+
+Its solution u gives the primal multipliers l = u / (1 - h . u), which satisfy the KKT conditions
+of the original QP (see ``kkt_violation``; proof in the docstring of ``solve``). The 7-row NNLS is
+solved by SciPy's compiled Lawson-Hanson active-set code (``scipy.optimize.nnls``), so there is
+no tolerance to tune and no regulariser: the residual wrench (the only thing the physics reward
+uses) is the unique optimum. The multipliers themselves need not be unique (4 edges of one point
+span only a 3-D force cone); the solver returns a basic solution with at most 7 non-zeros.
+
+OSQP (``solve_osqp``) is kept as the independent cross-check (tests, benchmarks/qp.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.optimize import nnls as _nnls_public
+
+try:  # SciPy's compiled NNLS without the public wrapper's argument checks (~7 us per call)
+    from scipy.optimize._slsqplib import nnls as _nnls_c
+
+    _probe = _nnls_c(np.ascontiguousarray(np.eye(2)), np.ones(2), 10)
+    if not (isinstance(_probe, tuple) and len(_probe) == 3 and np.allclose(_probe[0], 1.0)):
+        _nnls_c = None
+except Exception:  # private module moved or changed: the public function is the same algorithm
+    _nnls_c = None
+
+# below this target-wrench norm (N, N m) the problem is treated as b = 0, whose optimum is l = 0
+_TINY = 1e-12
+
+
+@dataclass(frozen=True)
+class QPSolution:
+    """Optimum of E(l) = ||J l - b||^2 + q . l, l >= 0.
+
+    Attributes:
+        lambdas: (n,) pyramid-edge multipliers l >= 0 (N).
+        residual: (6,) b - J l: residual force (N) then residual torque (N m).
+        energy: E at the optimum (E_force + E_torque + E_rel).
+        e_rel: q . l at the optimum.
+    """
+
+    lambdas: np.ndarray
+    residual: np.ndarray
+    energy: float
+    e_rel: float
+
+
+def _nnls(E: np.ndarray, f: np.ndarray) -> np.ndarray:
+    n = E.shape[1]
+    if _nnls_c is not None:
+        u, _, info = _nnls_c(E, f, 20 * n)
+        if info == 1:
+            return u
+    # public wrapper: raises RuntimeError on an iteration cap, which we never expect to reach
+    return _nnls_public(E, f, maxiter=20 * n)[0]
+
+
+def solve(J: np.ndarray, b: np.ndarray, q: np.ndarray | None = None) -> QPSolution:
+    """Exact solution of min ||J l - b||^2 + q . l subject to l >= 0 (Eq. 10).
+
+    Args:
+        J: (6, n) wrench of each unit multiplier (force rows 0-2, torque rows 3-5).
+        b: (6,) target wrench.
+        q: (n,) linear term (E_rel); None means zero. Must be >= 0 (E_rel's q always is), which
+            makes the problem bounded and l = 0 feasible with E <= ||b||^2.
+
+    Why it is exact: write x = -J l. KKT of the LDP min 1/2 ||x||^2 s.t. G x >= h with
+    G = -J^T, h = J^T b - q/2 is x = G^T mu, mu >= 0, mu . (G x - h) = 0, G x - h >= 0; with
+    mu = l this reads J^T J l - J^T b + q/2 >= 0, l . (...) = 0, i.e. exactly the KKT conditions
+    of E (gradient 2 J^T (J l - b) + q). Lawson & Hanson Thm 23.4: mu = u / (1 - h . u) with u the
+    7-row NNLS solution. The problem is solved in units where ||b|| = 1 (E scales as s^2 for
+    b -> b/s, q -> q/s, l -> l/s), so 1 - h . u = 1 / (1 + ||J l||^2) stays well away from 0.
+    """
+    J = np.asarray(J, dtype=float)
+    b = np.asarray(b, dtype=float)
+    n = J.shape[1]
+    if q is None:
+        q = np.zeros(n)
+    scale = float(np.sqrt(b @ b))
+    if n == 0 or scale < _TINY:
+        # E >= 0 = E(0) when b = 0 (q >= 0); with no contacts nothing explains the target
+        return QPSolution(np.zeros(n), b.copy(), float(b @ b), 0.0)
+    E = np.empty((7, n))
+    np.negative(J, out=E[:6])
+    E[6] = (J.T @ b - 0.5 * q) / scale
+    f = np.zeros(7)
+    f[6] = 1.0
+    u = _nnls(E, f)
+    denom = 1.0 - E[6] @ u
+    lam = u * (scale / denom)
+    residual = b - J @ lam
+    e_rel = float(q @ lam)
+    return QPSolution(lam, residual, float(residual @ residual) + e_rel, e_rel)
+
+
+def kkt_violation(J: np.ndarray, b: np.ndarray, q: np.ndarray | None, lambdas: np.ndarray) -> dict:
+    """How far ``lambdas`` is from satisfying the KKT conditions of E (for tests and benchmarks).
+
+    Returns a dict of non-negative scalars: ``primal`` (max of -l), ``dual`` (max of -grad, the
+    multiplier of l >= 0 is the gradient itself), ``complementarity`` (max |l_k grad_k|),
+    ``stationarity`` (max |grad_k| over the strictly positive l_k), all in the problem's units.
+    """
+    J = np.asarray(J, float)
+    lam = np.asarray(lambdas, float)
+    q = np.zeros(J.shape[1]) if q is None else np.asarray(q, float)
+    grad = 2.0 * J.T @ (J @ lam - np.asarray(b, float)) + q
+    pos = lam > 1e-9 * max(1.0, float(np.max(lam, initial=0.0)))
+    return {
+        "primal": float(max(0.0, -np.min(lam, initial=0.0))),
+        "dual": float(max(0.0, -np.min(grad, initial=0.0))),
+        "complementarity": float(np.max(np.abs(lam * grad), initial=0.0)),
+        "stationarity": float(np.max(np.abs(grad[pos]), initial=0.0)),
+    }
+
+
+def osqp_problem(J: np.ndarray, b: np.ndarray, q: np.ndarray | None):
+    """The same QP in OSQP's form, lifted with the residual z = J l - b as extra variables so that
+    the Hessian is diagonal and the constraint matrix has 7 n + 6 non-zeros (much sparser than the
+    dense 2 J^T J); returns (P, c, A, lower, upper) with x = (l, z)."""
+    J = np.asarray(J, float)
+    n = J.shape[1]
+    q = np.zeros(n) if q is None else np.asarray(q, float)
+    P = sp.diags(np.r_[np.zeros(n), 2.0 * np.ones(6)]).tocsc()
+    c = np.r_[q, np.zeros(6)]
+    A = sp.vstack(
+        [sp.hstack([sp.csc_matrix(J), -sp.eye(6)]), sp.hstack([sp.eye(n), sp.csc_matrix((n, 6))])]
+    ).tocsc()
+    lower = np.r_[np.asarray(b, float), np.zeros(n)]
+    upper = np.r_[np.asarray(b, float), np.full(n, np.inf)]
+    return P, c, A, lower, upper
+
+
+def solve_osqp(J: np.ndarray, b: np.ndarray, q: np.ndarray | None = None, **settings) -> QPSolution:
+    """Reference solution by OSQP (the design's QP package): setup + solve, polished.
+
+    ``settings`` override OSQP's (defaults here: eps_abs = eps_rel = 1e-9, polishing on)."""
+    import osqp
+
+    J = np.asarray(J, float)
+    n = J.shape[1]
+    b = np.asarray(b, float)
+    if n == 0:
+        return QPSolution(np.zeros(0), b.copy(), float(b @ b), 0.0)
+    opts = {"verbose": False, "eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "max_iter": 100000}
+    opts.update(settings)
+    P, c, A, lo, hi = osqp_problem(J, b, q)
+    solver = osqp.OSQP()
+    solver.setup(P, c, A, lo, hi, **opts)
+    res = solver.solve()
+    lam = np.maximum(res.x[:n], 0.0)
+    residual = b - J @ lam
+    qv = np.zeros(n) if q is None else np.asarray(q, float)
+    e_rel = float(qv @ lam)
+    return QPSolution(lam, residual, float(residual @ residual) + e_rel, e_rel)
