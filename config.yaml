@@ -45,3 +45,57 @@ rewards:
     joint: {start: 12.0, end: 2.7}
     phys: {start: 0.1, end: 1.1}
   torque_weight: 10.0     # w_torque (N per N m): a 1 N force and a 0.1 N m torque weigh the same
+
+# Imitation environment (hoic/sim/env.py; paper Sec. 3.1, 4.1): 450 Hz physics, one policy step
+# per reference frame, residual PD targets + compensation wrench, random start, early termination.
+env:
+  future_frames: 5            # N of Eq. 2 (the paper's choice; 1 and 10 are the ablation)
+  root_rotation: gravity      # gravity: heading-free (yaw-invariant) | world_6d: the public code's
+  compensation: true          # false = the "no compensation" ablation (26-D action)
+  max_episode_steps: 300      # time-out (policy steps, 10 s at 30 Hz); clip ends also time out
+  max_contacts: 32            # object contacts kept per env and step
+  num_threads: 0              # stepping threads, 0 = one per CPU core
+  max_qvel: 200.0             # |qvel| beyond this counts as a diverging simulation (m/s, rad/s)
+  action:                     # scales of the [-1, 1] action (METHOD.md)
+    root_position: 0.1        # m, residual around the reference root position (root axes)
+    root_rotation: 0.3        # rad, residual rotation about the current root axes
+    finger: 1.2               # x half the joint range, residual around the reference angle
+    force: 2.5                # N, compensation force on the object (root axes, at the COM)
+    torque: 0.125             # N m, compensation torque
+  termination:                # early termination when the simulation deviates this much
+    object_position: 0.1      # m, object frame origin vs reference
+    object_rotation: 1.0      # rad, rotation angle between simulated and reference object
+    hand_joint: 0.1           # m, mean distance of the 20 hand points
+
+# Reference dataset (rule package): train captures -> work/<obj>/dataset.npz.
+package:
+  source: ground_truth        # ground_truth (synthetic labels) | kinematic (tracker output)
+  table_height: 0.0           # world z of the table top (m); null = no table in the scene
+  min_clip_frames: 30         # runs of tracked frames shorter than this are not used
+
+# PPO training (rule train, hoic/train.py) with rsl-rl's OnPolicyRunner.
+train:
+  profile: demo               # demo (about 15 min on 2 cores) | paper (200 M samples)
+  profiles:
+    demo:  {num_envs: 64,  num_steps_per_env: 24, samples: 1000000}
+    paper: {num_envs: 512, num_steps_per_env: 32, samples: 200000000}
+  save_interval: 50           # iterations between checkpoints (resume point after a kill)
+  torch_threads: 0            # 0 = one per CPU core
+  network:
+    actor_hidden_dims: [512, 256, 128]
+    critic_hidden_dims: [512, 256, 128]
+    activation: elu
+    init_std: 0.3             # initial action noise (actions live in [-1, 1])
+    obs_normalization: true   # running mean/std, saved in checkpoints and the exported policy
+  ppo:
+    learning_rate: 0.0003
+    schedule: adaptive        # adaptive (KL-driven) | fixed
+    desired_kl: 0.01
+    num_learning_epochs: 5
+    num_mini_batches: 4
+    clip_param: 0.2
+    gamma: 0.95
+    lam: 0.95
+    value_loss_coef: 1.0
+    entropy_coef: 0.0
+    max_grad_norm: 1.0

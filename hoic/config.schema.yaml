@@ -119,3 +119,96 @@ properties:
               start: {type: number, minimum: 0, description: k at iteration 0}
               end: {type: number, minimum: 0, description: k from the last curriculum iteration on}
       torque_weight: {type: number, minimum: 0, default: 10.0, description: "w_torque of r_phys (N per N m of residual torque)"}
+  env:
+    type: object
+    description: imitation environment (hoic/sim/env.py, Sec. 3.1)
+    additionalProperties: false
+    default: {}
+    properties:
+      future_frames: {type: integer, minimum: 1, default: 5, description: "N future reference frames in the state (Eq. 2)"}
+      root_rotation: {type: string, enum: [gravity, world_6d], default: gravity, description: "root rotation in the state: gravity direction in the root frame (yaw-invariant) or 6-D world rotation"}
+      compensation: {type: boolean, default: true, description: "compensation force/torque on the object in the action (false = ablation)"}
+      max_episode_steps: {type: integer, minimum: 1, default: 300, description: time-out length in policy steps}
+      max_contacts: {type: integer, minimum: 1, default: 32, description: object contacts kept per env and step}
+      num_threads: {type: integer, minimum: 0, default: 0, description: "stepping threads (0 = one per CPU core)"}
+      max_qvel: {type: number, exclusiveMinimum: 0, default: 200.0, description: "|qvel| (m/s, rad/s) beyond which the simulation counts as diverged"}
+      action:
+        type: object
+        description: scales of the [-1, 1] action
+        additionalProperties: false
+        default: {}
+        properties:
+          root_position: {type: number, minimum: 0, default: 0.1, description: "m, root position residual"}
+          root_rotation: {type: number, minimum: 0, default: 0.3, description: "rad, root rotation residual"}
+          finger: {type: number, minimum: 0, default: 1.2, description: "x half joint range, finger residual"}
+          force: {type: number, minimum: 0, default: 2.5, description: "N, compensation force scale"}
+          torque: {type: number, minimum: 0, default: 0.125, description: "N m, compensation torque scale"}
+      termination:
+        type: object
+        description: early-termination deviation thresholds
+        additionalProperties: false
+        default: {}
+        properties:
+          object_position: {type: number, exclusiveMinimum: 0, default: 0.1, description: "m, object position error"}
+          object_rotation: {type: number, exclusiveMinimum: 0, default: 1.0, description: "rad, object rotation error"}
+          hand_joint: {type: number, exclusiveMinimum: 0, default: 0.1, description: "m, mean hand point error"}
+  package:
+    type: object
+    description: reference dataset stage (hoic/dataset.py)
+    additionalProperties: false
+    default: {}
+    properties:
+      source: {type: string, enum: [ground_truth, kinematic], default: ground_truth, description: "references from synthetic ground truth or from the kinematic tracker"}
+      table_height: {type: [number, "null"], default: 0.0, description: "world z of the table top (m), null = no table"}
+      min_clip_frames: {type: integer, minimum: 2, default: 30, description: shortest clip kept between lost frames}
+  train:
+    type: object
+    description: PPO training stage (hoic/train.py, rsl-rl OnPolicyRunner)
+    additionalProperties: false
+    default: {}
+    properties:
+      profile: {type: string, default: demo, description: "training profile (a key of profiles)"}
+      profiles:
+        type: object
+        description: "sample budgets: name -> num_envs, num_steps_per_env, samples"
+        default:
+          demo: {num_envs: 64, num_steps_per_env: 24, samples: 1000000}
+          paper: {num_envs: 512, num_steps_per_env: 32, samples: 200000000}
+        additionalProperties:
+          type: object
+          additionalProperties: false
+          required: [num_envs, num_steps_per_env, samples]
+          properties:
+            num_envs: {type: integer, minimum: 1, description: parallel simulations}
+            num_steps_per_env: {type: integer, minimum: 1, description: rollout length per iteration}
+            samples: {type: integer, minimum: 1, description: total environment steps}
+      save_interval: {type: integer, minimum: 1, default: 50, description: iterations between checkpoints}
+      torch_threads: {type: integer, minimum: 0, default: 0, description: "torch threads (0 = one per core)"}
+      network:
+        type: object
+        description: actor and critic MLPs (rsl_rl.models.MLPModel)
+        additionalProperties: false
+        default: {}
+        properties:
+          actor_hidden_dims: {type: array, items: {type: integer, minimum: 1}, default: [512, 256, 128], description: actor hidden layers}
+          critic_hidden_dims: {type: array, items: {type: integer, minimum: 1}, default: [512, 256, 128], description: critic hidden layers}
+          activation: {type: string, default: elu, description: activation (rsl-rl name)}
+          init_std: {type: number, exclusiveMinimum: 0, default: 0.3, description: initial Gaussian action std}
+          obs_normalization: {type: boolean, default: true, description: running observation normalisation (kept in checkpoints and export)}
+      ppo:
+        type: object
+        description: rsl_rl.algorithms.PPO arguments
+        additionalProperties: false
+        default: {}
+        properties:
+          learning_rate: {type: number, exclusiveMinimum: 0, default: 0.0003, description: Adam learning rate (initial when adaptive)}
+          schedule: {type: string, enum: [adaptive, fixed], default: adaptive, description: learning-rate schedule}
+          desired_kl: {type: number, exclusiveMinimum: 0, default: 0.01, description: KL target of the adaptive schedule}
+          num_learning_epochs: {type: integer, minimum: 1, default: 5, description: epochs per iteration}
+          num_mini_batches: {type: integer, minimum: 1, default: 4, description: mini-batches per epoch}
+          clip_param: {type: number, exclusiveMinimum: 0, default: 0.2, description: PPO clip range}
+          gamma: {type: number, minimum: 0, maximum: 1, default: 0.95, description: discount}
+          lam: {type: number, minimum: 0, maximum: 1, default: 0.95, description: GAE lambda}
+          value_loss_coef: {type: number, minimum: 0, default: 1.0, description: value loss weight}
+          entropy_coef: {type: number, minimum: 0, default: 0.0, description: entropy bonus weight}
+          max_grad_norm: {type: number, exclusiveMinimum: 0, default: 1.0, description: gradient clipping}

@@ -1,0 +1,334 @@
+"""Reference dataset for imitation (the ``package`` stage): the train captures' kinematic (or
+ground-truth) motion as clips, with finite-difference velocities, in the simulator's world frame.
+
+File ``work/<obj>/dataset.npz`` (written atomically), F frames in C clips::
+
+    hand_pose     (F, 26)  reference hand pose q~ (CONTRIBUTING.md pose vector), world frame
+    object_pose   (F, 7)   reference object pose o~ (position + wxyz of the object frame)
+    hand_vel      (F, 26)  root linear velocity (m/s, world), root angular velocity (rad/s,
+                           world, from quaternion differences), finger joint rates (rad/s)
+    object_vel    (F, 6)   linear velocity of the object frame origin, angular velocity (world)
+    clip_start    (C,)     first frame of each clip (index into F)
+    clip_length   (C,)     frames per clip
+    clip_capture  (C,)     index into ``captures`` of each clip's capture
+    frame_index   (F,)     frame number inside its capture
+    captures      (S,)     train capture names (str)
+    test_captures (U,)     held-out capture names (str): for the refine stage, never trained on
+    test_paths    (U,)     their reference files (str)
+    fps           ()       reference rate (Hz)
+    table_height  ()       world z of the table top (m), NaN = no table
+    object_xml    ()       object model (str path)
+    source        ()       "kinematic" | "ground_truth"
+
+Velocities are central differences inside a clip (one-sided at its ends); a clip never spans a
+lost frame: tracking losses (``lost`` in kinematic.npz) and non-finite rows split clips there.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from hoic import geometry, hand
+from hoic.capture import CaptureError, read_intrinsics, save_npz
+
+log = logging.getLogger(__name__)
+SOURCES = ("kinematic", "ground_truth")
+
+
+@dataclass
+class Reference:
+    """Reference motion clips (shapes in the module docstring). ``frame_clip`` and ``clip_end``
+    are derived: the clip of every frame and the index of its clip's last frame."""
+
+    hand_pose: np.ndarray
+    object_pose: np.ndarray
+    hand_vel: np.ndarray
+    object_vel: np.ndarray
+    clip_start: np.ndarray
+    clip_length: np.ndarray
+    fps: float
+    object_xml: str
+    table_height: float | None = 0.0
+    clip_capture: np.ndarray | None = None
+    frame_index: np.ndarray | None = None
+    captures: list[str] = field(default_factory=list)
+    test_captures: list[str] = field(default_factory=list)
+    test_paths: list[str] = field(default_factory=list)
+    source: str = "ground_truth"
+
+    def __post_init__(self):
+        self.clip_start = np.asarray(self.clip_start, np.int64)
+        self.clip_length = np.asarray(self.clip_length, np.int64)
+        F = len(self.hand_pose)
+        if self.clip_capture is None:
+            self.clip_capture = np.zeros(len(self.clip_start), np.int64)
+        if self.frame_index is None:
+            self.frame_index = np.arange(F)
+        self.frame_clip = np.repeat(np.arange(len(self.clip_start)), self.clip_length)
+        self.clip_end = (self.clip_start + self.clip_length - 1)[self.frame_clip]
+
+    @property
+    def num_frames(self) -> int:
+        return len(self.hand_pose)
+
+    @classmethod
+    def from_motion(
+        cls,
+        hand_pose: np.ndarray,
+        object_pose: np.ndarray,
+        fps: float,
+        object_xml: str,
+        table_height: float | None = 0.0,
+        lost: np.ndarray | None = None,
+        min_clip_frames: int = 2,
+        name: str = "motion",
+    ) -> Reference:
+        """One motion (T frames) -> clips split at lost / non-finite frames, with velocities.
+        The refine stage uses this for a test capture (``lost`` from kinematic.npz)."""
+        clips = split_clips(hand_pose, object_pose, lost, min_clip_frames)
+        if not clips:
+            raise CaptureError([f"{name}: no clip of at least {min_clip_frames} tracked frames"])
+        return assemble(
+            [(0, a, b) for a, b in clips], [(hand_pose, object_pose)], fps, object_xml, table_height, [name]
+        )
+
+
+def split_clips(
+    hand_pose: np.ndarray, object_pose: np.ndarray, lost: np.ndarray | None, min_clip_frames: int
+) -> list[tuple[int, int]]:
+    """Maximal runs [a, b) of usable frames (not lost, all finite) of at least min_clip_frames."""
+    ok = np.isfinite(hand_pose).all(axis=1) & np.isfinite(object_pose).all(axis=1)
+    if lost is not None:
+        ok &= ~np.asarray(lost, bool)
+    edges = np.flatnonzero(np.diff(np.r_[0, ok.astype(np.int8), 0]))
+    return [
+        (int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True) if b - a >= min_clip_frames
+    ]
+
+
+def velocities(hand_pose: np.ndarray, object_pose: np.ndarray, fps: float) -> tuple[np.ndarray, np.ndarray]:
+    """Finite-difference velocities of one clip: hand (T, 26) and object (T, 6), module docstring
+    conventions. Angular velocities come from quaternion differences in world frame
+    (``geometry.angular_velocity_world``), never from differences of rotation parameters."""
+    dt = 1.0 / fps
+    T = len(hand_pose)
+    if T < 2:
+        return np.zeros((T, 26)), np.zeros((T, 6))
+    hv = np.empty((T, 26))
+    hv[:, :3] = np.gradient(hand_pose[:, :3], dt, axis=0)
+    hv[:, 3:6] = geometry.angular_velocity_world(geometry.rotvec_to_quat(hand_pose[:, 3:6]), dt)
+    hv[:, 6:] = np.gradient(hand_pose[:, 6:], dt, axis=0)
+    ov = np.empty((T, 6))
+    ov[:, :3] = np.gradient(object_pose[:, :3], dt, axis=0)
+    ov[:, 3:] = geometry.angular_velocity_world(object_pose[:, 3:7], dt)
+    return hv, ov
+
+
+def assemble(
+    pieces,
+    motions,
+    fps,
+    object_xml,
+    table_height,
+    captures,
+    test_captures=(),
+    test_paths=(),
+    source="ground_truth",
+) -> Reference:
+    """Clips ``pieces`` = [(motion index, first frame, end frame)] of ``motions`` =
+    [(hand_pose, object_pose)] -> Reference with velocities (finger angles clipped to the joint
+    ranges, quaternions normalised)."""
+    rng = hand.joint_ranges()
+    hp, op, hv, ov, starts, lengths, caps, fidx = [], [], [], [], [], [], [], []
+    n = 0
+    for cap, a, b in pieces:
+        h = np.array(motions[cap][0][a:b], float)
+        o = np.array(motions[cap][1][a:b], float)
+        # the simulated fingers cannot leave their joint ranges; keep the reference inside too
+        h[:, 6:] = np.clip(h[:, 6:], rng[6:, 0], rng[6:, 1])
+        o[:, 3:] /= np.linalg.norm(o[:, 3:], axis=1, keepdims=True)
+        v_h, v_o = velocities(h, o, fps)
+        hp.append(h), op.append(o), hv.append(v_h), ov.append(v_o)
+        starts.append(n), lengths.append(b - a), caps.append(cap), fidx.append(np.arange(a, b))
+        n += b - a
+    return Reference(
+        hand_pose=np.concatenate(hp),
+        object_pose=np.concatenate(op),
+        hand_vel=np.concatenate(hv),
+        object_vel=np.concatenate(ov),
+        clip_start=np.array(starts),
+        clip_length=np.array(lengths),
+        fps=float(fps),
+        object_xml=str(object_xml),
+        table_height=table_height,
+        clip_capture=np.array(caps),
+        frame_index=np.concatenate(fidx),
+        captures=list(captures),
+        test_captures=list(test_captures),
+        test_paths=[str(p) for p in test_paths],
+        source=source,
+    )
+
+
+def read_motion(
+    path: str | os.PathLike, source: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, float]:
+    """(hand_pose (T, 26), object_pose (T, 7), lost (T,) or None, fps) of one capture.
+
+    ``source`` "kinematic": ``path`` = work/<obj>/<cap>/kinematic.npz (hand_pose, object_pose,
+    lost, fps). "ground_truth": ``path`` = raw/<obj>/<cap>/labels/labels.npz (hand_pose,
+    object_pose), fps from the capture's intrinsics.json.
+    """
+    path = Path(path)
+    if source not in SOURCES:
+        raise ValueError(f"package source must be one of {SOURCES}, got {source!r}")
+    if not path.is_file():
+        raise CaptureError([f"{path}: missing"])
+    try:
+        with np.load(path) as z:
+            arrays = {k: z[k] for k in z.files}
+    except Exception as e:  # noqa: BLE001 - any unreadable archive is one finding
+        raise CaptureError([f"{path}: unreadable ({e})"]) from None
+    for k in ("hand_pose", "object_pose"):
+        if k not in arrays:
+            raise CaptureError([f"{path}: no array {k!r}"])
+    h, o = arrays["hand_pose"].astype(float), arrays["object_pose"].astype(float)
+    T = len(h)
+    if h.shape != (T, 26) or o.shape != (T, 7):
+        raise CaptureError(
+            [f"{path}: hand_pose {h.shape} / object_pose {o.shape}, expected (T, 26) / (T, 7)"]
+        )
+    lost = None
+    if source == "kinematic":
+        if "fps" not in arrays:
+            raise CaptureError([f"{path}: no array 'fps'"])
+        fps = float(arrays["fps"])
+        if "lost" in arrays:
+            lost = arrays["lost"].astype(bool).reshape(-1)
+            if lost.shape != (T,):
+                raise CaptureError([f"{path}: lost has {lost.shape[0]} entries for {T} frames"])
+    else:
+        fps = read_intrinsics(path.parent.parent / "intrinsics.json").fps
+    qn = np.linalg.norm(o[:, 3:], axis=1)
+    bad = np.flatnonzero(np.isfinite(qn) & (np.abs(qn - 1.0) > 1e-3))
+    if bad.size:
+        raise CaptureError(
+            [f"{path}: frame {bad[0]}: object quaternion has norm {qn[bad[0]]:.4f}, expected 1"]
+        )
+    return h, o, lost, fps
+
+
+def package(
+    train: dict[str, str | os.PathLike],
+    test: dict[str, str | os.PathLike],
+    object_xml: str | os.PathLike,
+    out: str | os.PathLike,
+    *,
+    source: str = "ground_truth",
+    table_height: float | None = 0.0,
+    min_clip_frames: int = 30,
+) -> Reference:
+    """Build and write work/<obj>/dataset.npz from the train captures' references.
+
+    Args:
+        train / test: capture name -> reference file (``read_motion``); test ones are listed only.
+        object_xml: object MJCF the policy is trained with.
+        source: "kinematic" | "ground_truth".
+        table_height: table top (world z, m) or None.
+        min_clip_frames: shorter runs between lost frames are dropped.
+    """
+    motions, pieces, names, fps_all = [], [], [], set()
+    for i, (cap, path) in enumerate(sorted(train.items())):
+        h, o, lost, fps = read_motion(path, source)
+        fps_all.add(fps)
+        clips = split_clips(h, o, lost, min_clip_frames)
+        dropped = len(h) - sum(b - a for a, b in clips)
+        log.info("%s: %d frames -> %d clips (%d frames not used)", cap, len(h), len(clips), dropped)
+        motions.append((h, o))
+        names.append(cap)
+        pieces += [(i, a, b) for a, b in clips]
+    if len(fps_all) != 1:
+        raise CaptureError([f"{out}: train captures have different frame rates {sorted(fps_all)}"])
+    if not pieces:
+        raise CaptureError([f"{out}: no clip of at least {min_clip_frames} usable frames in {sorted(train)}"])
+    ref = assemble(
+        pieces,
+        motions,
+        fps_all.pop(),
+        object_xml,
+        table_height,
+        names,
+        sorted(test),
+        [test[k] for k in sorted(test)],
+        source,
+    )
+    far = int(np.sum(np.linalg.norm(ref.hand_pose[:, 3:6], axis=1) > hand.ROOT_ROT_LIMIT))
+    if far:
+        log.warning(
+            "%d reference frames turn the hand root beyond %.1f rad (ball joint limit)",
+            far,
+            hand.ROOT_ROT_LIMIT,
+        )
+    save(ref, out)
+    log.info(
+        "%s: %d clips, %d frames (%.1f s) from %d captures",
+        out,
+        len(ref.clip_start),
+        ref.num_frames,
+        ref.num_frames / ref.fps,
+        len(names),
+    )
+    return ref
+
+
+def save(ref: Reference, out: str | os.PathLike) -> None:
+    save_npz(
+        out,
+        hand_pose=ref.hand_pose,
+        object_pose=ref.object_pose,
+        hand_vel=ref.hand_vel,
+        object_vel=ref.object_vel,
+        clip_start=ref.clip_start,
+        clip_length=ref.clip_length,
+        clip_capture=ref.clip_capture,
+        frame_index=ref.frame_index,
+        captures=np.array(ref.captures, dtype=str),
+        test_captures=np.array(ref.test_captures, dtype=str),
+        test_paths=np.array(ref.test_paths, dtype=str),
+        fps=np.float64(ref.fps),
+        table_height=np.float64(np.nan if ref.table_height is None else ref.table_height),
+        object_xml=np.array(str(ref.object_xml)),
+        source=np.array(ref.source),
+    )
+
+
+def load(path: str | os.PathLike) -> Reference:
+    """Read dataset.npz written by ``package``."""
+    path = Path(path)
+    if not path.is_file():
+        raise CaptureError([f"{path}: missing (run the package stage)"])
+    with np.load(path) as z:
+        d = {k: z[k] for k in z.files}
+    th = float(d["table_height"])
+    return Reference(
+        hand_pose=d["hand_pose"],
+        object_pose=d["object_pose"],
+        hand_vel=d["hand_vel"],
+        object_vel=d["object_vel"],
+        clip_start=d["clip_start"],
+        clip_length=d["clip_length"],
+        fps=float(d["fps"]),
+        object_xml=str(d["object_xml"]),
+        table_height=None if np.isnan(th) else th,
+        clip_capture=d["clip_capture"],
+        frame_index=d["frame_index"],
+        captures=[str(c) for c in d["captures"]],
+        test_captures=[str(c) for c in d["test_captures"]],
+        test_paths=[str(c) for c in d["test_paths"]],
+        source=str(d["source"]),
+    )

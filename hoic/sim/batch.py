@@ -1,0 +1,259 @@
+"""Many MuJoCo instances of one scene stepped in parallel, with no Python inside a substep.
+
+One policy step = ``n_substeps`` physics steps (15 at 450 Hz / 30 Hz) with the PD targets in
+``ctrl`` and the compensation wrench in ``xfrc_applied`` of the object (world frame, at the
+centre of mass) held constant across them. Per env that is three C calls:
+``mj_step2`` (finish the step whose kinematics are already computed), ``mj_step(n - 1)`` and
+``mj_step1`` (kinematics, contacts and velocities of the new state), so after a step every
+position, contact and ``cvel`` in ``MjData`` belongs to the returned ``qpos``/``qvel`` (no extra
+``mj_forward``). MuJoCo releases the GIL inside its calls, so a thread pool with one thread per
+core runs the envs in parallel (``benchmarks/env.py`` measures it against ``mujoco.rollout``).
+
+After every step the per-env results are gathered into batched arrays (``SimFrame``) that the
+observation and rewards read with array math.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from hoic.sim.scene import OBJECT, SceneIndex
+
+_BAD = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
+
+
+@dataclass
+class SimFrame:
+    """Simulator state of every env after a step or reset (world frame, SI units).
+
+    Shapes (E envs, K = max_contacts):
+        qpos (E, 34), qvel (E, 32): MuJoCo state (hand first, then the object's free joint:
+            position, quaternion wxyz; linear velocity of the object origin in world, angular
+            velocity in the object frame - MuJoCo's convention; use ``object_angvel``).
+        body_pos (E, 16, 3), body_rot (E, 16, 3, 3): palm + phalanges (HandKinematics order).
+        body_cvel (E, 16, 6): MuJoCo cvel (angular; linear at ``hand_com``).
+        hand_com (E, 3): centre of mass of the hand's kinematic tree (cvel's reference point).
+        tip_pos (E, 5, 3): fingertip sites.
+        object_pos (E, 3), object_rot (E, 3, 3): object frame; object_com (E, 3).
+        object_cvel (E, 6): object angular velocity and linear velocity of its centre of mass.
+        contact_pos (E, K, 3), contact_normal (E, K, 3): contacts of the object with the hand or
+            the table, normal pointing from the other body into the object; contact_dist (E, K)
+            signed distance (m, < 0 = overlap); contact_hand_body (E, K): index into the 16 hand
+            bodies (0 for a table contact); contact_support (E, K) bool: a table contact;
+            contact_valid (E, K) bool: slot in use.
+        contact_overflow (E,): object contacts dropped beyond K (the deepest K are kept).
+        unstable (E,): MuJoCo reported a bad qacc/qpos/qvel (it resets such data itself).
+    """
+
+    qpos: np.ndarray
+    qvel: np.ndarray
+    body_pos: np.ndarray
+    body_rot: np.ndarray
+    body_cvel: np.ndarray
+    hand_com: np.ndarray
+    tip_pos: np.ndarray
+    object_pos: np.ndarray
+    object_rot: np.ndarray
+    object_com: np.ndarray
+    object_cvel: np.ndarray
+    contact_pos: np.ndarray
+    contact_normal: np.ndarray
+    contact_dist: np.ndarray
+    contact_hand_body: np.ndarray
+    contact_support: np.ndarray
+    contact_valid: np.ndarray
+    contact_overflow: np.ndarray
+    unstable: np.ndarray
+
+    @classmethod
+    def empty(cls, num_envs: int, max_contacts: int) -> SimFrame:
+        E, K = num_envs, max_contacts
+        z = np.zeros
+        return cls(
+            z((E, 34)),
+            z((E, 32)),
+            z((E, 16, 3)),
+            z((E, 16, 3, 3)),
+            z((E, 16, 6)),
+            z((E, 3)),
+            z((E, 5, 3)),
+            z((E, 3)),
+            z((E, 3, 3)),
+            z((E, 3)),
+            z((E, 6)),
+            z((E, K, 3)),
+            z((E, K, 3)),
+            z((E, K)),
+            z((E, K), np.int64),
+            z((E, K), bool),
+            z((E, K), bool),
+            z(E, np.int64),
+            z(E, bool),
+        )
+
+    @property
+    def object_angvel(self) -> np.ndarray:
+        """(E, 3) world angular velocity of the object."""
+        return self.object_cvel[:, :3]
+
+    @property
+    def object_linvel(self) -> np.ndarray:
+        """(E, 3) world linear velocity of the object frame origin (d/dt of object_pos)."""
+        return self.qvel[:, 26:29]
+
+    def contact_other_velocity(self) -> tuple[np.ndarray, np.ndarray]:
+        """Velocity (E, K, 3) of the other body's material point at each contact and that body's
+        angular velocity (E, K, 3), world frame: the hand body's rigid velocity field from cvel,
+        zero for the (static) table and for unused slots."""
+        cv = np.take_along_axis(self.body_cvel, self.contact_hand_body[..., None], axis=1)
+        r_h = self.contact_pos - self.hand_com[:, None]
+        v = cv[..., 3:] + np.cross(cv[..., :3], r_h)
+        moving = (self.contact_valid & ~self.contact_support)[..., None]
+        return np.where(moving, v, 0.0), np.where(moving, cv[..., :3], 0.0)
+
+    def object_point_velocity(self, points: np.ndarray) -> np.ndarray:
+        """World velocity (E, K, 3) of the object's material points ``points`` (E, K, 3)."""
+        r = points - self.object_com[:, None]
+        w = np.broadcast_to(self.object_cvel[:, None, :3], r.shape)
+        return self.object_cvel[:, None, 3:] + np.cross(w, r)
+
+
+class BatchSim:
+    """``num_envs`` MjData of one model, stepped by a pool of ``num_threads`` threads.
+
+    Args:
+        model: the scene (``hoic.sim.scene.build_scene``).
+        index: its ids (``SceneIndex.from_model``).
+        num_envs: number of parallel instances.
+        max_contacts: hand-object contacts kept per env (K).
+        num_threads: worker threads; 0 = one per CPU core.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        index: SceneIndex,
+        num_envs: int,
+        max_contacts: int = 32,
+        num_threads: int = 0,
+    ):
+        self.model = model
+        self.index = index
+        self.num_envs = num_envs
+        self.max_contacts = max_contacts
+        self.datas = [mujoco.MjData(model) for _ in range(num_envs)]
+        self.frame = SimFrame.empty(num_envs, max_contacts)
+        n = num_threads or os.cpu_count() or 1
+        self.num_threads = max(1, min(n, num_envs))
+        bounds = np.linspace(0, num_envs, self.num_threads + 1).astype(int)
+        self._chunks = [range(a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
+        self._pool = ThreadPoolExecutor(self.num_threads) if self.num_threads > 1 else None
+        self._ctrl = np.zeros((num_envs, model.nu))
+        self._wrench = np.zeros((num_envs, 6))
+        self._hand_bodies = index.hand_bodies
+        self._tips = index.tip_sites
+        self._obj = index.object_body
+        self._palm = index.palm_body
+        self._gclass = index.geom_class
+        self._ghand = index.geom_hand_body
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
+
+    def __del__(self):  # a pool left open keeps its threads alive
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass
+
+    # ------------------------------------------------------------------------------------------
+    def set_state(self, env_ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        """Put envs ``env_ids`` into the given state (rows of qpos (n, 34), qvel (n, 32)), with
+        no applied wrench and cleared warnings, and compute their kinematics and contacts."""
+        m = self.model
+        for row, e in enumerate(np.asarray(env_ids, int)):
+            d = self.datas[e]
+            mujoco.mj_resetData(m, d)
+            d.qpos[:] = qpos[row]
+            d.qvel[:] = qvel[row]
+            d.ctrl[:] = self._ctrl[e]
+            mujoco.mj_step1(m, d)
+            self._gather(e)
+
+    def step(self, ctrl: np.ndarray, wrench: np.ndarray) -> SimFrame:
+        """One policy step of every env: PD targets ``ctrl`` (E, nu) and the object wrench
+        ``wrench`` (E, 6: force N, torque N m, world frame, at the centre of mass)."""
+        self._ctrl[:] = ctrl
+        self._wrench[:] = wrench
+        if self._pool is None:
+            self._run(self._chunks[0])
+        else:
+            for f in [self._pool.submit(self._run, c) for c in self._chunks]:
+                f.result()
+        return self.frame
+
+    def _run(self, envs: range) -> None:
+        m, n, obj = self.model, self.index.n_substeps, self._obj
+        for e in envs:
+            d = self.datas[e]
+            d.ctrl[:] = self._ctrl[e]
+            d.xfrc_applied[obj] = self._wrench[e]
+            mujoco.mj_step2(m, d)
+            if n > 1:
+                mujoco.mj_step(m, d, n - 1)
+            mujoco.mj_step1(m, d)
+            self._gather(e)
+
+    def _gather(self, e: int) -> None:
+        """Copy env e's state into the batched frame (runs in the worker thread)."""
+        d, f, K = self.datas[e], self.frame, self.max_contacts
+        f.qpos[e] = d.qpos
+        f.qvel[e] = d.qvel
+        hb = self._hand_bodies
+        f.body_pos[e] = d.xpos[hb]
+        f.body_rot[e] = d.xmat[hb].reshape(-1, 3, 3)
+        f.body_cvel[e] = d.cvel[hb]
+        f.hand_com[e] = d.subtree_com[self._palm]
+        f.tip_pos[e] = d.site_xpos[self._tips]
+        obj = self._obj
+        f.object_pos[e] = d.xpos[obj]
+        f.object_rot[e] = d.xmat[obj].reshape(3, 3)
+        f.object_com[e] = d.xipos[obj]
+        f.object_cvel[e] = d.cvel[obj]
+        w = d.warning
+        f.unstable[e] = any(w[k].number > 0 for k in _BAD)
+        f.contact_valid[e] = False
+        f.contact_overflow[e] = 0
+        if d.ncon == 0:
+            return
+        con = d.contact
+        g = con.geom
+        c1, c2 = self._gclass[g[:, 0]], self._gclass[g[:, 1]]
+        # every contact of the object: with the hand, or with the table (class OTHER)
+        fwd = (c2 == OBJECT) & (c1 != OBJECT)
+        sel = np.flatnonzero(fwd | ((c1 == OBJECT) & (c2 != OBJECT)))
+        if sel.size == 0:
+            return
+        dist = con.dist[sel]
+        if sel.size > K:  # keep the deepest K
+            keep = np.argsort(dist, kind="stable")[:K]
+            f.contact_overflow[e] = sel.size - K
+            sel, dist = sel[keep], dist[keep]
+        k = sel.size
+        # MuJoCo's normal (first row of frame) points from geom1 to geom2
+        sign = np.where(fwd[sel], 1.0, -1.0)
+        f.contact_pos[e, :k] = con.pos[sel]
+        f.contact_normal[e, :k] = con.frame[sel, :3] * sign[:, None]
+        f.contact_dist[e, :k] = dist
+        other = np.where(fwd[sel], g[sel, 0], g[sel, 1])
+        hb = self._ghand[other]
+        f.contact_hand_body[e, :k] = np.maximum(hb, 0)
+        f.contact_support[e, :k] = hb < 0
+        f.contact_valid[e, :k] = True

@@ -1,0 +1,291 @@
+"""The imitation environment of Sec. 3.1: a batch of MuJoCo hands imitating reference clips, with
+the compensation wrench on the object, r = r_mimic * r_phys, random start and early termination.
+
+``ImitationEnv`` is the batched numpy core (E envs of one scene). Its time index is a reference
+frame: an env at frame t holds the simulated state that imitates frame t; ``step`` drives it
+towards frame t+1 (PD targets = reference t+1 + residual, the compensation wrench held for the
+15 substeps), then rewards and terminations compare the new state with reference t+1, and the
+observation shows frames t+2..t+N+1. PD target and reward read the same frame.
+
+Adapters for learners: ``hoic.sim.vec_env.HOIVecEnv`` (rsl-rl) and ``hoic.sim.vec_env.HOIGymEnv``
+(gymnasium, one env). The refine stage drives the core directly::
+
+    env = ImitationEnv(Reference.from_motion(...), num_envs=1, terminate=False, **cfg["env"], ...)
+    env.reset_to([0], [first_frame]); obs = env.observe()
+    while not done: result = env.step(policy(obs)); obs = env.observe(); env.frame, result.terms ...
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hoic import geometry, hand
+from hoic.dataset import Reference
+from hoic.sim import env_rewards
+from hoic.sim import observation as obs_mod
+from hoic.sim.batch import BatchSim, SimFrame
+from hoic.sim.scene import SceneIndex, build_scene
+
+ACTION_DEFAULTS = {"root_position": 0.1, "root_rotation": 0.3, "finger": 1.2, "force": 2.5, "torque": 0.125}
+TERMINATION_DEFAULTS = {"object_position": 0.1, "object_rotation": 1.0, "hand_joint": 0.1}
+
+
+@dataclass
+class StepResult:
+    """What one policy step gives (E envs).
+
+    reward (E,); terminated (E,) bool: early termination (deviation or a diverging simulation);
+    truncated (E,) bool: time-out (end of clip or max episode length), never set together with
+    terminated; diverged (E,) bool: the simulation blew up (NaN, bad qacc, huge velocity) and
+    that env's state is invalid until reset; terms: name -> (E,) every reward term and
+    diagnostic (``hoic.sim.env_rewards``); wrench (E, 6): the compensation force and torque applied."""
+
+    reward: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    diverged: np.ndarray
+    terms: dict[str, np.ndarray]
+    wrench: np.ndarray
+
+
+class ImitationEnv:
+    """Batched imitation env over a ``Reference``.
+
+    Args (the ``env`` section of config.yaml unless noted):
+        reference: the clips to imitate (``hoic.dataset``).
+        num_envs: parallel simulations.
+        seed: seed of the random starts.
+        future_frames: N of Eq. 2.
+        root_rotation: "gravity" | "world_6d" (``hoic.sim.observation``).
+        compensation: False = the "no compensation" ablation (26-D action).
+        max_episode_steps: time-out length in policy steps.
+        max_contacts: object contacts kept per env.
+        num_threads: stepping threads, 0 = one per core.
+        max_qvel: |qvel| beyond this (m/s, rad/s) counts as a diverging simulation.
+        action: residual / wrench scales (``ACTION_DEFAULTS``).
+        termination: deviation thresholds (``TERMINATION_DEFAULTS``): object position (m),
+            object rotation (rad), mean hand joint position (m).
+        terminate: False disables early termination on deviation (refinement).
+        rewards / contact_model: config sections of ``hoic.sim.rewards`` / ``contact_model``.
+    """
+
+    def __init__(
+        self,
+        reference: Reference,
+        num_envs: int = 64,
+        seed: int = 0,
+        *,
+        future_frames: int = 5,
+        root_rotation: str = "gravity",
+        compensation: bool = True,
+        max_episode_steps: int = 300,
+        max_contacts: int = 32,
+        num_threads: int = 0,
+        max_qvel: float = 200.0,
+        action: dict | None = None,
+        termination: dict | None = None,
+        terminate: bool = True,
+        rewards: dict | None = None,
+        contact_model: dict | None = None,
+    ):
+        self.ref = reference
+        self.num_envs = num_envs
+        self.future_frames = future_frames
+        self.root_rotation = root_rotation
+        self.compensation = compensation
+        self.max_episode_steps = max_episode_steps
+        self.max_qvel = max_qvel
+        self.terminate_on_deviation = terminate
+        self.action_scales = {**ACTION_DEFAULTS, **(action or {})}
+        self.thresholds = {**TERMINATION_DEFAULTS, **(termination or {})}
+        unknown = set(self.action_scales) - set(ACTION_DEFAULTS) | set(self.thresholds) - set(
+            TERMINATION_DEFAULTS
+        )
+        if unknown:
+            raise ValueError(f"unknown env keys {sorted(unknown)}")
+        self.rng = np.random.default_rng(seed)
+
+        self.model = build_scene(reference.object_xml, reference.table_height)
+        self.index = SceneIndex.from_model(self.model, reference.fps)
+        self.sim = BatchSim(self.model, self.index, num_envs, max_contacts, num_threads)
+        self.dt = 1.0 / reference.fps
+        self.gravity = self.model.opt.gravity.copy()
+        self.rewards = env_rewards.RewardWiring(self.model, self.index, rewards or {}, contact_model or {})
+        self._precompute_reference()
+
+        self.obs_dim = obs_mod.observation_size(future_frames, root_rotation)
+        self.num_actions = obs_mod.action_size(compensation)
+        self.frame_idx = np.zeros(num_envs, np.int64)
+        self.episode_length = np.zeros(num_envs, np.int64)
+        self.wrench = np.zeros((num_envs, 6))
+        self.reset()
+
+    # ---------------------------------------------------------------------------- reference
+    def _precompute_reference(self) -> None:
+        r = self.ref
+        kin = hand.HandKinematics()
+        fk = kin.forward(r.hand_pose)
+        self.ref_body_pos = fk.body_pos  # (F, 16, 3)
+        self.ref_body_rot = fk.body_rot
+        self.ref_tip_pos = fk.tip_pos
+        self.ref_points = np.concatenate([fk.body_pos[:, 1:], fk.tip_pos], axis=1)  # (F, 20, 3)
+        self.ref_root_rot = fk.body_rot[:, 0]
+        self.ref_object_rot = obs_mod.quat_to_mat(r.object_pose[:, 3:7])
+        self.ref_qpos = np.concatenate([hand.pose_to_qpos(r.hand_pose), r.object_pose], axis=1)
+        # MuJoCo qvel: ball joint and free joint angular velocities live in the body frame
+        qv = np.zeros((r.num_frames, 32))
+        qv[:, :3] = r.hand_vel[:, :3]
+        qv[:, 3:6] = np.einsum("fji,fj->fi", self.ref_root_rot, r.hand_vel[:, 3:6])
+        qv[:, 6:26] = r.hand_vel[:, 6:]
+        qv[:, 26:29] = r.object_vel[:, :3]
+        qv[:, 29:32] = np.einsum("fji,fj->fi", self.ref_object_rot, r.object_vel[:, 3:])
+        self.ref_qvel = qv
+        rng = hand.joint_ranges()
+        self.finger_half_range = 0.5 * (rng[6:, 1] - rng[6:, 0])
+        # frames a random start may pick: any frame with a successor in its clip
+        self.start_frames = np.flatnonzero(np.arange(r.num_frames) < r.clip_end)
+        if self.start_frames.size == 0:
+            raise ValueError("reference has no clip of two or more frames")
+
+    def future_index(self, frames: np.ndarray, offset: int = 1) -> np.ndarray:
+        """(E, N) reference frames frames+offset .. frames+offset+N-1, held at the clip end."""
+        f = frames[:, None] + offset + np.arange(self.future_frames)[None]
+        return np.minimum(f, self.ref.clip_end[frames][:, None])
+
+    # --------------------------------------------------------------------------------- reset
+    def reset(self, env_ids: np.ndarray | None = None) -> None:
+        """Random start (DeepMimic RSI): each env starts at a uniformly drawn reference frame."""
+        ids = np.arange(self.num_envs) if env_ids is None else np.asarray(env_ids, np.int64)
+        if ids.size:
+            self.reset_to(ids, self.rng.choice(self.start_frames, size=ids.size))
+
+    def reset_to(self, env_ids, frames) -> None:
+        """Put envs ``env_ids`` into the reference state (pose and velocity) of ``frames``."""
+        ids = np.asarray(env_ids, np.int64)
+        f = np.asarray(frames, np.int64)
+        self.sim.set_state(ids, self.ref_qpos[f], self.ref_qvel[f])
+        self.frame_idx[ids] = f
+        self.episode_length[ids] = 0
+        self.wrench[ids] = 0.0
+
+    # ---------------------------------------------------------------------------------- step
+    def step(self, actions: np.ndarray) -> StepResult:
+        """Apply actions (E, num_actions) for one policy step (no automatic reset)."""
+        fr = self.sim.frame
+        target = np.minimum(self.frame_idx + 1, self.ref.clip_end[self.frame_idx])
+        ctrl, wrench, _ = obs_mod.action_to_control(
+            np.asarray(actions, float),
+            self.ref.hand_pose[target],
+            fr.body_rot[:, 0],
+            self.finger_half_range,
+            self.action_scales["root_position"],
+            self.action_scales["root_rotation"],
+            self.action_scales["finger"],
+            self.action_scales["force"],
+            self.action_scales["torque"],
+            self.compensation,
+        )
+        prev_v, prev_w = fr.object_cvel[:, 3:].copy(), fr.object_cvel[:, :3].copy()
+        self.sim.step(ctrl, wrench)
+        self.wrench[:] = wrench
+        self.frame_idx = target
+        self.episode_length += 1
+        diverged = self._diverged(fr)
+        # an invalid state gives no reward; compute the rest from a safe copy
+        lin_acc = (fr.object_cvel[:, 3:] - prev_v) / self.dt
+        ang_acc = (fr.object_cvel[:, :3] - prev_w) / self.dt
+        reward, terms = self.rewards.compute(fr, self, target, lin_acc, ang_acc, wrench, diverged)
+        reward = np.where(diverged, 0.0, np.nan_to_num(reward, nan=0.0))
+        deviated = self._deviation(fr, target, terms)
+        terminated = diverged | (deviated & self.terminate_on_deviation)
+        truncated = ~terminated & (
+            (target >= self.ref.clip_end[target]) | (self.episode_length >= self.max_episode_steps)
+        )
+        return StepResult(reward, terminated, truncated, diverged, terms, wrench)
+
+    def _diverged(self, fr: SimFrame) -> np.ndarray:
+        finite = np.isfinite(fr.qpos).all(axis=1) & np.isfinite(fr.qvel).all(axis=1)
+        big = np.abs(np.nan_to_num(fr.qvel, nan=np.inf)).max(axis=1) > self.max_qvel
+        return fr.unstable | ~finite | big
+
+    def _deviation(self, fr: SimFrame, target: np.ndarray, terms: dict) -> np.ndarray:
+        """Early termination tests (Sec. 4.1) of the simulated state against the reference."""
+        th = self.thresholds
+        obj_pos_err = np.linalg.norm(fr.object_pos - self.ref.object_pose[target, :3], axis=1)
+        obj_rot_err = geometry.rot_angle_between(fr.object_rot, self.ref_object_rot[target])
+        points = np.concatenate([fr.body_pos[:, 1:], fr.tip_pos], axis=1)
+        joint_err = np.linalg.norm(points - self.ref_points[target], axis=2).mean(axis=1)
+        terms["object_position_error"] = obj_pos_err
+        terms["object_rotation_error"] = obj_rot_err
+        terms["hand_joint_error"] = joint_err
+        bad = ~(np.isfinite(obj_pos_err) & np.isfinite(obj_rot_err) & np.isfinite(joint_err))
+        return (
+            bad
+            | (obj_pos_err > th["object_position"])
+            | (obj_rot_err > th["object_rotation"])
+            | (joint_err > th["hand_joint"])
+        )
+
+    # --------------------------------------------------------------------------- observation
+    def observe(self) -> np.ndarray:
+        """State s_t (E, obs_dim) float32 of Eq. 2 for the current frame of every env."""
+        fr = self.sim.frame
+        fut = self.future_index(self.frame_idx)
+        r = self.ref
+        points = np.concatenate([fr.body_pos[:, 1:], fr.tip_pos], axis=1)
+        obs = obs_mod.observation(
+            root_pos=fr.body_pos[:, 0],
+            root_rot=fr.body_rot[:, 0],
+            finger_q=fr.qpos[:, 7:27],
+            finger_qd=fr.qvel[:, 6:26],
+            root_linvel=fr.qvel[:, :3],
+            root_angvel=fr.body_cvel[:, 0, :3],
+            points=points,
+            object_pos=fr.object_pos,
+            object_rot=fr.object_rot,
+            object_linvel=fr.object_linvel,
+            object_angvel=fr.object_angvel,
+            ref_finger_q=r.hand_pose[fut, 6:],
+            ref_root_pos=r.hand_pose[fut, :3],
+            ref_root_rot=self.ref_root_rot[fut],
+            ref_points=self.ref_points[fut],
+            ref_object_pos=r.object_pose[fut, :3],
+            ref_object_rot=self.ref_object_rot[fut],
+            root_rotation=self.root_rotation,
+        )
+        # a diverged env (reset by its owner before its next step) must not hand NaN to a network
+        return np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
+
+    # ------------------------------------------------------------------------------ read back
+    @property
+    def frame(self) -> SimFrame:
+        """The batched simulator state (``hoic.sim.batch.SimFrame``)."""
+        return self.sim.frame
+
+    def hand_pose(self) -> np.ndarray:
+        """(E, 26) simulated hand pose (CONTRIBUTING.md pose vector)."""
+        return hand.qpos_to_pose(self.sim.frame.qpos[:, :27])
+
+    def object_pose(self) -> np.ndarray:
+        """(E, 7) simulated object pose (position + wxyz)."""
+        q = self.sim.frame.qpos[:, 27:34].copy()
+        q[:, 3:] /= np.linalg.norm(q[:, 3:], axis=1, keepdims=True)
+        return q
+
+    def contacts(self, env: int) -> dict[str, np.ndarray]:
+        """Object contacts of one env: pos (k, 3), normal (k, 3) into the object, dist (k,),
+        hand_body (k,) index into ``hand.HandKinematics().body_names`` (-1 = table)."""
+        fr = self.sim.frame
+        v = fr.contact_valid[env]
+        hb = np.where(fr.contact_support[env][v], -1, fr.contact_hand_body[env][v])
+        return {
+            "pos": fr.contact_pos[env][v].copy(),
+            "normal": fr.contact_normal[env][v].copy(),
+            "dist": fr.contact_dist[env][v].copy(),
+            "hand_body": hb,
+        }
+
+    def close(self) -> None:
+        self.sim.close()

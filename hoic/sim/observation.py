@@ -1,0 +1,177 @@
+"""Policy state s_t (Eq. 2) and the action -> PD target / compensation wrench map (Eq. 3), as
+pure batched array functions.
+
+State (Sec. 3.1, "transform all the components ... to the current hand root coordinate"):
+everything is expressed in the current hand-root (palm) frame R_t, p_t, the root translation is
+left out, and rotations use the continuous 6-D representation (first two matrix columns, Zhou et
+al. 2019). The root rotation itself is the one absolute quantity; by default
+(``root_rotation="gravity"``) only its heading-free part enters, the gravity direction in the
+root frame, so the state is invariant to turning the scene about the vertical axis as the
+physics is (gravity and the table are); ``"world_6d"`` gives the public code's 6-D world root
+rotation instead. For N future reference frames i = 1..N (``observation_size`` adds them up):
+
+    root rotation            3 (gravity) or 6 (world_6d)
+    finger angles            20           finger velocities        20
+    root lin / ang velocity  3 + 3        (root frame)
+    future finger targets - current               20 N
+    future root position deltas                     3 N   (root frame)
+    future root rotations relative to the current   6 N
+    20 hand points (15 phalanx origins + 5 tips) relative to the palm   60
+    their future deltas (reference - current)                          60 N
+    object position / rotation relative to the hand                    3 + 6
+    object linear / angular velocity (root frame)                      3 + 3
+    future object position deltas / relative rotations                 3 N + 6 N
+
+Action (``action_to_control``), clipped to [-1, 1]: residual PD targets around the reference of
+the frame being reached (root position +-0.1 m and root rotation +-0.3 rad, both about the
+current root frame's axes; fingers +-1.2 x half the joint range), then, if compensation is on,
+the compensation force (x 2.5 N) and torque (x 0.125 N m), also along the root axes, applied in
+world frame at the object's centre of mass.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hoic import geometry
+
+NUM_FINGER = 20
+NUM_POINTS = 20  # 15 phalanx origins + 5 fingertips
+GRAVITY_DIR = np.array([0.0, 0.0, -1.0])
+
+
+def rot6d(R: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) -> (..., 6): the first two columns, the continuous 6-D rotation representation."""
+    return np.concatenate([R[..., :, 0], R[..., :, 1]], axis=-1)
+
+
+def quat_to_mat(q: np.ndarray) -> np.ndarray:
+    """Batched (..., 4) wxyz -> (..., 3, 3) (closed form, normalises)."""
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        axis=-2,
+    )
+
+
+def observation_size(future_frames: int, root_rotation: str = "gravity") -> int:
+    n = future_frames
+    root = {"gravity": 3, "world_6d": 6}[root_rotation]
+    return root + 20 + 20 + 6 + 20 * n + 3 * n + 6 * n + 60 + 60 * n + 9 + 6 + 9 * n
+
+
+def observation(
+    root_pos: np.ndarray,
+    root_rot: np.ndarray,
+    finger_q: np.ndarray,
+    finger_qd: np.ndarray,
+    root_linvel: np.ndarray,
+    root_angvel: np.ndarray,
+    points: np.ndarray,
+    object_pos: np.ndarray,
+    object_rot: np.ndarray,
+    object_linvel: np.ndarray,
+    object_angvel: np.ndarray,
+    ref_finger_q: np.ndarray,
+    ref_root_pos: np.ndarray,
+    ref_root_rot: np.ndarray,
+    ref_points: np.ndarray,
+    ref_object_pos: np.ndarray,
+    ref_object_rot: np.ndarray,
+    root_rotation: str = "gravity",
+) -> np.ndarray:
+    """State s_t of Eq. 2 for E envs with N future reference frames, float32 (E, D).
+
+    Current state (world frame): root_pos (E, 3), root_rot (E, 3, 3), finger_q / finger_qd
+    (E, 20) rad and rad/s, root_linvel / root_angvel (E, 3) m/s and rad/s, points (E, 20, 3),
+    object_pos (E, 3), object_rot (E, 3, 3), object_linvel / object_angvel (E, 3).
+    Reference at t+1..t+N: ref_finger_q (E, N, 20), ref_root_pos (E, N, 3), ref_root_rot
+    (E, N, 3, 3), ref_points (E, N, 20, 3), ref_object_pos (E, N, 3), ref_object_rot (E, N, 3, 3).
+    """
+    E = root_pos.shape[0]
+    Rt = np.swapaxes(root_rot, -1, -2)  # world -> root
+
+    def vec(v):  # (E, ..., 3) world vectors -> root frame
+        return np.einsum("eij,e...j->e...i", Rt, v)
+
+    def rel(Rw):  # (E, ..., 3, 3) world rotations -> R_t^T R (root frame)
+        return np.einsum("eij,e...jk->e...ik", Rt, Rw)
+
+    if root_rotation == "gravity":
+        root = vec(np.broadcast_to(GRAVITY_DIR, (E, 3)))
+    elif root_rotation == "world_6d":
+        root = rot6d(root_rot)
+    else:
+        raise ValueError(f"root_rotation must be 'gravity' or 'world_6d', got {root_rotation!r}")
+    # rotation taking the current object orientation to the future one, seen in the root frame
+    obj_delta = np.einsum("enij,ekj->enik", ref_object_rot, object_rot)  # R_ref R_cur^T (world)
+    obj_delta = np.einsum("eij,enjk,elk->enil", Rt, obj_delta, Rt)
+    parts = [
+        root,
+        finger_q,
+        finger_qd,
+        vec(root_linvel),
+        vec(root_angvel),
+        (ref_finger_q - finger_q[:, None]).reshape(E, -1),
+        vec(ref_root_pos - root_pos[:, None]).reshape(E, -1),
+        rot6d(rel(ref_root_rot)).reshape(E, -1),
+        vec(points - root_pos[:, None]).reshape(E, -1),
+        vec(ref_points - points[:, None]).reshape(E, -1),
+        vec(object_pos - root_pos),
+        rot6d(rel(object_rot)),
+        vec(object_linvel),
+        vec(object_angvel),
+        vec(ref_object_pos - object_pos[:, None]).reshape(E, -1),
+        rot6d(obj_delta).reshape(E, -1),
+    ]
+    return np.concatenate(parts, axis=-1).astype(np.float32)
+
+
+def action_size(compensation: bool) -> int:
+    return 26 + (6 if compensation else 0)
+
+
+def action_to_control(
+    action: np.ndarray,
+    ref_pose: np.ndarray,
+    root_rot: np.ndarray,
+    finger_half_range: np.ndarray,
+    root_pos_scale: float = 0.1,
+    root_rot_scale: float = 0.3,
+    finger_scale: float = 1.2,
+    force_scale: float = 2.5,
+    torque_scale: float = 0.125,
+    compensation: bool = True,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Map policy actions to PD targets and the compensation wrench (Eq. 3 and Sec. 3.1).
+
+    Args:
+        action: (E, 32) or (E, 26) without compensation; clipped to [-1, 1] here.
+        ref_pose: (E, 26) reference hand pose of the frame the step reaches (t+1), the same frame
+            the reward compares with (the public code's PD target lagged one frame).
+        root_rot: (E, 3, 3) current root rotation (residual axes).
+        finger_half_range: (20,) half of each finger joint's range (rad).
+
+    Returns:
+        ctrl (E, 26) PD targets (root position, root rotation vector, finger angles),
+        wrench (E, 6) compensation force (N) and torque (N m) in world frame,
+        clipped action (E, A).
+    """
+    a = np.clip(np.nan_to_num(action, nan=0.0), -1.0, 1.0)
+    ctrl = np.empty_like(ref_pose)
+    ctrl[:, :3] = ref_pose[:, :3] + root_pos_scale * np.einsum("eij,ej->ei", root_rot, a[:, :3])
+    # target rotation = exp(delta_world) * R_ref, delta given about the current root axes
+    delta = root_rot_scale * np.einsum("eij,ej->ei", root_rot, a[:, 3:6])
+    target = geometry.rotvec_to_mat(delta) @ geometry.rotvec_to_mat(ref_pose[:, 3:6])
+    ctrl[:, 3:6] = geometry.mat_to_rotvec(target)
+    ctrl[:, 6:] = ref_pose[:, 6:] + finger_scale * finger_half_range * a[:, 6:26]
+    wrench = np.zeros((a.shape[0], 6))
+    if compensation:
+        wrench[:, :3] = force_scale * np.einsum("eij,ej->ei", root_rot, a[:, 26:29])
+        wrench[:, 3:] = torque_scale * np.einsum("eij,ej->ei", root_rot, a[:, 29:32])
+    return ctrl, wrench, a

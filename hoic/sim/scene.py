@@ -1,0 +1,154 @@
+"""The simulated scene (Sec. 3, 4.1): the 26-DoF hand, one free object and an optional table,
+composed with MuJoCo's model editing API (``MjSpec.attach``), plus the ids the env needs.
+
+Scene layout (qpos 34 = hand 27 + object 7; qvel 32 = hand 26 + object 6):
+
+* hand: ``hoic/assets/hand.xml`` as is (position actuators = the PD controller of Eq. 3,
+  gravcomp on every hand body, 450 Hz, implicitfast);
+* object: the object MJCF of ``hoic.object_model`` attached at the world origin with the prefix
+  ``object/`` (free joint ``object/object_root``, body ``object/object``);
+* table: a horizontal plane whose top is at ``table_height`` (world z), collision bit 1 like the
+  object, friction 1 (one mu everywhere, CONTRIBUTING.md), or none.
+
+``SceneIndex`` looks every name up once; later code works with its integer arrays only.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from hoic import hand
+from hoic.object_model import OBJECT_BODY, OBJECT_JOINT
+
+OBJECT_PREFIX = "object/"
+TABLE_GEOM = "table"
+HAND_NQ, HAND_NV = 27, 26
+# geom classes in SceneIndex.geom_class
+OTHER, HAND, OBJECT = 0, 1, 2
+
+
+class SceneError(ValueError):
+    """The object model cannot be composed into a scene (the message names the file)."""
+
+
+def build_scene(object_xml: str | os.PathLike, table_height: float | None = 0.0) -> mujoco.MjModel:
+    """Compile hand + object (+ table) into one model.
+
+    Args:
+        object_xml: object MJCF written by ``hoic.object_model.write_object_model``.
+        table_height: world z of the table top (m), or None for no table.
+    """
+    path = Path(object_xml)
+    if not path.is_file():
+        raise SceneError(f"{path}: object model not found")
+    spec = hand.hand_spec()
+    try:
+        obj = mujoco.MjSpec.from_file(str(path))
+    except Exception as e:  # MuJoCo's parser error names the line
+        raise SceneError(f"{path}: not a loadable MJCF ({e})") from None
+    if obj.body(OBJECT_BODY) is None:
+        raise SceneError(f"{path}: has no body named {OBJECT_BODY!r}")
+    spec.attach(obj, prefix=OBJECT_PREFIX, frame=spec.worldbody.add_frame())
+    if table_height is not None:
+        spec.worldbody.add_geom(
+            name=TABLE_GEOM,
+            type=mujoco.mjtGeom.mjGEOM_PLANE,
+            size=[2.0, 2.0, 0.01],
+            pos=[0.0, 0.0, float(table_height)],
+            contype=1,
+            conaffinity=1,
+            condim=3,
+            friction=[1.0, 0.005, 0.0001],
+            rgba=[0.6, 0.6, 0.6, 1.0],
+        )
+    try:
+        model = spec.compile()
+    except Exception as e:
+        raise SceneError(f"{path}: scene does not compile ({e})") from None
+    if model.nq != HAND_NQ + 7 or model.nv != HAND_NV + 6:
+        raise SceneError(f"{path}: the object must be exactly one free body (scene has nq={model.nq})")
+    return model
+
+
+@dataclass(frozen=True)
+class SceneIndex:
+    """Integer ids of the scene, looked up once by name.
+
+    Attributes:
+        hand_bodies: (16,) body ids of palm + 15 phalanges, ``hoic.hand.HandKinematics`` order.
+        tip_sites: (5,) fingertip site ids (``hoic.hand.FINGERTIP_SITES``).
+        object_body: body id of the object.
+        palm_body: body id of the palm (hand root).
+        geom_class: (ngeom,) OTHER / HAND / OBJECT per geom.
+        geom_hand_body: (ngeom,) index into ``hand_bodies`` of a hand geom's body, -1 otherwise.
+        object_qpos, object_qvel: first qpos / qvel address of the object's free joint.
+        mass: object mass (kg); com_local: (3,) centre of mass in the object frame;
+        inertia_local: (3, 3) inertia about the centre of mass in the object frame.
+        n_substeps: physics steps per policy step.
+    """
+
+    hand_bodies: np.ndarray
+    tip_sites: np.ndarray
+    object_body: int
+    palm_body: int
+    geom_class: np.ndarray
+    geom_hand_body: np.ndarray
+    object_qpos: int
+    object_qvel: int
+    mass: float
+    com_local: np.ndarray
+    inertia_local: np.ndarray
+    n_substeps: int
+
+    @classmethod
+    def from_model(cls, model: mujoco.MjModel, fps: float) -> SceneIndex:
+        """Look the scene's names up; ``fps`` is the reference (policy) rate."""
+        kin = hand.HandKinematics()
+        hand_bodies = np.array([model.body(n).id for n in kin.body_names])
+        obj = model.body(OBJECT_PREFIX + OBJECT_BODY).id
+        jnt = model.joint(OBJECT_PREFIX + OBJECT_JOINT).id
+        local = {int(b): i for i, b in enumerate(hand_bodies)}
+        geom_class = np.zeros(model.ngeom, np.int64)
+        geom_hand_body = np.full(model.ngeom, -1, np.int64)
+        for g in range(model.ngeom):
+            b = int(model.geom_bodyid[g])
+            if b in local:
+                geom_class[g] = HAND
+                geom_hand_body[g] = local[b]
+            elif b == obj and (model.geom_contype[g] or model.geom_conaffinity[g]):
+                geom_class[g] = OBJECT
+        ratio = 1.0 / (fps * model.opt.timestep)
+        n_sub = int(round(ratio))
+        if n_sub < 1 or abs(ratio - n_sub) > 1e-6:
+            raise SceneError(
+                f"reference rate {fps} Hz is not a whole divisor of the physics rate "
+                f"{1.0 / model.opt.timestep:.1f} Hz"
+            )
+        Rq = model.body_iquat[obj]
+        R = _quat_mat(Rq)
+        inertia = R @ np.diag(model.body_inertia[obj]) @ R.T
+        return cls(
+            hand_bodies=hand_bodies,
+            tip_sites=np.array([model.site(s).id for s in hand.FINGERTIP_SITES]),
+            object_body=obj,
+            palm_body=model.body("palm").id,
+            geom_class=geom_class,
+            geom_hand_body=geom_hand_body,
+            object_qpos=int(model.jnt_qposadr[jnt]),
+            object_qvel=int(model.jnt_dofadr[jnt]),
+            mass=float(model.body_mass[obj]),
+            com_local=model.body_ipos[obj].copy(),
+            inertia_local=inertia,
+            n_substeps=n_sub,
+        )
+
+
+def _quat_mat(q: np.ndarray) -> np.ndarray:
+    m = np.empty(9)
+    mujoco.mju_quat2Mat(m, np.asarray(q, float))
+    return m.reshape(3, 3)

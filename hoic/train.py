@@ -1,0 +1,291 @@
+"""Per-object PPO training (Sec. 3.1, 4.1) with rsl-rl's ``OnPolicyRunner`` (not forked).
+
+Output folder (``work/<obj>/policy/``)::
+
+    config.yaml          the unchanged pipeline configuration this policy was trained with
+    env_spec.json        what a user of the policy needs: obs/action sizes and layout, fps, paths
+    model_<it>.pt        rsl-rl checkpoints (actor, critic with running observation
+                         normalisation, optimizer), every ``save_interval`` iterations + the last
+    events.out.tfevents.*  tensorboard logs (rsl-rl's Logger: Train/*, Loss/*, reward/*, env/*)
+    curve.png            total reward and every reward term per iteration
+    summary.json         iterations, samples, seconds, last-iteration reward terms
+    exported/policy.pt   TorchScript policy: obs (B, obs_dim) float32 -> mean action (B, A),
+                         the running observation normaliser included; clip to [-1, 1] (the env does)
+
+Re-running after a kill resumes from the newest ``model_<it>.pt`` (weights, normaliser,
+optimizer and learning rate), continuing at iteration it + 1 until the profile's budget.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import logging
+import math
+import os
+import re
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+import yaml
+
+from hoic import dataset
+from hoic.capture import write_json
+from hoic.sim import observation as obs_mod
+from hoic.sim.env import ImitationEnv
+from hoic.sim.vec_env import HOIVecEnv
+
+log = logging.getLogger(__name__)
+CHECKPOINT_RE = re.compile(r"^model_(\d+)\.pt$")
+
+
+def rsl_rl_config(cfg: dict, num_steps_per_env: int) -> dict:
+    """rsl-rl 5.5.1's train_cfg dict from the ``train`` section (a fresh dict every call)."""
+    ppo = cfg["ppo"]
+    net = cfg["network"]
+    return {
+        "num_steps_per_env": int(num_steps_per_env),
+        "save_interval": int(cfg["save_interval"]),
+        "check_for_nan": True,
+        "logger": "tensorboard",
+        "obs_groups": {"actor": ["policy"], "critic": ["policy"]},
+        "algorithm": {
+            "class_name": "rsl_rl.algorithms:PPO",
+            "learning_rate": float(ppo["learning_rate"]),
+            "num_learning_epochs": int(ppo["num_learning_epochs"]),
+            "num_mini_batches": int(ppo["num_mini_batches"]),
+            "clip_param": float(ppo["clip_param"]),
+            "gamma": float(ppo["gamma"]),
+            "lam": float(ppo["lam"]),
+            "value_loss_coef": float(ppo["value_loss_coef"]),
+            "entropy_coef": float(ppo["entropy_coef"]),
+            "max_grad_norm": float(ppo["max_grad_norm"]),
+            "use_clipped_value_loss": True,
+            "schedule": ppo["schedule"],
+            "desired_kl": float(ppo["desired_kl"]),
+        },
+        "actor": {
+            "class_name": "rsl_rl.models:MLPModel",
+            "hidden_dims": list(net["actor_hidden_dims"]),
+            "activation": net["activation"],
+            "obs_normalization": bool(net["obs_normalization"]),
+            "distribution_cfg": {
+                "class_name": "rsl_rl.modules:GaussianDistribution",
+                "init_std": float(net["init_std"]),
+                "std_type": "log",
+            },
+        },
+        "critic": {
+            "class_name": "rsl_rl.models:MLPModel",
+            "hidden_dims": list(net["critic_hidden_dims"]),
+            "activation": net["activation"],
+            "obs_normalization": bool(net["obs_normalization"]),
+        },
+    }
+
+
+def budget(profile: dict) -> tuple[int, int, int]:
+    """(num_envs, num_steps_per_env, iterations) of a profile's sample budget."""
+    per_it = profile["num_envs"] * profile["num_steps_per_env"]
+    return profile["num_envs"], profile["num_steps_per_env"], max(1, math.ceil(profile["samples"] / per_it))
+
+
+def latest_checkpoint(out_dir: str | os.PathLike) -> tuple[Path, int] | None:
+    found = [
+        (int(m.group(1)), p) for p in Path(out_dir).glob("model_*.pt") if (m := CHECKPOINT_RE.match(p.name))
+    ]
+    if not found:
+        return None
+    it, path = max(found)
+    return path, it
+
+
+def make_env(
+    reference: dataset.Reference,
+    num_envs: int,
+    seed: int,
+    env_cfg: dict,
+    rewards_cfg: dict,
+    contact_model_cfg: dict,
+    **overrides,
+) -> ImitationEnv:
+    """The training env from config sections (``overrides`` e.g. terminate=False for refinement)."""
+    return ImitationEnv(
+        reference,
+        num_envs=num_envs,
+        seed=seed,
+        **env_cfg,
+        rewards=rewards_cfg,
+        contact_model=contact_model_cfg,
+        **overrides,
+    )
+
+
+def env_spec(env: ImitationEnv, reference: dataset.Reference, env_cfg: dict) -> dict:
+    return {
+        "obs_dim": env.obs_dim,
+        "num_actions": env.num_actions,
+        "action_layout": ["root_position"] * 3
+        + ["root_rotation"] * 3
+        + ["finger"] * 20
+        + (["force"] * 3 + ["torque"] * 3 if env.compensation else []),
+        "action_scales": env.action_scales,
+        "future_frames": env.future_frames,
+        "root_rotation": env.root_rotation,
+        "fps": reference.fps,
+        "object_xml": reference.object_xml,
+        "table_height": reference.table_height,
+        "observation_size_check": obs_mod.observation_size(env.future_frames, env.root_rotation),
+        "env": env_cfg,
+    }
+
+
+def train(
+    dataset_path: str | os.PathLike,
+    out_dir: str | os.PathLike,
+    *,
+    config: dict,
+    profile: str | None = None,
+    seed: int | None = None,
+) -> dict:
+    """Train (or resume) the object's policy; returns the summary written to summary.json.
+
+    Args:
+        dataset_path: work/<obj>/dataset.npz.
+        out_dir: work/<obj>/policy.
+        config: the whole validated pipeline configuration (sections env, rewards,
+            contact_model, train); saved unchanged as config.yaml, rsl-rl gets a deep copy.
+        profile: overrides ``train.profile`` ("demo" | "paper" | any defined).
+        seed: overrides the top-level ``seed``.
+    """
+    from rsl_rl.runners import OnPolicyRunner
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    tcfg = config["train"]
+    name = profile or tcfg["profile"]
+    if name not in tcfg["profiles"]:
+        raise ValueError(f"train profile {name!r} is not defined (known: {sorted(tcfg['profiles'])})")
+    num_envs, steps, iterations = budget(tcfg["profiles"][name])
+    seed = int(config.get("seed", 0) if seed is None else seed)
+
+    # seed every random stream; threads = cores for torch, as for the simulation
+    torch.manual_seed(seed)
+    np.random.seed(seed)
+    torch.set_num_threads(tcfg["torch_threads"] or os.cpu_count() or 1)
+
+    # environment
+    ref = dataset.load(dataset_path)
+    env = make_env(
+        ref, num_envs, seed, config["env"], config.get("rewards", {}), config.get("contact_model", {})
+    )
+    vec = HOIVecEnv(env, cfg=copy.deepcopy(config["env"]))
+    write_json(out / "env_spec.json", env_spec(env, ref, config["env"]))
+    _write_yaml(out / "config.yaml", config)
+
+    # runner, resumed from the newest checkpoint when one exists
+    runner = OnPolicyRunner(vec, rsl_rl_config(copy.deepcopy(tcfg), steps), log_dir=str(out), device="cpu")
+    start = 0
+    last = latest_checkpoint(out)
+    if last is not None:
+        runner.load(str(last[0]))
+        start = last[1] + 1
+        runner.current_learning_iteration = start
+        log.info("resuming from %s (iteration %d of %d)", last[0], start, iterations)
+    t0 = time.time()
+    if start < iterations:
+        log.info(
+            "profile %s: %d envs x %d steps x %d iterations = %.2e samples",
+            name,
+            num_envs,
+            steps,
+            iterations - start,
+            num_envs * steps * (iterations - start),
+        )
+        runner.learn(num_learning_iterations=iterations - start)
+    seconds = time.time() - t0
+
+    # export (TorchScript with the observation normaliser) and the training curve
+    runner.export_policy_to_jit(str(out / "exported"), filename=".policy.pt.tmp")
+    os.replace(out / "exported" / ".policy.pt.tmp", out / "exported" / "policy.pt")
+    curves = read_curves(out)
+    plot_curves(curves, out / "curve.png")
+    summary = {
+        "profile": name,
+        "iterations": iterations,
+        "resumed_from": start,
+        "samples": iterations * num_envs * steps,
+        "samples_this_run": (iterations - start) * num_envs * steps,
+        "seconds_this_run": seconds,
+        "samples_per_s": (iterations - start) * num_envs * steps / max(seconds, 1e-9),
+        "last": {k: float(v[-1][1]) for k, v in curves.items() if v},
+    }
+    write_json(out / "summary.json", summary)
+    env.close()
+    return summary
+
+
+def load_policy(path: str | os.PathLike) -> torch.jit.ScriptModule:
+    """The exported policy: ``policy(obs)`` with obs (B, obs_dim) float32 -> actions (B, A)."""
+    return torch.jit.load(str(path), map_location="cpu").eval()
+
+
+def read_curves(out_dir: str | os.PathLike) -> dict[str, list[tuple[int, float]]]:
+    """Scalars of the tensorboard logs in ``out_dir``: tag -> [(iteration, value)] (later
+    runs of a resumed training overwrite the same iteration)."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    curves: dict[str, dict[int, float]] = {}
+    for f in sorted(Path(out_dir).glob("events.out.tfevents.*"), key=lambda p: p.stat().st_mtime):
+        acc = EventAccumulator(str(f), size_guidance={"scalars": 0})
+        acc.Reload()
+        for tag in acc.Tags()["scalars"]:
+            series = curves.setdefault(tag, {})
+            for ev in acc.Scalars(tag):
+                series[ev.step] = ev.value
+    return {tag: sorted(s.items()) for tag, s in curves.items()}
+
+
+def plot_curves(curves: dict, path: str | os.PathLike) -> None:
+    """curve.png: per-step total reward and every reward term, episode return, residual force."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    terms = sorted(t for t in curves if t.startswith("reward/"))
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
+    for t in terms:
+        it, v = zip(*curves[t], strict=True) if curves[t] else ((), ())
+        axes[0].plot(it, v, lw=2.5 if t == "reward/reward" else 1.0, label=t.split("/", 1)[1])
+    axes[0].set_title("reward terms (mean per step)")
+    axes[0].set_xlabel("iteration")
+    axes[0].legend(fontsize=7, ncol=2)
+    for tag, ax in (("Train/mean_reward", axes[1]), ("env/residual_force", axes[2])):
+        if curves.get(tag):
+            it, v = zip(*curves[tag], strict=True)
+            ax.plot(it, v)
+        ax.set_title(tag)
+        ax.set_xlabel("iteration")
+    if curves.get("env/compensation_force"):
+        it, v = zip(*curves["env/compensation_force"], strict=True)
+        axes[2].plot(it, v, label="compensation force")
+        axes[2].legend(["residual force (N)", "compensation force (N)"])
+    fig.tight_layout()
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.tmp.png")
+    fig.savefig(tmp, dpi=90)
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
+def _write_yaml(path: Path, data: dict) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(yaml.safe_dump(data, sort_keys=False))
+    os.replace(tmp, path)
+
+
+def summary_json(path: str | os.PathLike) -> dict:
+    return json.loads(Path(path).read_text())
