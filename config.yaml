@@ -85,7 +85,8 @@ train:
     actor_hidden_dims: [512, 256, 128]
     critic_hidden_dims: [512, 256, 128]
     activation: elu
-    init_std: 0.3             # initial action noise (actions live in [-1, 1])
+    init_std: 0.3             # initial action noise of the hand dims (actions live in [-1, 1])
+    init_std_compensation: 0.05  # ... and of the compensation dims (2.5 N scale vs a 0.2 N box)
     obs_normalization: true   # running mean/std, saved in checkpoints and the exported policy
   ppo:
     learning_rate: 0.0003
@@ -99,3 +100,23 @@ train:
     value_loss_coef: 1.0
     entropy_coef: 0.0
     max_grad_norm: 1.0
+
+# Evaluation (rules evaluate, metrics; hoic/evaluate.py, hoic/metrics.py): the paper's metrics (Sec. 4.2).
+metrics:
+  phys_threshold: 0.01        # (||f_res|| + ||tau_res||) / m below this: physically plausible (paper)
+  contact_margin_mm: 2.0      # collision-model distance still counted as contact (> object_model.shrink_mm)
+  rest_speed: 0.02            # m/s: COM speed above which the object moves (motion without contact: implausible)
+  rest_angular_speed: 0.2     # rad/s: the same for rotation
+  support_contacts: true      # table contacts join the QP (a resting object is plausible); false: hand only
+  table_height: 0.0           # world z of the table top (m); null = no table in the evaluation scene
+  iou_scale: 1.0              # render resolution / capture resolution of the IoU masks
+  sdf_rays: 3                 # rays voting on the inside/outside sign of the penetration SDF (odd)
+
+# Recordings (rule record, hoic/record.py): results/<obj>/<cap>.rrd, open with `rerun <file>`.
+record:
+  point_stride: 4             # keep every n-th depth pixel (in each direction) in the point cloud
+  max_depth: 1.5              # m: farther depth is left out of the point cloud
+  jpeg_quality: 80            # colour images are stored JPEG-compressed
+  frame_stride: 1             # images and point clouds every n-th frame (poses every frame)
+  force_scale: 0.1            # arrow length per newton (m/N)
+  torque_scale: 2.0           # arrow length per newton metre (m/(N m))

@@ -193,7 +193,8 @@ properties:
           actor_hidden_dims: {type: array, items: {type: integer, minimum: 1}, default: [512, 256, 128], description: actor hidden layers}
           critic_hidden_dims: {type: array, items: {type: integer, minimum: 1}, default: [512, 256, 128], description: critic hidden layers}
           activation: {type: string, default: elu, description: activation (rsl-rl name)}
-          init_std: {type: number, exclusiveMinimum: 0, default: 0.3, description: initial Gaussian action std}
+          init_std: {type: number, exclusiveMinimum: 0, default: 0.3, description: initial Gaussian action std of the hand dims}
+          init_std_compensation: {type: number, exclusiveMinimum: 0, default: 0.05, description: initial action std of the compensation force/torque dims}
           obs_normalization: {type: boolean, default: true, description: running observation normalisation (kept in checkpoints and export)}
       ppo:
         type: object
@@ -212,3 +213,29 @@ properties:
           value_loss_coef: {type: number, minimum: 0, default: 1.0, description: value loss weight}
           entropy_coef: {type: number, minimum: 0, default: 0.0, description: entropy bonus weight}
           max_grad_norm: {type: number, exclusiveMinimum: 0, default: 1.0, description: gradient clipping}
+  metrics:
+    type: object
+    description: evaluation stage, the paper's metrics (Sec. 4.2); hoic.evaluate.evaluate_trajectory keywords
+    additionalProperties: false
+    default: {}
+    properties:
+      phys_threshold: {type: number, exclusiveMinimum: 0, default: 0.01, description: "(||f_res|| + ||tau_res||) / m below this is physically plausible"}
+      contact_margin_mm: {type: number, minimum: 0, default: 2.0, description: "collision-model distance (mm) still counted as contact; exceed object_model.shrink_mm"}
+      rest_speed: {type: number, minimum: 0, default: 0.02, description: "COM speed (m/s) above which the object moves; motion without contact is implausible"}
+      rest_angular_speed: {type: number, minimum: 0, default: 0.2, description: "angular speed (rad/s) above which the object moves"}
+      support_contacts: {type: boolean, default: true, description: "object-table contacts join the contact QP (false: hand-object contacts only, as the paper)"}
+      table_height: {type: [number, "null"], default: 0.0, description: "world z of the table top (m), null = no table"}
+      iou_scale: {type: number, exclusiveMinimum: 0, maximum: 1, default: 1.0, description: "render resolution / capture resolution of the IoU masks"}
+      sdf_rays: {type: integer, minimum: 1, default: 3, description: "rays voting on the sign of the penetration SDF (odd)"}
+  record:
+    type: object
+    description: rerun recordings results/<obj>/<cap>.rrd; hoic.record.write_recording keywords
+    additionalProperties: false
+    default: {}
+    properties:
+      point_stride: {type: integer, minimum: 1, default: 4, description: "keep every n-th depth pixel in each direction for the point cloud"}
+      max_depth: {type: number, exclusiveMinimum: 0, default: 1.5, description: "depth (m) beyond which points are left out"}
+      jpeg_quality: {type: integer, minimum: 1, maximum: 100, default: 80, description: "JPEG quality of the stored colour images"}
+      frame_stride: {type: integer, minimum: 1, default: 1, description: "log images and point clouds every n-th frame"}
+      force_scale: {type: number, exclusiveMinimum: 0, default: 0.1, description: "arrow length per newton (m/N)"}
+      torque_scale: {type: number, exclusiveMinimum: 0, default: 2.0, description: "arrow length per newton metre (m/(N m))"}

@@ -181,18 +181,20 @@ def train(
     env = make_env(
         ref, num_envs, seed, config["env"], config.get("rewards", {}), config.get("contact_model", {})
     )
-    vec = HOIVecEnv(env, cfg=copy.deepcopy(config["env"]))
+    vec = HOIVecEnv(env, cfg=copy.deepcopy(config["env"]), steps_per_iteration=steps)
     write_json(out / "env_spec.json", env_spec(env, ref, config["env"]))
     _write_yaml(out / "config.yaml", config)
 
     # runner, resumed from the newest checkpoint when one exists
     runner = OnPolicyRunner(vec, rsl_rl_config(copy.deepcopy(tcfg), steps), log_dir=str(out), device="cpu")
+    _start_at_reference(runner, env, float(tcfg["network"]["init_std_compensation"]))
     start = 0
     last = latest_checkpoint(out)
     if last is not None:
         runner.load(str(last[0]))
         start = last[1] + 1
         runner.current_learning_iteration = start
+        vec.first_iteration = start  # the reward curriculum continues where it stopped
         log.info("resuming from %s (iteration %d of %d)", last[0], start, iterations)
     t0 = time.time()
     if start < iterations:
@@ -225,6 +227,21 @@ def train(
     write_json(out / "summary.json", summary)
     env.close()
     return summary
+
+
+def _start_at_reference(runner, env: ImitationEnv, compensation_std: float) -> None:
+    """Initial policy = the reference: the actor's output layer is scaled down (x 0.01) so the
+    first mean actions are ~0 (PD targets on the reference, no compensation) instead of an
+    untrained network's random residuals, and the compensation dims get their own exploration
+    noise (a 21 g box weighs 0.2 N, the force scale is 2.5 N). A resumed checkpoint overwrites
+    both."""
+    policy = runner.alg.get_policy()
+    last = [m for m in policy.mlp.modules() if isinstance(m, torch.nn.Linear)][-1]
+    with torch.no_grad():
+        last.weight.mul_(0.01)
+        last.bias.zero_()
+        if env.compensation:
+            policy.distribution.log_std_param[26:] = math.log(compensation_std)
 
 
 def load_policy(path: str | os.PathLike) -> torch.jit.ScriptModule:

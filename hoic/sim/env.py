@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hoic import geometry, hand
+from hoic import config, geometry, hand
 from hoic.dataset import Reference
 from hoic.sim import env_rewards
 from hoic.sim import observation as obs_mod
@@ -40,7 +40,9 @@ class StepResult:
     truncated (E,) bool: time-out (end of clip or max episode length), never set together with
     terminated; diverged (E,) bool: the simulation blew up (NaN, bad qacc, huge velocity) and
     that env's state is invalid until reset; terms: name -> (E,) every reward term and
-    diagnostic (``hoic.sim.env_rewards``); wrench (E, 6): the compensation force and torque applied."""
+    diagnostic (``hoic.sim.env_rewards``); wrench (E, 6): the compensation force (N) and torque
+    (N m) applied, world frame; residual (E, 6): the contact model's residual force and torque
+    (what the hand and table contacts could not explain)."""
 
     reward: np.ndarray
     terminated: np.ndarray
@@ -48,6 +50,7 @@ class StepResult:
     diverged: np.ndarray
     terms: dict[str, np.ndarray]
     wrench: np.ndarray
+    residual: np.ndarray
 
 
 class ImitationEnv:
@@ -68,7 +71,8 @@ class ImitationEnv:
         termination: deviation thresholds (``TERMINATION_DEFAULTS``): object position (m),
             object rotation (rad), mean hand joint position (m).
         terminate: False disables early termination on deviation (refinement).
-        rewards / contact_model: config sections of ``hoic.sim.rewards`` / ``contact_model``.
+        rewards / contact_model: config sections of ``hoic.sim.rewards`` /
+            ``hoic.sim.contact_model`` (None = the configuration's defaults).
     """
 
     def __init__(
@@ -112,7 +116,11 @@ class ImitationEnv:
         self.sim = BatchSim(self.model, self.index, num_envs, max_contacts, num_threads)
         self.dt = 1.0 / reference.fps
         self.gravity = self.model.opt.gravity.copy()
-        self.rewards = env_rewards.RewardWiring(self.model, self.index, rewards or {}, contact_model or {})
+        if rewards is None or contact_model is None:  # the configuration's defaults
+            defaults = config.validate({})
+            rewards = defaults["rewards"] if rewards is None else rewards
+            contact_model = defaults["contact_model"] if contact_model is None else contact_model
+        self.rewards = env_rewards.RewardWiring(self.model, self.index, rewards, contact_model)
         self._precompute_reference()
 
         self.obs_dim = obs_mod.observation_size(future_frames, root_rotation)
@@ -203,7 +211,8 @@ class ImitationEnv:
         truncated = ~terminated & (
             (target >= self.ref.clip_end[target]) | (self.episode_length >= self.max_episode_steps)
         )
-        return StepResult(reward, terminated, truncated, diverged, terms, wrench)
+        residual = self.rewards.residual.copy()
+        return StepResult(reward, terminated, truncated, diverged, terms, wrench, residual)
 
     def _diverged(self, fr: SimFrame) -> np.ndarray:
         finite = np.isfinite(fr.qpos).all(axis=1) & np.isfinite(fr.qvel).all(axis=1)

@@ -11,7 +11,8 @@ Per policy step, from the batched ``SimFrame`` (world frame everywhere):
   differences over the policy step, the world angular velocity (MuJoCo's cvel, never Euler
   rates), gravity from the model, one mu (the simulator's), the compensation wrench.
 
-r = r_mimic * r_phys (Sec. 3.1); every term goes to ``terms`` under its config name.
+r = r_mimic * r_phys (Sec. 3.1) by ``hoic.sim.rewards.reward_terms``; every term goes to ``terms``
+under its config name, with the residual / compensation magnitudes and the contact count.
 """
 
 from __future__ import annotations
@@ -19,8 +20,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from hoic import geometry
 from hoic.sim import contact_model as cm
+from hoic.sim import rewards as rw
 from hoic.sim.batch import SimFrame
 from hoic.sim.scene import HAND, OBJECT, SceneIndex
 
@@ -39,9 +40,11 @@ class RewardWiring:
         self.index = index
         self.mu = simulator_mu(model, index)
         self.gravity = model.opt.gravity.copy()
-        self.reward_cfg = dict(rewards)
+        self.reward_cfg = rw.RewardConfig.from_section(**rewards)
         self.cm_cfg = dict(contact_model)
-        self.cm_cfg.pop("mu", None)  # one mu: the simulator's
+        # PPO iteration for the reward curriculum (set by the learner's adapter)
+        self.iteration = 0
+        self.residual = np.zeros((0, 6))
 
     def physics_inputs(
         self, fr: SimFrame, lin_acc: np.ndarray, ang_acc: np.ndarray, wrench: np.ndarray, valid: np.ndarray
@@ -94,48 +97,51 @@ class RewardWiring:
         wrench: np.ndarray,
         diverged: np.ndarray,
     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """Reward (E,) and its terms for the state ``fr`` against reference frames ``target``."""
+        """Reward (E,) and its terms for the state ``fr`` against reference frames ``target``
+        (``env``: the ``ImitationEnv`` holding the precomputed reference arrays)."""
         valid = ~diverged
         phys = cm.surface_contact_model_batch(
             **self.physics_inputs(fr, lin_acc, ang_acc, wrench, valid), **self.cm_cfg
         )
-        f_res = np.linalg.norm(phys.f_res, axis=1)
-        tau_res = np.linalg.norm(phys.tau_res, axis=1)
-        terms = _provisional_rewards(fr, env, target, f_res, tau_res)
-        terms["residual_force"] = f_res
-        terms["residual_torque"] = tau_res
+        ks = rw.curriculum(self.iteration, self.reward_cfg)
+        terms = rw.reward_terms(
+            simulated_motion(fr), reference_motion(env, target), phys.f_res, phys.tau_res, ks, self.reward_cfg
+        )
+        terms["residual_force"] = np.linalg.norm(phys.f_res, axis=1)
+        terms["residual_torque"] = np.linalg.norm(phys.tau_res, axis=1)
         terms["compensation_force"] = np.linalg.norm(wrench[:, :3], axis=1)
         terms["compensation_torque"] = np.linalg.norm(wrench[:, 3:], axis=1)
         terms["num_contacts"] = fr.contact_valid.sum(axis=1).astype(float)
-        reward = terms["mimic"] * terms["phys"]
-        terms["reward"] = reward
-        return reward, terms
+        # the residual wrench itself (E, 6) for read-back (refinement, metrics)
+        self.residual = np.concatenate([phys.f_res, phys.tau_res], axis=1)
+        return terms["reward"], terms
 
 
-def _provisional_rewards(fr: SimFrame, env, t: np.ndarray, f_res, tau_res) -> dict[str, np.ndarray]:
-    """Stand-in for hoic.sim.rewards until it lands (same equations, METHOD.md constants)."""
+def simulated_motion(fr: SimFrame) -> rw.MotionState:
+    """The simulated side of the mimic reward (world frame, the dataset's velocity layout)."""
+    q = fr.qpos[:, 30:34]
+    return rw.MotionState(
+        finger_angles=fr.qpos[:, 7:27],
+        hand_points=np.concatenate([fr.body_pos[:, 1:], fr.tip_pos], axis=1),
+        bone_rot=fr.body_rot,
+        hand_vel=np.concatenate([fr.qvel[:, :3], fr.body_cvel[:, 0, :3], fr.qvel[:, 6:26]], axis=1),
+        object_pos=fr.object_pos,
+        object_quat=q / np.linalg.norm(q, axis=1, keepdims=True),
+        object_lin_vel=fr.object_linvel,
+        object_ang_vel=fr.object_angvel,
+    )
+
+
+def reference_motion(env, t: np.ndarray) -> rw.MotionState:
+    """The reference side at frames ``t`` (precomputed forward kinematics of the reference)."""
     ref = env.ref
-    e_pose = np.linalg.norm(fr.qpos[:, 7:27] - ref.hand_pose[t, 6:], axis=1)
-    pts = np.concatenate([fr.body_pos[:, 1:], fr.tip_pos], axis=1)
-    e_joint = np.linalg.norm((pts - env.ref_points[t]).reshape(len(t), -1), axis=1)
-    e_orient = geometry.rot_angle_between(fr.body_rot, env.ref_body_rot[t]).sum(axis=1)
-    hv = np.concatenate([fr.qvel[:, :3], fr.body_cvel[:, 0, :3], fr.qvel[:, 6:26]], axis=1)
-    e_vel = np.linalg.norm(hv - ref.hand_vel[t], axis=1)
-    e_opos = np.linalg.norm(fr.object_pos - ref.object_pose[t, :3], axis=1)
-    e_orot = geometry.rot_angle_between(fr.object_rot, env.ref_object_rot[t])
-    ov = np.concatenate([fr.object_linvel, fr.object_angvel], axis=1)
-    e_ovel = np.linalg.norm(ov - ref.object_vel[t], axis=1)
-    r = {
-        "pose": np.exp(-1.3 * e_pose),
-        "joint": np.exp(-2.7 * e_joint),
-        "orient": np.exp(-1.0 * e_orient),
-        "vel": np.exp(-0.05 * e_vel),
-        "opos": np.exp(-10.0 * e_opos),
-        "orot": np.exp(-1.0 * e_orot),
-        "ovel": np.exp(-0.05 * e_ovel),
-    }
-    r["hand"] = 0.25 * r["pose"] + 0.45 * r["joint"] + 0.2 * r["orient"] + 0.1 * r["vel"]
-    r["object"] = (0.2 * r["opos"] + 0.4 * r["orot"] + 0.1 * r["ovel"]) / 0.7
-    r["mimic"] = r["hand"] * r["object"]
-    r["phys"] = np.exp(-0.1 * (f_res + tau_res))
-    return r
+    return rw.MotionState(
+        finger_angles=ref.hand_pose[t, 6:],
+        hand_points=env.ref_points[t],
+        bone_rot=env.ref_body_rot[t],
+        hand_vel=ref.hand_vel[t],
+        object_pos=ref.object_pose[t, :3],
+        object_quat=ref.object_pose[t, 3:7],
+        object_lin_vel=ref.object_vel[t, :3],
+        object_ang_vel=ref.object_vel[t, 3:],
+    )

@@ -17,22 +17,10 @@ import torch
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
+from hoic.sim import rewards
 from hoic.sim.env import ImitationEnv
 
-REWARD_TERMS = (
-    "reward",
-    "mimic",
-    "phys",
-    "hand",
-    "object",
-    "pose",
-    "joint",
-    "orient",
-    "vel",
-    "opos",
-    "orot",
-    "ovel",
-)
+REWARD_TERMS = rewards.TERMS + ("hand", "opose", "object", "mimic", "reward")
 
 
 def log_key(name: str) -> str:
@@ -40,10 +28,24 @@ def log_key(name: str) -> str:
 
 
 class HOIVecEnv(VecEnv):
-    """rsl-rl view of a batched ``ImitationEnv`` (CPU tensors)."""
+    """rsl-rl view of a batched ``ImitationEnv`` (CPU tensors).
 
-    def __init__(self, env: ImitationEnv, cfg: dict | None = None, device: str = "cpu"):
+    The reward curriculum follows the PPO iteration, counted here as
+    ``first_iteration + steps // steps_per_iteration`` (rsl-rl calls ``step`` exactly
+    ``num_steps_per_env`` times per iteration); set ``first_iteration`` when resuming."""
+
+    def __init__(
+        self,
+        env: ImitationEnv,
+        cfg: dict | None = None,
+        device: str = "cpu",
+        steps_per_iteration: int = 24,
+        first_iteration: int = 0,
+    ):
         self.env = env
+        self.steps_per_iteration = steps_per_iteration
+        self.first_iteration = first_iteration
+        self._steps = 0
         self.num_envs = env.num_envs
         self.num_actions = env.num_actions
         self.max_episode_length = env.max_episode_steps
@@ -58,7 +60,13 @@ class HOIVecEnv(VecEnv):
     def get_observations(self) -> TensorDict:
         return self._obs
 
+    @property
+    def iteration(self) -> int:
+        return self.first_iteration + self._steps // self.steps_per_iteration
+
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        self.env.rewards.iteration = self.iteration
+        self._steps += 1
         res = self.env.step(actions.detach().cpu().numpy().astype(np.float64))
         done = res.terminated | res.truncated
         # rsl-rl may randomise episode_length_buf (init_at_random_ep_len): honour it as the clock
