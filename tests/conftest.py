@@ -42,3 +42,45 @@ def tiny_object(tmp_path) -> Path:
     write_object_yaml(obj)
     write_tiny_capture(obj / "cap_000")
     return obj
+
+
+# ------------------------------------------------------------------ evaluation (metrics, recordings)
+EVAL_BOX_EXTENTS = (0.06, 0.06, 0.04)  # m: a flat box, one convex part (no CoACD in tests)
+
+
+def write_eval_object(obj_dir: Path, extents=EVAL_BOX_EXTENTS, mass: float = 0.02) -> Path:
+    """work/<obj>/object/ for a box centred on its frame: mesh.obj, one collision part 1.5 mm
+    inside, object.xml (``hoic.object_model`` writes it exactly as the object stage does)."""
+    import trimesh
+
+    from hoic import object_model
+
+    mesh = trimesh.creation.box(extents)
+    parts = [object_model.shrink_convex(mesh, 0.0015)]
+    object_model.write_object_model(obj_dir, "box", mesh, parts, mass=mass)
+    return obj_dir
+
+
+def eval_intrinsics(w: int = 160, h: int = 120) -> Intrinsics:
+    """A camera 0.5 m above the world origin looking straight down (image up = world +y)."""
+    T = np.eye(4)
+    T[:3, :3] = np.diag([1.0, -1.0, -1.0])  # OpenCV axes: x right, y down (world -y), z forward (-z)
+    T[:3, 3] = [0.0, 0.0, 0.5]
+    return Intrinsics(w, h, 150.0, 150.0, w / 2 - 0.5 + 3.0, h / 2 - 0.5 - 2.0, 1000.0, 30.0, T)
+
+
+def write_eval_capture(cap: Path, n: int, labels: dict | None = None, masks: list | None = None,
+                       intr: Intrinsics | None = None) -> Path:
+    """A capture folder of ``n`` frames (flat colour, constant depth) with optional labels.npz and
+    label masks (list of (H, W) bool), for the evaluation and recording tests."""
+    intr = intr or eval_intrinsics()
+    write_json(cap / "intrinsics.json", intr.to_json())
+    for i in range(n):
+        write_png(cap / "color" / f"{i:06d}.png", np.full((intr.height, intr.width, 3), 90, np.uint8))
+        write_png(cap / "depth" / f"{i:06d}.png", np.full((intr.height, intr.width), 480, np.uint16))
+    if labels:
+        (cap / "labels").mkdir(parents=True, exist_ok=True)
+        np.savez(cap / "labels" / "labels.npz", **labels)
+    for i, m in enumerate(masks or []):
+        write_png(cap / "labels" / "mask" / f"{i:06d}.png", (np.asarray(m, np.uint8) * 255))
+    return cap

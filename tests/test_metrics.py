@@ -1,0 +1,234 @@
+"""Metrics (Sec. 4.2) on hand-made trajectories with known answers: pure functions and the
+evaluation stage (``hoic.evaluate``) with the real collision models, contact QP and renderer."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import eval_intrinsics, write_eval_capture, write_eval_object
+
+from hoic import geometry, hand, metrics
+from hoic.capture import Capture, CaptureError
+from hoic.evaluate import evaluate_trajectory, load_trajectory
+
+FPS = 30.0
+FAR_HAND = np.r_[0.0, 0.0, -5.0, np.zeros(23)]  # hand far below the scene: no contact, no occlusion
+
+
+def _traj(T: int, obj_pos: np.ndarray, hand_pose: np.ndarray = FAR_HAND, quat=(1.0, 0, 0, 0)) -> dict:
+    obj_pos = np.broadcast_to(np.asarray(obj_pos, float), (T, 3))
+    quat = np.broadcast_to(np.asarray(quat, float), (T, 4))
+    return {"hand_pose": np.tile(hand_pose, (T, 1)), "object_pose": np.concatenate([obj_pos, quat], axis=1)}
+
+
+def _evaluate(tmp_path, traj, labels=None, masks=None, **kw):
+    obj = write_eval_object(tmp_path / "object")
+    cap = write_eval_capture(tmp_path / "cap", len(traj["hand_pose"]), labels, masks)
+    capture = Capture.open(cap)
+    kw.setdefault("table_height", 0.0)
+    return evaluate_trajectory(
+        traj, capture, obj, method="test", world_from_camera=capture.intrinsics.world_from_camera, **kw
+    )
+
+
+# ------------------------------------------------------------------------------- pure functions
+
+
+def test_constant_acceleration_is_recovered():
+    t = np.arange(20) / FPS
+    a = np.array([0.3, -1.2, 2.0])
+    x = np.array([0.1, 0.2, 0.3]) + np.outer(t, [0.5, 0.0, -0.2]) + 0.5 * np.outer(t * t, a)
+    acc = metrics.acceleration(x, FPS)
+    assert np.isnan(acc[0]).all() and np.isnan(acc[-1]).all()
+    np.testing.assert_allclose(acc[1:-1], np.tile(a, (18, 1)), atol=1e-9)
+    assert metrics.smoothness(x[:, None, :], FPS) == pytest.approx(100.0 * np.linalg.norm(a))
+    np.testing.assert_allclose(metrics.frame_velocity(x, FPS)[5], [0.5, 0.0, -0.2] + a * t[5], atol=1e-9)
+
+
+def test_constant_angular_acceleration_about_a_fixed_axis():
+    t = np.arange(12) / FPS
+    axis = np.array([1.0, 2.0, -0.5]) / np.linalg.norm([1.0, 2.0, -0.5])
+    w0, alpha = 0.7, 3.0
+    angle = w0 * t + 0.5 * alpha * t * t
+    q = geometry.rotvec_to_quat(angle[:, None] * axis)
+    w, wdot = metrics.angular_motion(q, FPS)
+    np.testing.assert_allclose(wdot[1:-1], np.tile(alpha * axis, (10, 1)), atol=1e-6)
+    np.testing.assert_allclose(w[4], (w0 + alpha * t[4]) * axis, atol=1e-6)
+
+
+def test_known_projection_gives_known_ape():
+    intr = eval_intrinsics()
+    T = intr.world_from_camera
+    p_cam = np.array([[0.1, 0.05, 0.5], [-0.02, 0.03, 0.4]])
+    world = p_cam @ T[:3, :3].T + T[:3, 3]
+    px = metrics.project_points(world, intr.K, T)
+    np.testing.assert_allclose(px[0], [intr.fx * 0.2 + intr.cx, intr.fy * 0.1 + intr.cy])
+    labels = px + np.array([3.0, 4.0])  # 5 px off everywhere
+    labels[1] = np.nan  # unlabelled: skipped
+    assert metrics.average_pixel_error(px, labels) == pytest.approx(5.0)
+    assert np.isnan(metrics.project_points([[0, 0, 1.0]], intr.K, T)).all()  # behind the camera
+
+
+def test_mask_iou_and_penetration_aggregation():
+    a = np.zeros((10, 10), bool)
+    b = np.zeros((10, 10), bool)
+    a[:, :6] = True
+    b[:, 3:] = True
+    assert metrics.mask_iou(a, b) == pytest.approx(30 / 100)
+    assert np.isnan(metrics.mask_iou(np.zeros((3, 3), bool), np.zeros((3, 3), bool)))
+    per = metrics.penetration_per_frame(np.array([0.001, 0.003, -0.002, 0.0005]), np.array([0, 0, 2, 3]), 5)
+    np.testing.assert_allclose(per, [0.003, np.nan, 0.0, 0.0005, np.nan])
+    assert metrics.mean_penetration(per) == pytest.approx((0.003 + 0.0 + 0.0005) / 3)
+
+
+def test_object_pose_errors_through_the_alignment():
+    # the reconstructed frame is the true one shifted by 1 cm and turned 90 deg about z
+    obj_from_true = geometry.pose_to_mat(np.r_[0.01, 0, 0, geometry.rotvec_to_quat([0, 0, np.pi / 2])])
+    gt = np.array([[0.1, 0.2, 0.3, 1, 0, 0, 0]])
+    est_exact = geometry.mat_to_pose(geometry.pose_to_mat(gt) @ np.linalg.inv(obj_from_true))
+    pos, rot = metrics.object_pose_errors(est_exact, gt, obj_from_true, np.zeros(3))
+    assert pos[0] == pytest.approx(0.0, abs=1e-9) and rot[0] == pytest.approx(0.0, abs=1e-6)
+    est = est_exact.copy()
+    est[:, 2] += 0.004
+    pos, _ = metrics.object_pose_errors(est, gt, obj_from_true, np.zeros(3))
+    assert pos[0] == pytest.approx(4.0)
+
+
+# --------------------------------------------------------------- stage: contacts, QP, renders
+
+
+def test_constant_acceleration_object_gives_that_smoothness(tmp_path):
+    T = 10
+    t = np.arange(T) / FPS
+    a = np.array([0.0, 0.5, 1.5])  # m/s^2
+    pos = np.array([0.0, 0.0, 0.3]) + 0.5 * np.outer(t * t, a)
+    ev = _evaluate(tmp_path, _traj(T, pos))
+    assert ev.row["obj_smo"] == pytest.approx(100.0 * np.linalg.norm(a), rel=1e-9)
+    assert ev.row["hand_smo"] == pytest.approx(0.0, abs=1e-9)  # the hand stands still
+
+
+def test_mesh_pushed_2mm_in_gives_2mm_penetration(tmp_path):
+    # flat hand, palm down at the origin: the index/middle/ring proximal capsules (radius 10 mm)
+    # hang lowest; a box top 2 mm above their bottom, well inside the box's top face
+    kin = hand.HandKinematics()
+    pose = np.zeros(26)
+    a, b, r = kin.capsules_world(kin.forward(pose))
+    bottom = -0.010
+    box_top = bottom + 0.002
+    centre = np.array([-0.01, 0.085, box_top - 0.02])  # under the fingers, clear of the palm and thumb
+    reach = (np.maximum(a[:, 1], b[:, 1]) > centre[1] - 0.03) & (np.minimum(a[:, 2], b[:, 2]) - r < box_top)
+    assert reach.any()
+    ev = _evaluate(tmp_path, _traj(3, centre, hand_pose=pose), table_height=None)
+    assert ev.row["pen_mm"] == pytest.approx(2.0, abs=0.02)
+    np.testing.assert_allclose(ev.series["pen_mm"], 2.0, atol=0.02)
+    # 2.2 mm lower: the visual surface 0.2 mm below the hand, the collision part (1.5 mm inside)
+    # 1.7 mm: a contact within the 2 mm margin, but no penetration
+    ev = _evaluate(tmp_path / "apart", _traj(3, centre - [0, 0, 0.0022], hand_pose=pose), table_height=None)
+    assert ev.series["hand_contacts"].min() > 0
+    assert ev.row["pen_mm"] == pytest.approx(0.0, abs=1e-6)
+
+
+def _palm_up_hold(T: int) -> dict:
+    """An open hand palm up (rotated pi about y) at 20 cm, a box lying across the flat fingers
+    (clear of the palm and thumb), 1 mm into the proximal phalanges (radius 10 mm): the collision
+    part is then 0.5 mm above them, a contact within the margin, as a resting hold looks."""
+    pose = np.zeros(26)
+    pose[:3] = [0.0, 0.0, 0.2]
+    pose[3:6] = [0.0, np.pi, 0.0]
+    finger_top = 0.2 + 0.010
+    box = np.array([0.0, 0.08, finger_top + 0.02 - 0.001])
+    return _traj(T, box, hand_pose=pose)
+
+
+def test_static_grasp_is_plausible(tmp_path):
+    ev = _evaluate(tmp_path, _palm_up_hold(6), table_height=None)
+    assert ev.series["hand_contacts"][1:-1].min() > 0
+    assert ev.row["phys_pct"] == pytest.approx(100.0)
+    assert np.nanmax(ev.series["residual_ratio"]) < 1e-6
+
+
+def test_object_resting_on_the_table_is_plausible_and_floating_is_not(tmp_path):
+    on_table = _evaluate(tmp_path / "rest", _traj(6, [0.0, 0.0, 0.02 - 0.001]))
+    assert on_table.series["support_contacts"].min() > 0
+    assert on_table.row["phys_pct"] == pytest.approx(100.0)
+    floating = _evaluate(tmp_path / "float", _traj(6, [0.0, 0.0, 0.15]))
+    assert floating.row["phys_pct"] == pytest.approx(0.0)
+    assert np.nanmin(floating.series["residual_ratio"]) == pytest.approx(9.81, rel=1e-6)  # all of g
+    # the paper's hand-contacts-only variant: the table does not hold the box up
+    hand_only = _evaluate(tmp_path / "hand_only", _traj(6, [0.0, 0.0, 0.02 - 0.001]), support_contacts=False)
+    assert hand_only.row["phys_pct"] == pytest.approx(0.0)
+
+
+def test_free_fall_without_contact_is_implausible(tmp_path):
+    # a ballistic box has zero residual (a = g) but moves without contact: implausible (Sec. 4.2)
+    T = 8
+    t = np.arange(T) / FPS
+    pos = np.array([0.0, 0.0, 0.3]) + np.outer(t, [0.2, 0, 0]) + 0.5 * np.outer(t * t, [0, 0, -9.81])
+    ev = _evaluate(tmp_path, _traj(T, pos))
+    assert np.nanmax(ev.series["residual_ratio"]) < 1e-6
+    assert ev.row["phys_pct"] == pytest.approx(0.0)
+
+
+def _box_top_rect(intr, centre, extents) -> np.ndarray:
+    """Analytic mask of the box's top face seen straight down (pixel centres inside the projection)."""
+    hx, hy, hz = np.asarray(extents) / 2
+    corners = np.array(
+        [[centre[0] + sx * hx, centre[1] + sy * hy, centre[2] + hz] for sx in (-1, 1) for sy in (-1, 1)]
+    )
+    uv = metrics.project_points(corners, intr.K, intr.world_from_camera)
+    (u0, v0), (u1, v1) = uv.min(0), uv.max(0)
+    uu, vv = np.meshgrid(np.arange(intr.width), np.arange(intr.height))
+    return (uu >= u0) & (uu <= u1) & (vv >= v0) & (vv <= v1)
+
+
+def test_iou_of_a_known_render_and_hand_occlusion(tmp_path):
+    from conftest import EVAL_BOX_EXTENTS
+
+    intr = eval_intrinsics()
+    centre = np.array([0.0, 0.0, 0.02])
+    label = _box_top_rect(intr, centre, EVAL_BOX_EXTENTS)
+    # frame 0 at the labelled pose, frame 1 shifted 1 cm in x: IoU = (w - d) / (w + d) for the face
+    traj = _traj(2, centre)
+    traj["object_pose"][1, 0] += 0.01
+    ev = _evaluate(tmp_path / "shift", traj, masks=[label, label])
+    assert ev.series["obj_iou"][0] == pytest.approx(1.0, abs=0.02)
+    assert ev.series["obj_iou"][1] == pytest.approx((0.06 - 0.01) / (0.06 + 0.01), abs=0.03)
+    assert ev.row["obj_iou"] == pytest.approx(50.0 * (ev.series["obj_iou"][0] + ev.series["obj_iou"][1]))
+    # a hand between camera and box hides part of it: the rendered (occluded) mask shrinks
+    pose = np.zeros(26)
+    pose[:3] = [0.0, -0.08, 0.1]
+    ev = _evaluate(tmp_path / "occluded", _traj(1, centre, hand_pose=pose), masks=[label])
+    assert ev.series["obj_iou"][0] < 0.9
+
+
+def test_ape_and_fingertip_error_with_labels(tmp_path):
+    intr = eval_intrinsics()
+    pose = np.zeros(26)
+    pose[:3] = [0.0, -0.05, 0.15]
+    tips = hand.HandKinematics().forward(pose).tip_pos
+    px = metrics.project_points(tips, intr.K, intr.world_from_camera)
+    labels = {
+        "fingertips_px": np.stack([px + [6.0, 8.0], px]),  # frame 0: 10 px off, frame 1: exact
+        "fingertips_3d": np.stack([tips + [0.003, 0, 0], tips]),
+    }
+    labels["fingertips_px"][1, 2] = np.nan
+    ev = _evaluate(tmp_path, _traj(2, [0.0, 0.0, 0.02 - 0.001], hand_pose=pose), labels=labels)
+    np.testing.assert_allclose(ev.series["ape_px"], [10.0, 0.0], atol=1e-9)
+    assert ev.row["ape_px"] == pytest.approx(50.0 / 9.0)  # 5 x 10 px + 4 x 0 px over 9 labels
+    assert ev.row["fingertip_err_mm"] == pytest.approx(1.5)
+    assert np.isnan(ev.row["obj_pos_err_mm"])  # no ground-truth object pose / alignment
+
+
+def test_bad_trajectory_names_the_file(tmp_path):
+    f = tmp_path / "bad.npz"
+    np.savez(f, hand_pose=np.zeros((4, 20)), object_pose=np.zeros((4, 7)))
+    with pytest.raises(CaptureError, match="bad.npz.*hand_pose.*shape"):
+        load_trajectory(f)
+    hp = np.zeros((4, 26))
+    hp[2, 5] = np.nan
+    np.savez(f, hand_pose=hp, object_pose=np.tile([0, 0, 0, 1.0, 0, 0, 0], (4, 1)))
+    with pytest.raises(CaptureError, match="bad.npz.*frame 2"):
+        load_trajectory(f)
+    with pytest.raises(CaptureError, match="bad.npz.*4 frames.*10"):
+        np.savez(f, hand_pose=np.zeros((4, 26)), object_pose=np.tile([0, 0, 0, 1.0, 0, 0, 0], (4, 1)))
+        load_trajectory(f, n_frames=10)
