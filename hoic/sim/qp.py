@@ -152,7 +152,8 @@ def osqp_problem(J: np.ndarray, b: np.ndarray, q: np.ndarray | None):
 def solve_osqp(J: np.ndarray, b: np.ndarray, q: np.ndarray | None = None, **settings) -> QPSolution:
     """Reference solution by OSQP (the design's QP package): setup + solve, polished.
 
-    ``settings`` override OSQP's (defaults here: eps_abs = eps_rel = 1e-9, polishing on)."""
+    ``settings`` override OSQP's (defaults here: eps_abs = eps_rel = 1e-9, polishing on).
+    Raises RuntimeError if OSQP stops without the status "solved"."""
     import osqp
 
     J = np.asarray(J, float)
@@ -165,7 +166,9 @@ def solve_osqp(J: np.ndarray, b: np.ndarray, q: np.ndarray | None = None, **sett
     P, c, A, lo, hi = osqp_problem(J, b, q)
     solver = osqp.OSQP()
     solver.setup(P, c, A, lo, hi, **opts)
-    res = solver.solve()
+    res = solver.solve(raise_error=False)
+    if res.info.status != "solved":
+        raise RuntimeError(f"OSQP did not solve the contact QP ({n} variables): {res.info.status}")
     lam = np.maximum(res.x[:n], 0.0)
     residual = b - J @ lam
     qv = np.zeros(n) if q is None else np.asarray(q, float)

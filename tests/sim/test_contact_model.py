@@ -1,0 +1,391 @@
+"""Surface contact model (Sec. 3.2): hand-made scenes with known answers, invariances, KKT, OSQP."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hoic import geometry
+from hoic.sim import contact_model as cm
+from hoic.sim import qp
+
+G = np.array([0.0, 0.0, -9.81])
+MASS = 0.05
+Z3 = np.zeros(3)
+
+
+def box_inertia(m=MASS, ext=(0.04, 0.06, 0.1)) -> np.ndarray:
+    a, b, c = ext
+    return np.diag([m * (b * b + c * c), m * (a * a + c * c), m * (a * a + b * b)]) / 12.0
+
+
+def model(points, normals, lin_acc=Z3, ang_vel=Z3, ang_acc=Z3, gravity=G, com=Z3, inertia=None, **kw):
+    kw.setdefault("mu", 1.0)
+    return cm.surface_contact_model(
+        points,
+        normals,
+        com,
+        MASS,
+        box_inertia() if inertia is None else inertia,
+        lin_acc,
+        ang_vel,
+        ang_acc,
+        gravity,
+        **kw,
+    )
+
+
+def residual(res) -> float:
+    return float(np.linalg.norm(res.f_res) + np.linalg.norm(res.tau_res))
+
+
+PINCH_P = [[-0.02, 0.0, 0.0], [0.02, 0.0, 0.0]]
+PINCH_N = [[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]]
+# a flat object (4 cm x 6 cm footprint, COM 1 cm above the table) resting on 4 corner contacts
+TABLE_P = [[sx * 0.02, sy * 0.03, -0.01] for sx in (-1, 1) for sy in (-1, 1)]
+TABLE_N = [[0.0, 0.0, 1.0]] * 4
+
+
+def random_scene(rng, K: int, scale_motion: float = 1.0):
+    """Contacts on a 3 cm sphere around a COM at c (normals inward), random motion and sliding."""
+    c = rng.normal(size=3) * 0.05
+    d = rng.normal(size=(K, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    R = geometry.rotvec_to_mat(rng.normal(size=3))
+    return dict(
+        points=c + 0.03 * d,
+        normals=-d + 0.3 * rng.normal(size=(K, 3)),
+        com=c,
+        inertia=R @ box_inertia() @ R.T,
+        lin_acc=rng.normal(size=3) * 3 * scale_motion,
+        ang_vel=rng.normal(size=3) * 2 * scale_motion,
+        ang_acc=rng.normal(size=3) * 20 * scale_motion,
+        rel_vel=rng.normal(size=(K, 3)) * 0.05,
+        rel_ang_vel=rng.normal(size=(K, 3)),
+    )
+
+
+# ------------------------------------------------------------------------------ known answers
+
+
+@pytest.mark.parametrize("mode", ["scm", "pcm"])
+def test_static_pinch_under_gravity_is_explained(mode):
+    res = model(PINCH_P, PINCH_N, mode=mode)
+    assert residual(res) < 1e-9
+    np.testing.assert_allclose(res.forces.sum(axis=0), [0, 0, MASS * 9.81], atol=1e-9)
+    # every net contact force lies in its friction cone: pushes into the object, |f_t| <= mu f_n
+    fn = np.sum(res.forces * res.normals, axis=1)
+    ft = np.linalg.norm(res.forces - fn[:, None] * res.normals, axis=1)
+    assert np.all(fn >= -1e-12) and np.all(ft <= 1.0 * fn + 1e-12)
+    assert len(res.points) == (10 if mode == "scm" else 2)
+
+
+def test_no_contact_residual_is_the_weight_for_any_gravity():
+    for g in (G, np.array([0.0, -3.71, 0.0])):  # the gravity vector is an input, never 9.8
+        res = model(np.zeros((0, 3)), np.zeros((0, 3)), gravity=g)
+        np.testing.assert_allclose(res.f_res, -MASS * g, atol=1e-15)
+        assert np.linalg.norm(res.f_res) == pytest.approx(MASS * np.linalg.norm(g))
+        np.testing.assert_allclose(res.tau_res, 0.0, atol=1e-15)
+        assert res.energy == pytest.approx((MASS * np.linalg.norm(g)) ** 2)
+
+
+@pytest.mark.parametrize("mode", ["scm", "pcm"])
+def test_single_finger_push_inside_cone_is_explained_outside_is_not(mode):
+    """The object moves exactly as one finger's force f would move it (no gravity): explained
+    if f is inside the friction pyramid, a residual if f is outside it."""
+    p = np.array([[-0.02, 0.01, 0.005]])
+    n = np.array([[1.0, 0.0, 0.0]])
+    I = box_inertia()
+    t1, t2 = cm.tangent_basis(n, -G, p)
+    for f, inside in (
+        (0.3 * n[0] + 0.2 * t1[0] - 0.05 * t2[0], True),
+        (0.3 * n[0] + 0.6 * t1[0], False),
+    ):
+        tau = np.cross(p[0], f)
+        res = model(p, n, lin_acc=f / MASS, ang_acc=np.linalg.solve(I, tau), gravity=Z3, mode=mode)
+        if inside:
+            assert residual(res) < 1e-9
+        else:
+            assert np.linalg.norm(res.f_res) > 0.05
+
+
+def test_sideways_acceleration_by_table_friction_inside_and_outside_the_cone():
+    mu = 0.8
+    g = 9.81
+    inside = model(TABLE_P, TABLE_N, lin_acc=[0.5 * mu * g, 0, 0], mu=mu, is_support=[True] * 4)
+    assert residual(inside) < 1e-9
+    outside = model(TABLE_P, TABLE_N, lin_acc=[1.5 * mu * g, 0, 0], mu=mu, is_support=[True] * 4)
+    assert np.linalg.norm(outside.f_res) > 0.2 * MASS * g
+    # without support contacts (the paper's hand-object-only choice) nothing holds it up
+    dropped = model(TABLE_P, TABLE_N, mu=mu, is_support=[True] * 4, support_contacts=False)
+    np.testing.assert_allclose(dropped.f_res, [0, 0, MASS * g], atol=1e-12)
+
+
+def test_scm_explains_torsion_that_pcm_cannot():
+    """Spinning a pinched object up about the pinch axis needs torsional friction: the extended
+    points give it (squeezing is free), a point contact on the axis cannot."""
+    I = box_inertia()
+    ang_acc = np.array([5.0, 0.0, 0.0])
+    tau = I @ ang_acc
+    scm = model(PINCH_P, PINCH_N, ang_acc=ang_acc, mode="scm")
+    pcm = model(PINCH_P, PINCH_N, ang_acc=ang_acc, mode="pcm")
+    assert residual(scm) < 1e-9
+    np.testing.assert_allclose(pcm.tau_res, tau, atol=1e-12)
+    np.testing.assert_allclose(pcm.f_res, 0.0, atol=1e-12)
+
+
+def test_rel_velocity_friction_opposing_sliding_is_free_along_it_costs():
+    """E_rel: an object sliding +x on the table (contacts front and back) and decelerating by
+    Coulomb friction (mu N against the sliding) is explained at no cost; the same friction
+    force along the sliding is penalised, and is free only when nothing slides."""
+    p = [[0.02, 0.0, -0.01], [-0.02, 0.0, -0.01]]
+    n = [[0.0, 0.0, 1.0]] * 2
+    mu = 0.7
+    slide = np.tile([0.1, 0.0, 0.0], (2, 1))  # object velocity minus table velocity
+    kw = dict(mu=mu, is_support=[True] * 2, rel_vel=slide, rel_ang_vel=np.zeros((2, 3)))
+    against = model(p, n, lin_acc=[-mu * 9.81, 0, 0], **kw)
+    assert against.energy < 1e-12 and against.e_rel < 1e-12 and residual(against) < 1e-6
+    along = model(p, n, lin_acc=[mu * 9.81, 0, 0], **kw)
+    static = model(p, n, lin_acc=[mu * 9.81, 0, 0], mu=mu, is_support=[True] * 2)
+    assert static.energy < 1e-12
+    assert along.energy > 1e-3 and along.e_rel > 0.0
+    off = model(p, n, lin_acc=[mu * 9.81, 0, 0], **{**kw, "rel_weight": 0.0})
+    assert off.energy < 1e-12
+
+
+def test_rel_velocity_is_carried_to_the_extended_points():
+    """A contact spinning about its normal slides at the 4 extra points although the contact
+    point itself is still: only then does E_rel see the relative rotation."""
+    p, n = np.array([[0.0, 0.0, -0.01]]), np.array([[0.0, 0.0, 1.0]])
+    spin = np.array([[0.0, 0.0, 20.0]])
+    J_off = cm.qp_terms(p, n, Z3, G, 1.0, np.zeros((1, 3)), None, "scm", 0.0025, 1.0)[2]
+    J_on = cm.qp_terms(p, n, Z3, G, 1.0, np.zeros((1, 3)), spin, "scm", 0.0025, 1.0)[2]
+    assert np.all(J_off == 0.0)
+    assert np.all(J_on[:4] == 0.0) and J_on[4:].max() == pytest.approx(2 * 20.0 * 0.0025 / np.sqrt(2))
+    v_rel, w_rel = cm.relative_velocity(
+        p, Z3, np.ones(3), np.ones(3), np.ones(3) + np.cross(np.ones(3), p), np.ones((1, 3))
+    )
+    np.testing.assert_allclose(v_rel, 0.0, atol=1e-15)  # moving together: no relative motion
+    np.testing.assert_allclose(w_rel, 0.0, atol=1e-15)
+
+
+def test_mode_none_residual_is_the_compensation_wrench():
+    fc, tc = np.array([0.3, -0.1, 0.2]), np.array([0.01, 0.0, -0.02])
+    res = model(PINCH_P, PINCH_N, mode="none", compensation_force=fc, compensation_torque=tc)
+    np.testing.assert_array_equal(res.f_res, fc)
+    np.testing.assert_array_equal(res.tau_res, tc)
+
+
+# ------------------------------------------------------------------------------ invariances
+
+
+@pytest.mark.parametrize("mode", ["scm", "pcm"])
+def test_rigidly_moved_scene_gives_the_same_residual(mode):
+    rng = np.random.default_rng(3)
+    checked = 0
+    for _ in range(6):
+        s = random_scene(rng, 3)
+        base = model(mode=mode, **s)
+        if base.energy < 1e-4:
+            continue  # want a scene whose friction limits matter
+        R = geometry.rotvec_to_mat(rng.normal(size=3))
+        t = rng.normal(size=3)
+        moved = model(
+            points=s["points"] @ R.T + t,
+            normals=s["normals"] @ R.T,
+            com=s["com"] @ R.T + t,
+            inertia=R @ s["inertia"] @ R.T,
+            lin_acc=R @ s["lin_acc"],
+            ang_vel=R @ s["ang_vel"],
+            ang_acc=R @ s["ang_acc"],
+            gravity=R @ G,
+            rel_vel=s["rel_vel"] @ R.T,
+            rel_ang_vel=s["rel_ang_vel"] @ R.T,
+            mode=mode,
+        )
+        assert moved.energy == pytest.approx(base.energy, rel=1e-8)
+        np.testing.assert_allclose(moved.f_res, R @ base.f_res, atol=1e-9)
+        np.testing.assert_allclose(moved.tau_res, R @ base.tau_res, atol=1e-9)
+        checked += 1
+    assert checked >= 3
+
+
+def test_tangent_basis_axis_aligned_normals_have_no_nan():
+    axes = np.concatenate([np.eye(3), -np.eye(3), np.eye(3) + 1e-13])
+    n = cm.unit_normals(axes)
+    for refs in ((), (np.array([0.0, 0.0, 1.0]),), (n, 2 * n)):  # no reference / all parallel to n
+        t1, t2 = cm.tangent_basis(n, *refs)
+        assert np.all(np.isfinite(t1)) and np.all(np.isfinite(t2))
+        np.testing.assert_allclose(np.linalg.norm(t1, axis=1), 1.0)
+        np.testing.assert_allclose(np.sum(t1 * n, axis=1), 0.0, atol=1e-12)
+        np.testing.assert_allclose(np.cross(t1, t2), n, atol=1e-12)
+    # a contact straight below the COM with gravity along its normal: every reference degenerate
+    res = model([[0, 0, -0.01]], [[0, 0, 1]], lin_acc=[1.0, 0, 0])
+    assert np.all(np.isfinite(res.f_res)) and np.all(np.isfinite(res.forces))
+
+
+def test_qp_terms_match_the_definition():
+    """The fast assembly equals extended points x friction pyramids x lever arms from the COM."""
+    rng = np.random.default_rng(0)
+    s = random_scene(rng, 4)
+    n = cm.unit_normals(s["normals"])
+    for mode in ("scm", "pcm"):
+        ext, J, q = cm.qp_terms(
+            s["points"], n, s["com"], G, 0.8, s["rel_vel"], s["rel_ang_vel"], mode, 0.0025, 1.0
+        )
+        t1, t2 = cm.tangent_basis(n, -G, s["points"] - s["com"])
+        e, en, et1, et2 = cm.extended_contacts(s["points"], n, t1, t2, mode, 0.0025)
+        A = cm.friction_pyramid(en, et1, et2, 0.8)
+        np.testing.assert_allclose(np.linalg.norm(A, axis=1), 1.0)  # unit edges
+        np.testing.assert_allclose(np.einsum("pi,pik->pk", en, A), 1 / np.sqrt(1 + 0.8**2))  # cone angle
+        edges = A.transpose(0, 2, 1)
+        J_def = np.concatenate(
+            [edges.reshape(-1, 3), np.cross((e - s["com"])[:, None], edges).reshape(-1, 3)], 1
+        ).T
+        per = len(e) // len(n)
+        v = np.repeat(s["rel_vel"], per, 0) + np.cross(
+            np.repeat(s["rel_ang_vel"], per, 0), e - np.repeat(s["points"], per, 0)
+        )
+        vt = v - np.sum(v * en, 1, keepdims=True) * en
+        Av = np.einsum("pk,pkj->pj", vt, A)
+        q_def = (np.abs(Av).max(axis=1, keepdims=True) + Av).reshape(-1)
+        np.testing.assert_allclose(ext, e, atol=1e-15)
+        np.testing.assert_allclose(J, J_def, atol=1e-14)
+        np.testing.assert_allclose(q, q_def, atol=1e-14)
+        assert np.all(q >= 0.0)
+        if mode == "scm":
+            d = np.linalg.norm(e.reshape(-1, 5, 3)[:, 1:] - e.reshape(-1, 5, 3)[:, :1], axis=2)
+            np.testing.assert_allclose(d, 0.0025)
+
+
+# ------------------------------------------------------------------------- the QP is exact
+
+
+def _problems(seed: int, count: int):
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        K = int(rng.integers(1, 12))
+        s = random_scene(rng, K)
+        n = cm.unit_normals(s["normals"])
+        _, J, q = cm.qp_terms(
+            s["points"], n, s["com"], G, 1.0, s["rel_vel"], s["rel_ang_vel"], "scm", 0.0025, 1.0
+        )
+        f, tau = cm.target_wrench(MASS, s["inertia"], s["lin_acc"], s["ang_vel"], s["ang_acc"], G)
+        yield J, np.concatenate([f, tau]), q
+
+
+def test_solution_satisfies_kkt_conditions():
+    for J, b, q in _problems(1, 40):
+        for qq in (q, None):
+            sol = qp.solve(J, b, qq)
+            kkt = qp.kkt_violation(J, b, qq, sol.lambdas)
+            scale = float(b @ b) + 1e-3
+            assert kkt["primal"] == 0.0
+            assert kkt["dual"] < 1e-9 * np.sqrt(scale)
+            assert kkt["stationarity"] < 1e-9 * np.sqrt(scale)
+            assert kkt["complementarity"] < 1e-10 * scale
+            np.testing.assert_allclose(sol.residual, b - J @ sol.lambdas, atol=1e-15)
+
+
+def test_agrees_with_osqp():
+    for J, b, q in _problems(2, 12):
+        ours = qp.solve(J, b, q)
+        ref = qp.solve_osqp(J, b, q)
+        tol = 1e-7 * (1.0 + b @ b)  # OSQP's accuracy at eps 1e-9, in units of the objective
+        assert ours.energy <= ref.energy + 1e-12  # exact: never worse than the iterative solver
+        assert ours.energy == pytest.approx(ref.energy, rel=1e-6, abs=tol)
+        np.testing.assert_allclose(ours.residual, ref.residual, atol=1e-4 * (1 + np.linalg.norm(b)))
+
+
+def test_trivial_problems():
+    sol = qp.solve(np.zeros((6, 0)), np.ones(6))
+    np.testing.assert_array_equal(sol.residual, np.ones(6))
+    sol = qp.solve(np.ones((6, 4)), np.zeros(6), np.ones(4))
+    assert np.all(sol.lambdas == 0.0) and sol.energy == 0.0
+
+
+# ------------------------------------------------------------------------------- batched call
+
+
+def test_batch_matches_single_calls():
+    rng = np.random.default_rng(5)
+    counts = [3, 0, 1, 6, 2]
+    scenes = [random_scene(rng, max(k, 1)) for k in counts]
+    env = np.concatenate([np.full(k, i) for i, k in enumerate(counts)])
+    order = rng.permutation(len(env))  # contacts arrive in any order
+
+    def flat(key):
+        return np.concatenate([s[key][:k] for s, k in zip(scenes, counts, strict=True)])[order]
+
+    def per_env(key):
+        return np.stack([s[key] for s in scenes])
+
+    support = rng.random(len(env)) < 0.3
+    for support_contacts in (True, False):
+        out = cm.surface_contact_model_batch(
+            env[order], flat("points"), flat("normals"), per_env("com"), np.full(5, MASS), per_env("inertia"),
+            per_env("lin_acc"), per_env("ang_vel"), per_env("ang_acc"), G, mu=0.9, rel_vel=flat("rel_vel"),
+            rel_ang_vel=flat("rel_ang_vel"), is_support=support, support_contacts=support_contacts,
+        )  # fmt: skip
+        for i, (s, k) in enumerate(zip(scenes, counts, strict=True)):
+            sel = env[order] == i
+            kw = {key: s[key] for key in ("com", "inertia", "lin_acc", "ang_vel", "ang_acc")}
+            single = model(
+                flat("points")[sel], flat("normals")[sel], mu=0.9, rel_vel=flat("rel_vel")[sel],
+                rel_ang_vel=flat("rel_ang_vel")[sel], is_support=support[sel],
+                support_contacts=support_contacts, **kw,
+            )  # fmt: skip
+            assert sel.sum() == k
+            np.testing.assert_allclose(out.f_res[i], single.f_res, atol=1e-12)
+            np.testing.assert_allclose(out.tau_res[i], single.tau_res, atol=1e-12)
+            assert out.energy[i] == pytest.approx(single.energy, rel=1e-10, abs=1e-15)
+            np.testing.assert_allclose(
+                out.forces[out.point_env == i].sum(0), single.forces.sum(0), atol=1e-10
+            )
+
+
+def test_batch_no_contact_and_mode_none():
+    B = 3
+    inertia = np.stack([box_inertia()] * B)
+    out = cm.surface_contact_model_batch(
+        np.zeros(0, int), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((B, 3)), np.full(B, MASS), inertia,
+        np.zeros((B, 3)), np.zeros((B, 3)), np.zeros((B, 3)), G, mu=1.0,
+    )  # fmt: skip
+    np.testing.assert_allclose(np.linalg.norm(out.f_res, axis=1), MASS * 9.81)
+    fc = np.arange(9.0).reshape(3, 3)
+    out = cm.surface_contact_model_batch(
+        np.zeros(1, int), np.zeros((1, 3)), np.ones((1, 3)), np.zeros((B, 3)), np.full(B, MASS), inertia,
+        np.zeros((B, 3)), np.zeros((B, 3)), np.zeros((B, 3)), G, mu=1.0, mode="none", compensation_force=fc,
+    )  # fmt: skip
+    np.testing.assert_array_equal(out.f_res, fc)
+    np.testing.assert_array_equal(out.tau_res, 0.0)
+
+
+# --------------------------------------------------------------------------- errors, metric
+
+
+def test_bad_input_gives_one_clear_error():
+    with pytest.raises(cm.ContactModelError, match="normal has zero length"):
+        model(PINCH_P, [[1, 0, 0], [0, 0, 0]])
+    with pytest.raises(cm.ContactModelError, match="lin_acc contains NaN"):
+        model(PINCH_P, PINCH_N, lin_acc=[np.nan, 0, 0])
+    with pytest.raises(cm.ContactModelError, match=r"points has shape \(2, 2\)"):
+        model(np.zeros((2, 2)), PINCH_N)
+    with pytest.raises(cm.ContactModelError, match="mode must be one of"):
+        model(PINCH_P, PINCH_N, mode="surface")
+    with pytest.raises(cm.ContactModelError, match="contact_env"):
+        cm.surface_contact_model_batch(
+            [0, 7], PINCH_P, PINCH_N, np.zeros((2, 3)), [MASS, MASS], np.stack([box_inertia()] * 2),
+            np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)), G, mu=1.0,
+        )  # fmt: skip
+
+
+def test_phys_plausible():
+    f = np.array([[0.0, 0.0, 0.0003], [0.0, 0.0, 0.0006], [0.0, 0.0, 0.0]])
+    t = np.array([[0.0001, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    np.testing.assert_array_equal(cm.phys_plausible(f, t, MASS), [True, False, True])
+    # a free-falling object has zero residual, but motion without contact is implausible
+    moving, contact = np.array([False, False, True]), np.array([True, True, False])
+    np.testing.assert_array_equal(cm.phys_plausible(f, t, MASS, 0.01, moving, contact), [True, False, False])
+    with pytest.raises(cm.ContactModelError):
+        cm.phys_plausible(f, t, MASS, moving=moving)
