@@ -38,7 +38,9 @@ def demo_motion(
     """Hand pose (T, 26) and object pose (T, 7) of the scripted clip, optionally turned by
     ``yaw`` (rad) about the vertical axis and shifted by ``shift`` (m) in the table plane."""
     t = np.arange(frames) / fps
-    top = BOX_MM[2] * 1e-3 - shrink_mm * 1e-3
+    # the collision box (shrunk by shrink_mm on every side) rests on the table
+    half = 0.5 * BOX_MM[2] * 1e-3 - shrink_mm * 1e-3
+    top = 2.0 * half
     s = np.clip(t / max(t[-1], 1e-9), 0.0, 1.0)
     hand_pose = np.zeros((frames, 26))
     hand_pose[:, 0] = 0.0
@@ -48,7 +50,7 @@ def demo_motion(
         hand_pose[:, 6 + 4 * f + 1] = 0.15 * s  # MCP flexion
         hand_pose[:, 6 + 4 * f + 2] = 0.1 + 0.2 * s  # PIP
     object_pose = np.zeros((frames, 7))
-    object_pose[:, 2] = BOX_MM[2] * 0.5e-3
+    object_pose[:, 2] = half
     object_pose[:, 3] = 1.0
     R = geometry.rotvec_to_mat(np.array([0.0, 0.0, yaw]))
     off = np.array([shift[0], shift[1], 0.0])

@@ -1,0 +1,298 @@
+"""Imitation env (hoic/sim/env.py, batch.py, observation.py, vec_env.py): shapes, determinism,
+frames, PD target timing, compensation wrench, termination, time-outs, divergence."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+import torch
+
+from hoic import geometry
+from hoic.sim import observation as obs_mod
+from hoic.sim.demo import demo_reference
+from hoic.sim.env import ImitationEnv
+from hoic.sim.vec_env import HOIGymEnv, HOIVecEnv
+
+
+@pytest.fixture(scope="module")
+def ref(tmp_path_factory):
+    return demo_reference(tmp_path_factory.mktemp("demo"), frames=20, clips=2)
+
+
+def make(ref, n=4, seed=0, **kw):
+    kw.setdefault("num_threads", 2)
+    return ImitationEnv(ref, num_envs=n, seed=seed, **kw)
+
+
+def test_reset_step_shapes_zero_action_no_nan(ref):
+    env = make(ref, 4)
+    obs = env.observe()
+    assert obs.shape == (4, env.obs_dim) == (4, obs_mod.observation_size(5))
+    assert obs.dtype == np.float32 and env.num_actions == 32
+    for _ in range(5):
+        res = env.step(np.zeros((4, 32)))
+        obs = env.observe()
+        assert np.isfinite(obs).all() and np.isfinite(res.reward).all()
+        assert res.reward.shape == res.terminated.shape == res.truncated.shape == (4,)
+        assert ((0 <= res.reward) & (res.reward <= 1)).all()
+        env.reset(np.flatnonzero(res.terminated | res.truncated))
+    # the box rests on the table under the hand: zero action keeps it close to the reference
+    assert res.terms["object_position_error"].max() < 0.01
+    assert not res.diverged.any()
+
+
+def test_determinism_with_seed(ref):
+    runs = []
+    for _ in range(2):
+        env = make(ref, 3, seed=7)
+        rng = np.random.default_rng(1)
+        out = [env.observe()]
+        for _ in range(4):
+            res = env.step(rng.uniform(-0.3, 0.3, (3, 32)))
+            env.reset(np.flatnonzero(res.terminated | res.truncated))
+            out += [env.observe(), res.reward]
+        runs.append(out)
+        env.close()
+    for a, b in zip(*runs, strict=True):
+        np.testing.assert_array_equal(a, b)
+    # the random start follows the seed
+    assert make(ref, 8, seed=7).frame_idx.tolist() != make(ref, 8, seed=8).frame_idx.tolist()
+
+
+def test_pd_target_is_the_rewarded_frame(ref):
+    env = make(ref, 2)
+    env.reset_to([0, 1], [3, 25])
+    env.step(np.zeros((2, 32)))
+    # zero action: the PD target is exactly the reference of the frame the reward compares with
+    assert env.frame_idx.tolist() == [4, 26]
+    for e, f in enumerate([4, 26]):
+        ctrl = env.sim.datas[e].ctrl
+        np.testing.assert_allclose(ctrl[:3], ref.hand_pose[f, :3], atol=1e-12)
+        np.testing.assert_allclose(ctrl[6:], ref.hand_pose[f, 6:], atol=1e-12)
+        np.testing.assert_allclose(
+            geometry.rotvec_to_mat(ctrl[3:6]), geometry.rotvec_to_mat(ref.hand_pose[f, 3:6]), atol=1e-9
+        )
+
+
+def test_compensation_wrench_in_root_axes_at_com(ref):
+    env = make(ref, 1)
+    env.reset_to([0], [0])
+    a = np.zeros((1, 32))
+    a[0, 26] = 1.0  # force along the root x axis
+    a[0, 31] = -0.5  # torque about the root z axis
+    R = env.frame.body_rot[0, 0].copy()
+    res = env.step(a)
+    x = env.sim.datas[0].xfrc_applied[env.index.object_body]
+    np.testing.assert_allclose(x[:3], 2.5 * R[:, 0], atol=1e-12)
+    np.testing.assert_allclose(x[3:], -0.5 * 0.125 * R[:, 2], atol=1e-12)
+    np.testing.assert_allclose(res.wrench[0], x)
+    np.testing.assert_allclose(res.terms["compensation_force"], [2.5])
+    # actions are clipped to [-1, 1]
+    a[0, 26] = 5.0
+    env.step(a)
+    np.testing.assert_allclose(
+        env.sim.datas[0].xfrc_applied[env.index.object_body][:3], 2.5 * R[:, 0], atol=0.1
+    )
+    # the no-compensation ablation has a 26-D action and never pushes the object
+    env2 = make(ref, 1, compensation=False)
+    assert env2.num_actions == 26
+    env2.step(np.ones((1, 26)))
+    assert not env2.sim.datas[0].xfrc_applied.any()
+
+
+def test_contact_normals_and_point_velocities(ref):
+    env = make(ref, 1)
+    env.reset_to([0], [0])
+    for _ in range(3):
+        env.step(np.zeros((1, 32)))
+    fr = env.frame
+    valid = fr.contact_valid[0]
+    hand_c = valid & ~fr.contact_support[0]
+    table_c = valid & fr.contact_support[0]
+    assert hand_c.any() and table_c.any()
+    # fingers press on the box top: normal from the hand into the object points down;
+    # the table pushes up into the box
+    assert (fr.contact_normal[0][hand_c][:, 2] < -0.9).all()
+    assert (fr.contact_normal[0][table_c][:, 2] > 0.9).all()
+    # rigid point velocities agree with MuJoCo's own
+    m, d = env.model, env.sim.datas[0]
+    v_other, _ = fr.contact_other_velocity()
+    v_obj = fr.object_point_velocity(fr.contact_pos)
+    for k in np.flatnonzero(hand_c):
+        body = env.index.hand_bodies[fr.contact_hand_body[0, k]]
+        np.testing.assert_allclose(v_other[0, k], _point_vel(m, d, body, fr.contact_pos[0, k]), atol=1e-9)
+        np.testing.assert_allclose(
+            v_obj[0, k], _point_vel(m, d, env.index.object_body, fr.contact_pos[0, k]), atol=1e-9
+        )
+
+
+def _point_vel(m, d, body, p):
+    res = np.zeros(6)
+    mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, body, res, 0)
+    return res[3:] + np.cross(res[:3], p - d.xpos[body])
+
+
+def test_termination_fires_on_object_rotation(ref):
+    env = make(ref, 2, max_qvel=1e9)
+    env.reset_to([0, 1], [0, 0])
+    qpos = env.ref_qpos[[0, 0]].copy()
+    # env 1: the object turned 1.3 rad about the vertical axis in place (position unchanged)
+    qpos[1, 30:34] = geometry.quat_mul(geometry.rotvec_to_quat(np.array([0, 0, 1.3])), qpos[1, 30:34])
+    env.sim.set_state([0, 1], qpos, env.ref_qvel[[0, 0]])
+    res = env.step(np.zeros((2, 32)))
+    assert res.terms["object_rotation_error"][1] > 1.0 > res.terms["object_rotation_error"][0]
+    assert res.terms["object_position_error"][1] < 0.02
+    assert res.terminated.tolist() == [False, True]
+    assert not res.truncated.any()
+    # refinement mode does not terminate on deviation
+    env3 = make(ref, 2, terminate=False)
+    env3.sim.set_state([0, 1], qpos, env.ref_qvel[[0, 0]])
+    env3.frame_idx[:] = 0
+    assert not env3.step(np.zeros((2, 32))).terminated.any()
+
+
+def test_time_out_vs_failure(ref):
+    env = make(ref, 2, max_episode_steps=3)
+    env.reset_to([0, 1], [16, 0])  # env 0: 3 frames before its clip ends (clip length 20)
+    flags = []
+    for _ in range(3):
+        res = env.step(np.zeros((2, 32)))
+        flags.append((res.truncated.tolist(), res.terminated.tolist()))
+    assert flags[0] == ([False, False], [False, False])
+    assert flags[2] == ([True, True], [False, False])  # end of clip / max episode length
+    assert env.frame_idx[0] == ref.clip_end[16]
+    # a failure is terminated, not a time-out, in rsl-rl's extras
+    vec = HOIVecEnv(make(ref, 2), steps_per_iteration=4)
+    q = vec.env.frame.qpos.copy()
+    q[1, 27:30] += [0.3, 0.0, 0.0]  # object 30 cm away from its reference
+    vec.env.sim.set_state([0, 1], q, vec.env.frame.qvel.copy())
+    _, rew, dones, extras = vec.step(torch.zeros(2, 32))
+    assert dones.tolist() == [0, 1] and extras["time_outs"].tolist() == [False, False]
+
+
+def test_divergence_resets_instead_of_crashing(ref):
+    vec = HOIVecEnv(make(ref, 3), steps_per_iteration=4)
+    d = vec.env.sim.datas[1]
+    d.qvel[26:29] = [1e6, 0.0, 0.0]  # a blown-up object velocity
+    d.qvel[0] = np.nan
+    obs, rew, dones, extras = vec.step(torch.zeros(3, 32))
+    assert dones[1] == 1 and not extras["time_outs"][1]
+    assert rew[1] == 0 and torch.isfinite(rew).all()
+    assert torch.isfinite(obs["policy"]).all()
+    assert extras["log"]["env/diverged"] == pytest.approx(1 / 3)
+    # the env was reset to a reference state and steps normally again
+    _, rew2, _, extras2 = vec.step(torch.zeros(3, 32))
+    assert extras2["log"]["env/diverged"] == 0 and torch.isfinite(rew2).all()
+
+
+def test_observation_invariant_to_turning_the_scene_about_vertical(tmp_path):
+    a = demo_reference(tmp_path / "a", frames=12)
+    b = demo_reference(tmp_path / "a", frames=12, yaw=0.9, shift=(0.25, -0.4))
+    ea, eb = make(a, 1, num_threads=1), make(b, 1, num_threads=1)
+    for f in (0, 4):
+        ea.reset_to([0], [f])
+        eb.reset_to([0], [f])
+        np.testing.assert_allclose(ea.observe(), eb.observe(), atol=1e-5)
+    # one step further the simulations agree closely (not bit-exactly: MuJoCo's friction
+    # pyramids and the ball joint's rotation-vector actuators are not yaw-equivariant)
+    ra, rb = ea.step(np.zeros((1, 32))), eb.step(np.zeros((1, 32)))
+    np.testing.assert_allclose(ea.observe(), eb.observe(), atol=2e-2)
+    np.testing.assert_allclose(ra.reward, rb.reward, atol=1e-2)
+    # the public code's world 6-D root rotation is not invariant (the option exists for comparison)
+    wa, wb = make(a, 1, root_rotation="world_6d"), make(b, 1, root_rotation="world_6d")
+    wa.reset_to([0], [0])
+    wb.reset_to([0], [0])
+    assert np.abs(wa.observe() - wb.observe()).max() > 0.1
+
+
+def test_observation_function_is_exactly_yaw_and_translation_invariant():
+    rng = np.random.default_rng(0)
+    E, N = 3, 5
+    R = lambda *s: geometry.rotvec_to_mat(rng.normal(size=s + (3,)))  # noqa: E731
+    v = lambda *s: rng.normal(size=s + (3,))  # noqa: E731
+    args = dict(
+        root_pos=v(E),
+        root_rot=R(E),
+        finger_q=rng.normal(size=(E, 20)),
+        finger_qd=rng.normal(size=(E, 20)),
+        root_linvel=v(E),
+        root_angvel=v(E),
+        points=v(E, 20),
+        object_pos=v(E),
+        object_rot=R(E),
+        object_linvel=v(E),
+        object_angvel=v(E),
+        ref_finger_q=rng.normal(size=(E, N, 20)),
+        ref_root_pos=v(E, N),
+        ref_root_rot=R(E, N),
+        ref_points=v(E, N, 20),
+        ref_object_pos=v(E, N),
+        ref_object_rot=R(E, N),
+    )
+    G = geometry.rotvec_to_mat(np.array([0.0, 0.0, 2.1]))
+    t = np.array([0.4, -1.0, 0.0])
+    moved = dict(args)
+    for k in ("root_pos", "points", "object_pos", "ref_root_pos", "ref_points", "ref_object_pos"):
+        moved[k] = args[k] @ G.T + t
+    for k in ("root_linvel", "root_angvel", "object_linvel", "object_angvel"):
+        moved[k] = args[k] @ G.T
+    for k in ("root_rot", "object_rot", "ref_root_rot", "ref_object_rot"):
+        moved[k] = G @ args[k]
+    np.testing.assert_allclose(obs_mod.observation(**args), obs_mod.observation(**moved), atol=1e-5)
+    # a tilt (not about the vertical) changes the gravity part only
+    T = geometry.rotvec_to_mat(np.array([0.5, 0.0, 0.0]))
+    tilted = dict(
+        args, **{k: T @ args[k] for k in ("root_rot", "object_rot", "ref_root_rot", "ref_object_rot")}
+    )
+    for k in (
+        "root_pos",
+        "points",
+        "object_pos",
+        "ref_root_pos",
+        "ref_points",
+        "ref_object_pos",
+        "root_linvel",
+        "root_angvel",
+        "object_linvel",
+        "object_angvel",
+    ):
+        tilted[k] = args[k] @ T.T
+    d = np.abs(obs_mod.observation(**args) - obs_mod.observation(**tilted))[0]
+    assert d[:3].max() > 0.1 and d[3:].max() < 1e-5
+
+
+def test_future_frames_and_observation_content(ref):
+    env = make(ref, 1, future_frames=3)
+    assert env.obs_dim == obs_mod.observation_size(3)
+    env.reset_to([0], [17])
+    np.testing.assert_array_equal(env.future_index(env.frame_idx), [[18, 19, 19]])  # held at the clip end
+    obs = env.observe()[0]
+    # gravity in the root frame (the hand lies palm down: root z up, gravity along -z)
+    np.testing.assert_allclose(obs[:3], [0, 0, -1], atol=1e-6)
+    np.testing.assert_allclose(obs[3:23], ref.hand_pose[17, 6:], atol=1e-6)
+
+
+def test_vec_env_contract_and_curriculum_iteration(ref):
+    vec = HOIVecEnv(make(ref, 4), steps_per_iteration=2, first_iteration=10)
+    obs = vec.get_observations()
+    assert list(obs.keys()) == ["policy"] and obs["policy"].shape == (4, vec.env.obs_dim)
+    assert vec.num_envs == 4 and vec.num_actions == 32 and vec.max_episode_length == 300
+    _, rew, dones, extras = vec.step(torch.zeros(4, 32))
+    assert rew.shape == dones.shape == extras["time_outs"].shape == (4,)
+    for k in ("reward/reward", "reward/phys", "reward/pose", "env/residual_force", "env/terminated"):
+        assert k in extras["log"]
+    vec.step(torch.zeros(4, 32))
+    vec.step(torch.zeros(4, 32))
+    assert vec.env.rewards.iteration == 11
+
+
+def test_gym_env(ref):
+    from gymnasium.utils.env_checker import check_env
+
+    env = HOIGymEnv(make(ref, 1, num_threads=1))
+    obs, info = env.reset(seed=3, options={"frame": 2})
+    assert info["frame"] == 2 and obs.shape == env.observation_space.shape
+    obs, r, term, trunc, info = env.step(np.zeros(32, np.float32))
+    assert info["frame"] == 3 and 0 <= r <= 1
+    check_env(env, skip_render_check=True)
