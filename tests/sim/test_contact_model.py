@@ -89,6 +89,21 @@ def test_no_contact_residual_is_the_weight_for_any_gravity():
         assert res.energy == pytest.approx((MASS * np.linalg.norm(g)) ** 2)
 
 
+def test_target_wrench_by_hand():
+    """Newton-Euler: f = m (vdot - g); tau = I wdot + w x I w (a spin off a principal axis needs
+    a torque even at constant w)."""
+    I = np.diag([1.0, 2.0, 3.0])
+    f, tau = cm.target_wrench(
+        2.0, I, np.array([1.0, 0, 0]), np.array([1.0, 1.0, 0]), Z3, np.array([0, 0, -5.0])
+    )
+    np.testing.assert_allclose(f, [2.0, 0.0, 10.0])
+    np.testing.assert_allclose(tau, [0.0, 0.0, 1.0])
+    _, tau = cm.target_wrench(2.0, I, Z3, Z3, np.array([1.0, 1.0, 1.0]), G)
+    np.testing.assert_allclose(tau, [1.0, 2.0, 3.0])
+    R = geometry.rotvec_to_mat(np.array([0.3, -0.2, 0.5]))
+    np.testing.assert_allclose(cm.inertia_world(R, np.array([1.0, 2.0, 3.0])), R @ I @ R.T)
+
+
 @pytest.mark.parametrize("mode", ["scm", "pcm"])
 def test_single_finger_push_inside_cone_is_explained_outside_is_not(mode):
     """The object moves exactly as one finger's force f would move it (no gravity): explained
