@@ -66,3 +66,77 @@ rule validate_raw:
         "logs/validate/{obj}.log",
     script:
         "stages/validate.py"
+
+
+# ---------------------------------------------------------------- evaluation and recordings
+# Methods compared in results/<obj>/metrics.csv: name -> trajectory file of a test capture.
+# Ablations evaluate through the same rule with their own method names (ablation.csv).
+EVAL_METHODS = {
+    "kinematic": "work/{obj}/{cap}/kinematic.npz",
+    "hoic": "results/{obj}/{cap}/refined.npz",
+}
+
+
+rule evaluate:
+    input:
+        trajectory=lambda w: EVAL_METHODS[w.method].format(obj=w.obj, cap=w.cap),
+        kinematic="work/{obj}/{cap}/kinematic.npz",
+        capture="raw/{obj}/{cap}/intrinsics.json",
+        object_xml="work/{obj}/object/object.xml",
+    output:
+        "results/{obj}/{cap}/eval_{method}.npz",
+    wildcard_constraints:
+        method="|".join(EVAL_METHODS),
+    params:
+        metrics=config["metrics"],
+        # reconstructed-vs-true mesh registration (tracking stage); without it the object 3-D errors stay empty
+        alignment="work/{obj}/object/object_from_true.json",
+    log:
+        "logs/evaluate/{obj}/{cap}_{method}.log",
+    benchmark:
+        "logs/evaluate/{obj}/{cap}_{method}.benchmark.tsv"
+    conda:
+        "envs/hoic.yaml"
+    script:
+        "stages/evaluate.py"
+
+
+rule record:
+    input:
+        capture="raw/{obj}/{cap}/intrinsics.json",
+        kinematic="work/{obj}/{cap}/kinematic.npz",
+        refined="results/{obj}/{cap}/refined.npz",
+        object_xml="work/{obj}/object/object.xml",
+        eval_kinematic="results/{obj}/{cap}/eval_kinematic.npz",
+        eval_hoic="results/{obj}/{cap}/eval_hoic.npz",
+    output:
+        "results/{obj}/{cap}.rrd",
+    params:
+        record=config["record"],
+    log:
+        "logs/record/{obj}/{cap}.log",
+    benchmark:
+        "logs/record/{obj}/{cap}.benchmark.tsv"
+    conda:
+        "envs/hoic.yaml"
+    script:
+        "stages/record.py"
+
+
+rule metrics:
+    input:
+        evaluations=lambda w: expand(
+            "results/{obj}/{cap}/eval_{method}.npz", obj=w.obj, cap=test_captures(w.obj), method=list(EVAL_METHODS)
+        ),
+        # not read: listed so that the README's one command also writes the recordings
+        recordings=lambda w: expand("results/{obj}/{cap}.rrd", obj=w.obj, cap=test_captures(w.obj)),
+    output:
+        "results/{obj}/metrics.csv",
+        "results/{obj}/metrics.md",
+        "results/{obj}/metrics.png",
+    log:
+        "logs/metrics/{obj}.log",
+    conda:
+        "envs/hoic.yaml"
+    script:
+        "stages/metrics.py"

@@ -163,6 +163,20 @@ def points_in_object_frame(points: np.ndarray, object_pose: np.ndarray) -> np.nd
     return np.einsum("kji,kj->ki", R, np.asarray(points, float) - np.asarray(object_pose, float)[:, :3])
 
 
+def _add_camera(spec: mujoco.MjSpec, intr: Intrinsics) -> None:
+    """A MuJoCo camera ``eval`` with exactly the capture's pinhole model. MuJoCo cameras look along
+    -z with +y up (the OpenCV frame turned by pi about x); ``principal_pixel`` is the offset of
+    the image centre from the principal point (the convention hoic.synth's cameras use; the IoU
+    test checks it against an analytic projection with an off-centre principal point)."""
+    T = np.asarray(intr.world_from_camera, float)
+    cam = spec.worldbody.add_camera(name="eval", pos=T[:3, 3])
+    cam.quat = geometry.mat_to_quat(T[:3, :3] @ np.diag([1.0, -1.0, -1.0]))
+    cam.sensor_size = [intr.width * 1e-3, intr.height * 1e-3]  # any size once focal/principal are pixels
+    cam.resolution = [intr.width, intr.height]
+    cam.focal_pixel = [intr.fx, intr.fy]
+    cam.principal_pixel = [(intr.width - 1) / 2 - intr.cx, (intr.height - 1) / 2 - intr.cy]
+
+
 class MaskRenderer:
     """Object masks occluded by the hand, through the capture's camera (MuJoCo, headless EGL).
 
@@ -181,8 +195,6 @@ class MaskRenderer:
     def __init__(
         self, object_xml: str | os.PathLike, intr: Intrinsics, table_height: float | None, scale: float = 1.0
     ):
-        from hoic.synth.camera import mujoco_camera_fields
-
         if intr.world_from_camera is None:
             raise ValueError("MaskRenderer needs intrinsics with world_from_camera")
         self.full_size = (intr.width, intr.height)
@@ -200,12 +212,7 @@ class MaskRenderer:
                 contype=0,
                 conaffinity=0,
             )
-        f = mujoco_camera_fields(self.intr)
-        cam = spec.worldbody.add_camera(name="eval", pos=f["pos"], quat=f["quat"])
-        cam.sensor_size = f["sensor_size"]
-        cam.resolution = f["resolution"]
-        cam.focal_pixel = f["focal_pixel"]
-        cam.principal_pixel = f["principal_pixel"]
+        _add_camera(spec, self.intr)
         spec.visual.global_.offwidth = max(self.intr.width, 64)
         spec.visual.global_.offheight = max(self.intr.height, 64)
         self.model = spec.compile()

@@ -107,7 +107,7 @@ def markdown_text(obj: str, rows: list[dict]) -> str:
     lines = [
         f"# Metrics: {obj}",
         "",
-        f"Test captures: {', '.join(caps)} (mean over captures). Arrows: which way is better.",
+        f"Test captures: {', '.join(caps)} (mean over captures); arrows: better direction; bold: our best.",
         "Paper columns: the numbers of the paper's Table 2 on its own recordings, for reference only.",
         "",
         "| " + " | ".join(head) + " |",
@@ -115,7 +115,11 @@ def markdown_text(obj: str, rows: list[dict]) -> str:
     ]
     for k, (label, unit, better) in METRICS.items():
         arrow = "↓" if better == "lower" else "↑"
-        cells = [f"{label} ({unit}) {arrow}"] + [_fmt(means[m][k]) for m in means]
+        ours = {m: means[m][k] for m in means if _finite(means[m][k])}
+        best = (min if better == "lower" else max)(ours, key=ours.get) if len(ours) > 1 else None
+        cells = [f"{label} ({unit}) {arrow}"] + [
+            f"**{_fmt(means[m][k])}**" if m == best else _fmt(means[m][k]) for m in means
+        ]
         if paper:
             cells += [_fmt(v, 3 if v < 1 else 2) for v in paper.get(k, ("",) * 3)] if k in paper else [""] * 3
         lines.append("| " + " | ".join(cells) + " |")
