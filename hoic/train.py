@@ -149,6 +149,7 @@ def train(
     config: dict,
     profile: str | None = None,
     seed: int | None = None,
+    threads: int | None = None,
 ) -> dict:
     """Train (or resume) the object's policy; returns the summary written to summary.json.
 
@@ -159,6 +160,7 @@ def train(
             contact_model, train); saved unchanged as config.yaml, rsl-rl gets a deep copy.
         profile: overrides ``train.profile`` ("demo" | "paper" | any defined).
         seed: overrides the top-level ``seed``.
+        threads: cores to use where the config says 0 (default: all of the machine's).
     """
     from rsl_rl.runners import OnPolicyRunner
 
@@ -174,13 +176,13 @@ def train(
     # seed every random stream; threads = cores for torch, as for the simulation
     torch.manual_seed(seed)
     np.random.seed(seed)
-    torch.set_num_threads(tcfg["torch_threads"] or os.cpu_count() or 1)
+    cores = threads or os.cpu_count() or 1
+    torch.set_num_threads(tcfg["torch_threads"] or cores)
+    env_cfg = {**config["env"], "num_threads": config["env"]["num_threads"] or cores}
 
     # environment
     ref = dataset.load(dataset_path)
-    env = make_env(
-        ref, num_envs, seed, config["env"], config.get("rewards", {}), config.get("contact_model", {})
-    )
+    env = make_env(ref, num_envs, seed, env_cfg, config.get("rewards"), config.get("contact_model"))
     vec = HOIVecEnv(env, cfg=copy.deepcopy(config["env"]), steps_per_iteration=steps)
     write_json(out / "env_spec.json", env_spec(env, ref, config["env"]))
     _write_yaml(out / "config.yaml", config)
