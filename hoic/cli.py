@@ -55,6 +55,39 @@ def cmd_object_model(args) -> int:
     return 0
 
 
+def cmd_evaluate(args) -> int:
+    """The paper's metrics for trajectories of one capture (``method=path.npz`` each); prints the
+    rows, optionally writes metrics.csv/md/png and the capture's rerun recording."""
+    import tempfile
+
+    from hoic import evaluate, metrics_table, record
+
+    cfg = _config(args)
+    trajs = dict(t.split("=", 1) if "=" in t else (Path(t).stem, t) for t in args.trajectories)
+    kinematic = args.kinematic or trajs.get("kinematic")
+    if kinematic is None:
+        print("error: give --kinematic (the tracker's kinematic.npz) or kinematic=<file>", file=sys.stderr)
+        return 2
+    obj = Path(args.object_dir).resolve().parent.name
+    with tempfile.TemporaryDirectory() as scratch:
+        out = Path(args.out) if args.out else Path(scratch)
+        rows, evals = [], {}
+        for method, path in trajs.items():
+            evals[method] = out / f"eval_{method}.npz"
+            ev = evaluate.evaluate_file(path, kinematic, args.capture, args.object_dir, evals[method],
+                                        method=method, alignment=args.alignment, **cfg["metrics"])
+            rows.append(ev.row)
+        print(metrics_table.markdown_text(obj, rows))
+        if args.out:
+            metrics_table.write_metrics(obj, rows, *(out / f"metrics.{e}" for e in ("csv", "md", "png")))
+        if args.record:
+            rrd = out / f"{Path(args.capture).name}.rrd"
+            refined = trajs.get("hoic")
+            record.record_file(rrd, args.capture, kinematic, refined, args.object_dir, evals, **cfg["record"])
+            print(f"recording: {rrd} (open with: rerun {rrd})")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="hoic", description=__doc__.splitlines()[0])
     p.add_argument("--config", default="config.yaml", help="pipeline configuration (default: config.yaml)")
@@ -71,6 +104,16 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("mesh", help="triangle mesh in metres")
     s.add_argument("out", help="output folder")
     s.set_defaults(func=cmd_object_model)
+
+    s = sub.add_parser("evaluate", help="paper metrics (APE, IoU, Phys., Pen., smoothness) of trajectories")
+    s.add_argument("capture", help="raw/<object>/<capture>")
+    s.add_argument("object_dir", help="work/<object>/object (object.xml, mesh.obj)")
+    s.add_argument("trajectories", nargs="+", help="METHOD=file.npz (hand_pose, object_pose)")
+    s.add_argument("--kinematic", help="the tracker's kinematic.npz (world frame); default: kinematic=<file>")
+    s.add_argument("--alignment", help="JSON with object_from_true (4x4) for the object 3-D errors")
+    s.add_argument("--out", help="folder for eval_<method>.npz, metrics.csv/md/png")
+    s.add_argument("--record", action="store_true", help="also write <out>/<capture>.rrd (needs --out)")
+    s.set_defaults(func=cmd_evaluate)
 
     # Further stages register here (synth, track, package, train, refine, evaluate, live).
     return p
