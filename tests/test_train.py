@@ -1,0 +1,86 @@
+"""PPO training stage (hoic/train.py): a tiny real rsl-rl run, checkpoint -> resume round trip, the
+exported policy (with its observation normaliser), config kept unchanged."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+import torch
+import yaml
+
+from hoic import config as config_mod
+from hoic import dataset
+from hoic.sim.demo import demo_reference
+from hoic.train import latest_checkpoint, load_policy, make_env, rsl_rl_config, train
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    root = tmp_path_factory.mktemp("train")
+    ref = demo_reference(root / "object", frames=20, clips=2)
+    dataset.save(ref, root / "dataset.npz")
+    cfg = config_mod.validate({})
+    cfg["train"]["profiles"]["tiny"] = {"num_envs": 4, "num_steps_per_env": 8, "samples": 4 * 8 * 2}
+    cfg["train"]["profile"] = "tiny"
+    cfg["train"]["save_interval"] = 1
+    cfg["train"]["network"]["actor_hidden_dims"] = [32]
+    cfg["train"]["network"]["critic_hidden_dims"] = [32]
+    cfg["env"]["num_threads"] = 1
+    return root, cfg
+
+
+def test_train_resume_export_round_trip(tiny):
+    root, cfg = tiny
+    out = root / "policy"
+    before = copy.deepcopy(cfg)
+    s1 = train(root / "dataset.npz", out, config=cfg, threads=1)
+    assert cfg == before  # rsl-rl edits the dict it gets: it got a copy
+    assert yaml.safe_load((out / "config.yaml").read_text()) == before
+    assert s1["iterations"] == 2 and s1["resumed_from"] == 0 and s1["samples"] == 64
+    assert latest_checkpoint(out)[1] == 1
+    assert (out / "curve.png").stat().st_size > 1000
+    assert (out / "exported" / "policy.pt").is_file()
+    ck1 = torch.load(out / "model_1.pt", weights_only=False)
+
+    # a larger budget re-run continues from model_1.pt (as after a kill)
+    cfg2 = copy.deepcopy(cfg)
+    cfg2["train"]["profiles"]["tiny"]["samples"] = 4 * 8 * 4
+    s2 = train(root / "dataset.npz", out, config=cfg2, threads=1)
+    assert s2["resumed_from"] == 2 and s2["samples_this_run"] == 64
+    assert latest_checkpoint(out)[1] == 3
+    ck3 = torch.load(out / "model_3.pt", weights_only=False)
+    # resumed, not restarted: the normaliser kept counting the first run's samples
+    n1 = ck1["actor_state_dict"]["obs_normalizer.count"]
+    n3 = ck3["actor_state_dict"]["obs_normalizer.count"]
+    assert n1 > 0 and n3 == 2 * n1
+    # nothing left to do: a re-run only exports again
+    assert train(root / "dataset.npz", out, config=cfg2, threads=1)["samples_this_run"] == 0
+
+    # the exported policy = the checkpoint's actor with its running observation normalisation
+    policy = load_policy(out / "exported" / "policy.pt")
+    ref = dataset.load(root / "dataset.npz")
+    env = make_env(ref, 2, 0, cfg["env"], cfg["rewards"], cfg["contact_model"])
+    obs = torch.from_numpy(env.observe())
+    act = policy(obs)
+    assert act.shape == (2, env.num_actions)
+    sd = ck3["actor_state_dict"]
+    x = (obs - sd["obs_normalizer._mean"]) / (sd["obs_normalizer._std"] + 1e-2)
+    expect = torch.nn.functional.linear(x, sd["mlp.0.weight"], sd["mlp.0.bias"])
+    expect = torch.nn.functional.linear(torch.nn.functional.elu(expect), sd["mlp.2.weight"], sd["mlp.2.bias"])
+    torch.testing.assert_close(act, expect, atol=1e-5, rtol=1e-5)
+    assert not torch.equal(sd["obs_normalizer._mean"], torch.zeros_like(sd["obs_normalizer._mean"]))
+    res = env.step(np.clip(act.detach().numpy(), -1, 1))
+    assert np.isfinite(res.reward).all()
+
+
+def test_rsl_rl_config_matches_the_sections():
+    cfg = config_mod.validate({})["train"]
+    rc = rsl_rl_config(cfg, 24)
+    assert rc["num_steps_per_env"] == 24 and rc["obs_groups"]["actor"] == ["policy"]
+    assert rc["actor"]["hidden_dims"] == cfg["network"]["actor_hidden_dims"]
+    assert rc["actor"]["obs_normalization"] and rc["critic"]["obs_normalization"]
+    assert rc["algorithm"]["learning_rate"] == cfg["ppo"]["learning_rate"]
+    with pytest.raises(ValueError, match="profile 'nope'"):
+        train("x.npz", "/nonexistent", config=config_mod.validate({}), profile="nope")
