@@ -88,6 +88,37 @@ def cmd_evaluate(args) -> int:
     return 0
 
 
+def cmd_package(args) -> int:
+    """Package references into a dataset.npz (hoic.dataset.package) from explicit files."""
+    from hoic import dataset
+
+    cfg = _config(args)["package"]
+    if args.source:
+        cfg["source"] = args.source
+
+    def pick(items):  # CAPTURE=file, or the capture folder the file is in
+        out = {}
+        for i in items:
+            name, path = i.split("=", 1) if "=" in i else (None, i)
+            p = Path(path)
+            out[name or (p.parent.parent.name if p.parent.name == "labels" else p.parent.name)] = path
+        return out
+
+    ref = dataset.package(pick(args.train), pick(args.test or []), args.object_xml, args.out, **cfg)
+    print(f"{args.out}: {len(ref.clip_start)} clips, {ref.num_frames} frames at {ref.fps:g} Hz")
+    return 0
+
+
+def cmd_train(args) -> int:
+    """Train (or resume) a policy on a dataset.npz with the config's train profile."""
+    from hoic.train import train
+
+    summary = train(args.dataset, args.out, config=_config(args), profile=args.profile, seed=args.seed)
+    print(f"{args.out}: {summary['iterations']} iterations, {summary['samples']:.3g} samples, "
+          f"{summary['samples_per_s']:.0f} samples/s; policy {Path(args.out) / 'exported' / 'policy.pt'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="hoic", description=__doc__.splitlines()[0])
     p.add_argument("--config", default="config.yaml", help="pipeline configuration (default: config.yaml)")
@@ -114,6 +145,21 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", help="folder for eval_<method>.npz, metrics.csv/md/png")
     s.add_argument("--record", action="store_true", help="also write <out>/<capture>.rrd (needs --out)")
     s.set_defaults(func=cmd_evaluate)
+
+    s = sub.add_parser("package", help="reference files -> dataset.npz (clips, velocities)")
+    s.add_argument("object_xml", help="object MJCF the policy trains with")
+    s.add_argument("out", help="dataset.npz to write")
+    s.add_argument("--train", nargs="+", required=True, help="CAPTURE=file, or labels/kinematic.npz files")
+    s.add_argument("--test", nargs="*", help="held-out CAPTURE=file, listed only")
+    s.add_argument("--source", choices=["ground_truth", "kinematic"], help="override package.source")
+    s.set_defaults(func=cmd_package)
+
+    s = sub.add_parser("train", help="PPO (rsl-rl) on a dataset.npz; resumes from the newest checkpoint")
+    s.add_argument("dataset", help="work/<object>/dataset.npz")
+    s.add_argument("out", help="policy folder (checkpoints, exported/policy.pt, curve.png)")
+    s.add_argument("--profile", help="train profile (default: train.profile of the config)")
+    s.add_argument("--seed", type=int, help="override the config seed")
+    s.set_defaults(func=cmd_train)
 
     # Further stages register here (synth, track, package, train, refine, evaluate, live).
     return p
