@@ -502,20 +502,9 @@ def surface_contact_model_batch(
     )
     per = 5 if mode == "scm" else 1
     counts = np.bincount(env, minlength=B) * per  # extended points per env
-    stops = np.cumsum(counts) * 4
     b = np.concatenate([f_t, tau_t], axis=1)
-    res = b.copy()  # no contacts: the residual is the target
-    energy = np.sum(b * b, axis=1)
-    e_rel = np.zeros(B)
-    lam = np.zeros(J.shape[1])
-    start = 0
-    for i in range(B):
-        stop = stops[i]
-        if stop > start:
-            sol = qp.solve(J[:, start:stop], b[i], None if q is None else q[start:stop])
-            lam[start:stop] = sol.lambdas
-            res[i], energy[i], e_rel[i] = sol.residual, sol.energy, sol.e_rel
-        start = stop
+    sol = qp.solve_many(J, b, q, counts * 4)  # no contacts: the residual is the target
+    res, energy, e_rel, lam = sol.residual, sol.energy, sol.e_rel, sol.lambdas
     forces = (J[:3].reshape(3, -1, 4) * lam.reshape(1, -1, 4)).sum(axis=2).T
     return BatchContactModelResult(
         f_t, tau_t, res[:, :3], res[:, 3:], energy, e_rel, counts, ext, forces, np.repeat(env, per)

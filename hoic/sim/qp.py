@@ -91,25 +91,65 @@ def solve(J: np.ndarray, b: np.ndarray, q: np.ndarray | None = None) -> QPSoluti
     b -> b/s, q -> q/s, l -> l/s), so 1 - h . u = 1 / (1 + ||J l||^2) stays well away from 0.
     """
     J = np.asarray(J, dtype=float)
+    sol = solve_many(J, np.asarray(b, dtype=float)[None], q, np.array([J.shape[1]]))
+    return QPSolution(sol.lambdas, sol.residual[0], float(sol.energy[0]), float(sol.e_rel[0]))
+
+
+@dataclass(frozen=True)
+class BatchQPSolution:
+    """Optima of B independent problems whose columns are concatenated (see ``solve_many``).
+
+    lambdas (N,), residual (B, 6), energy (B,), e_rel (B,)."""
+
+    lambdas: np.ndarray
+    residual: np.ndarray
+    energy: np.ndarray
+    e_rel: np.ndarray
+
+
+_E7 = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
+
+
+def solve_many(J: np.ndarray, b: np.ndarray, q: np.ndarray | None, counts: np.ndarray) -> BatchQPSolution:
+    """``solve`` for B independent problems in one call, e.g. one per environment.
+
+    Args:
+        J: (6, N) columns of all problems, problem i owning the next ``counts[i]`` columns.
+        b: (B, 6) target wrenches. q: (N,) >= 0 or None. counts: (B,) ints (0 allowed).
+
+    Everything but the NNLS itself is done for all problems at once (the LDP matrix, the
+    scaling, the residuals); the per-problem loop only slices a contiguous block and calls the
+    compiled solver. (A lock-step numpy active-set over the batch was measured against this loop
+    in benchmarks/qp.py and did not beat it.)
+    """
+    J = np.asarray(J, dtype=float)
     b = np.asarray(b, dtype=float)
-    n = J.shape[1]
-    if q is None:
-        q = np.zeros(n)
-    scale = float(np.sqrt(b @ b))
-    if n == 0 or scale < _TINY:
-        # E >= 0 = E(0) when b = 0 (q >= 0); with no contacts nothing explains the target
-        return QPSolution(np.zeros(n), b.copy(), float(b @ b), 0.0)
-    E = np.empty((7, n))
-    np.negative(J, out=E[:6])
-    E[6] = (J.T @ b - 0.5 * q) / scale
-    f = np.zeros(7)
-    f[6] = 1.0
-    u = _nnls(E, f)
-    denom = 1.0 - E[6] @ u
-    lam = u * (scale / denom)
-    residual = b - J @ lam
-    e_rel = float(q @ lam)
-    return QPSolution(lam, residual, float(residual @ residual) + e_rel, e_rel)
+    counts = np.asarray(counts, dtype=np.int64)
+    B, N = len(b), J.shape[1]
+    q = np.zeros(N) if q is None else np.asarray(q, dtype=float)
+    stops = np.cumsum(counts)
+    starts = stops - counts
+    scale = np.sqrt(np.einsum("bi,bi->b", b, b))
+    col_env = np.repeat(np.arange(B), counts)
+    # rows of the LDP matrix E (7, n) per problem, stored transposed so each block is contiguous
+    ET = np.empty((N, 7))
+    ET[:, :6] = -J.T
+    safe = np.where(scale > _TINY, scale, 1.0)
+    ET[:, 6] = (np.einsum("in,ni->n", J, b[col_env]) - 0.5 * q) / safe[col_env]
+    lam = np.zeros(N)
+    for i in np.flatnonzero((counts > 0) & (scale > _TINY)):
+        s, e = starts[i], stops[i]
+        u = _nnls(ET[s:e].T, _E7)
+        lam[s:e] = u * (scale[i] / (1.0 - ET[s:e, 6] @ u))
+    residual = b.copy()
+    e_rel = np.zeros(B)
+    nonempty = np.flatnonzero(counts > 0)
+    if len(nonempty):
+        # per-problem sums of J l and q . l over contiguous column blocks
+        residual[nonempty] -= np.add.reduceat(J * lam, starts[nonempty], axis=1).T
+        e_rel[nonempty] = np.add.reduceat(q * lam, starts[nonempty])
+    energy = np.einsum("bi,bi->b", residual, residual) + e_rel
+    return BatchQPSolution(lam, residual, energy, e_rel)
 
 
 def kkt_violation(J: np.ndarray, b: np.ndarray, q: np.ndarray | None, lambdas: np.ndarray) -> dict:

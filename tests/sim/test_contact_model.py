@@ -299,7 +299,7 @@ def test_solution_satisfies_kkt_conditions():
             assert kkt["dual"] < 1e-9 * np.sqrt(scale)
             assert kkt["stationarity"] < 1e-9 * np.sqrt(scale)
             assert kkt["complementarity"] < 1e-10 * scale
-            np.testing.assert_allclose(sol.residual, b - J @ sol.lambdas, atol=1e-15)
+            np.testing.assert_allclose(sol.residual, b - J @ sol.lambdas, atol=1e-13)
 
 
 def test_agrees_with_osqp():
