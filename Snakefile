@@ -68,6 +68,75 @@ rule validate_raw:
         "stages/validate.py"
 
 
+# ---------------------------------------------------------------- kinematic estimator and object model
+# DAG: track (per capture: hand + object in the capture's own object frame, key frames for fusion)
+# -> object (per object: captures registered to one canonical frame, fused mesh, CoACD, MJCF)
+# -> kinematic (per capture: object poses in the canonical mesh frame).
+rule track:
+    input:
+        intrinsics="raw/{obj}/{cap}/intrinsics.json",
+        meta="raw/{obj}/object.yaml",
+    output:
+        track="work/{obj}/{cap}/track.npz",
+        fusion="work/{obj}/{cap}/fusion.npz",
+    params:
+        tracking=config["tracking"],
+        seed=config["seed"],
+    log:
+        "logs/track/{obj}/{cap}.log",
+    benchmark:
+        "logs/track/{obj}/{cap}.benchmark.tsv"
+    script:
+        "stages/track.py"
+
+
+rule object:
+    input:
+        fusion=lambda w: expand("work/{obj}/{cap}/fusion.npz", obj=w.obj, cap=captures(w.obj)),
+        meta="raw/{obj}/object.yaml",
+    output:
+        xml="work/{obj}/object/object.xml",
+        mesh="work/{obj}/object/mesh.obj",
+        frames="work/{obj}/object/frames.json",
+    params:
+        object_model=config["object_model"],
+        seed=config["seed"],
+    log:
+        "logs/object/{obj}.log",
+    benchmark:
+        "logs/object/{obj}.benchmark.tsv"
+    script:
+        "stages/object.py"
+
+
+rule kinematic:
+    input:
+        track="work/{obj}/{cap}/track.npz",
+        frames="work/{obj}/object/frames.json",
+    output:
+        "work/{obj}/{cap}/kinematic.npz",
+    log:
+        "logs/kinematic/{obj}/{cap}.log",
+    script:
+        "stages/kinematic.py"
+
+
+# Evaluation only: the reconstructed mesh registered to the object's true mesh (object_from_true),
+# for the object 3-D errors of rule evaluate and benchmarks/tracking.py. Not used by any tracking rule.
+rule align_true:
+    input:
+        mesh="work/{obj}/object/mesh.obj",
+        true_mesh=lambda w: object_mesh(w),
+    output:
+        "work/{obj}/object/object_from_true.json",
+    params:
+        seed=config["seed"],
+    log:
+        "logs/align_true/{obj}.log",
+    script:
+        "stages/align_true.py"
+
+
 # ---------------------------------------------------------------- reference dataset and policy
 # References: ground truth of synthetic captures (labels.npz, with the true object model) or the
 # kinematic tracker's output (with the reconstructed object model), config package.source.
@@ -153,20 +222,29 @@ EVAL_METHODS = {
 }
 
 
+def alignment_file(obj):
+    """work/<obj>/object/object_from_true.json when the object has a true mesh (demo objects, or a
+    user object whose object.yaml names one), else nothing: its object 3-D errors stay empty."""
+    meta = load_object_yaml(RAW / obj)
+    if obj in DEMO_OBJECTS or "mesh" in meta:
+        return [f"work/{obj}/object/object_from_true.json"]
+    return []
+
+
 rule evaluate:
     input:
         trajectory=lambda w: EVAL_METHODS[w.method].format(obj=w.obj, cap=w.cap),
         kinematic="work/{obj}/{cap}/kinematic.npz",
         capture="raw/{obj}/{cap}/intrinsics.json",
         object_xml="work/{obj}/object/object.xml",
+        # objects with a true mesh: the reconstructed-vs-true registration for the object 3-D errors
+        alignment=lambda w: alignment_file(w.obj),
     output:
         "results/{obj}/{cap}/eval_{method}.npz",
     wildcard_constraints:
         method="|".join(EVAL_METHODS),
     params:
         metrics=config["metrics"],
-        # reconstructed-vs-true mesh registration (tracking stage); without it the object 3-D errors stay empty
-        alignment="work/{obj}/object/object_from_true.json",
     log:
         "logs/evaluate/{obj}/{cap}_{method}.log",
     benchmark:

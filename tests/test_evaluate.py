@@ -14,7 +14,7 @@ import pytest
 import yaml
 from conftest import write_eval_capture, write_eval_object, write_object_yaml
 
-from hoic.capture import save_npz
+from hoic.capture import save_npz, write_json
 from hoic.evaluate import COLUMNS
 from hoic.metrics_table import markdown_text, read_metrics_csv, write_metrics
 
@@ -80,12 +80,16 @@ def test_tables_have_the_paper_columns_and_numbers(tmp_path):
 def test_metrics_and_recording_rules(tmp_path):
     """snakemake results/<obj>/metrics.csv from a tracked + refined test capture (no training)."""
     T = 5
-    write_object_yaml(tmp_path / "raw" / "thing", test_captures=["cap_000"])
-    cap = write_eval_capture(tmp_path / "raw" / "thing" / "cap_000", T)
-    write_eval_object(tmp_path / "work" / "thing" / "object")
     pose = np.zeros((T, 26))
     pose[:, :3] = [0.0, -0.05, 0.15]
     obj_pose = np.tile([0.0, 0.0, 0.019, 1.0, 0.0, 0.0, 0.0], (T, 1))
+    # the true mesh is the box itself: the reconstructed frame is the true one shifted by 2 mm in x
+    write_object_yaml(tmp_path / "raw" / "thing", test_captures=["cap_000"], mesh="mesh.obj")
+    true_pose = obj_pose + [0.002, 0, 0, 0, 0, 0, 0]
+    cap = write_eval_capture(tmp_path / "raw" / "thing" / "cap_000", T, labels={"object_pose": true_pose})
+    obj = write_eval_object(tmp_path / "work" / "thing" / "object")
+    shutil.copy(obj / "mesh.obj", tmp_path / "raw" / "thing" / "mesh.obj")
+    write_json(obj / "object_from_true.json", {"object_from_true": np.eye(4).tolist()})
     save_npz(
         tmp_path / "work" / "thing" / "cap_000" / "kinematic.npz",
         hand_pose=pose,
@@ -119,6 +123,8 @@ def test_metrics_and_recording_rules(tmp_path):
     rows = read_metrics_csv(tmp_path / "results" / "thing" / "metrics.csv")
     assert [(r["method"], r["capture"]) for r in rows] == [("kinematic", "cap_000"), ("hoic", "cap_000")]
     assert rows[0]["phys_pct"] == pytest.approx(100.0)  # the box rests on the table, the hand is clear
+    assert rows[0]["obj_pos_err_mm"] == pytest.approx(2.0)
+    assert rows[0]["obj_rot_err_deg"] == pytest.approx(0.0)
     assert (tmp_path / "results" / "thing" / "cap_000.rrd").stat().st_size > 0
     assert (tmp_path / "results" / "thing" / "metrics.md").is_file()
     assert (tmp_path / "logs" / "evaluate" / "thing" / "cap_000_hoic.log").is_file()
