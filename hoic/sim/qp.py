@@ -28,6 +28,7 @@ OSQP (``solve_osqp``) is kept as the independent cross-check (tests, benchmarks/
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,6 +44,7 @@ try:  # SciPy's compiled NNLS without the public wrapper's argument checks (~7 u
 except Exception:  # private module moved or changed: the public function is the same algorithm
     _nnls_c = None
 
+_E7 = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])  # right-hand side of the LDP's NNLS
 # below this target-wrench norm (N, N m) the problem is treated as b = 0, whose optimum is l = 0
 _TINY = 1e-12
 
@@ -64,14 +66,82 @@ class QPSolution:
     e_rel: float
 
 
+# how many NNLS solves each path finished (SciPy, then the fallbacks); benchmarks/qp.py reports it
+SOLVER_STATS = {"scipy": 0, "active_set": 0, "osqp": 0}
+_KKT_TOL = 1e-9  # on the NNLS gradient E^T (f - E u), whose entries are O(1) in the scaled units
+
+
+def _is_optimal(E: np.ndarray, f: np.ndarray, u: np.ndarray) -> bool:
+    """KKT certificate of min ||E u - f||, u >= 0: w = E^T (f - E u) <= tol, and ~0 where u > 0."""
+    w = (f - E @ u) @ E
+    return bool(
+        u.min(initial=0.0) >= 0.0 and w.max(initial=0.0) <= _KKT_TOL and np.all(np.abs(w[u > 0]) <= _KKT_TOL)
+    )
+
+
+def _nnls_active_set(E: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Lawson-Hanson NNLS in numpy with SVD-based least squares on the passive set: slower than
+    SciPy's but robust to the exactly rank-deficient passive sets of symmetric scenes."""
+    m, n = E.shape
+    u = np.zeros(n)
+    passive = np.zeros(n, bool)
+    for _ in range(5 * n + 10):
+        w = (f - E @ u) @ E
+        w[passive] = -np.inf
+        j = int(np.argmax(w))
+        if w[j] <= _KKT_TOL or passive.sum() >= m:
+            break
+        passive[j] = True
+        while True:
+            z = np.zeros(n)
+            z[passive] = np.linalg.lstsq(E[:, passive], f, rcond=None)[0]
+            if np.all(z[passive] > 0):
+                u = z
+                break
+            neg = passive & (z <= 0)
+            alpha = np.min(u[neg] / (u[neg] - z[neg]))
+            u = u + alpha * (z - u)
+            passive &= u > 1e-15 * max(1.0, float(u.max()))
+            u[~passive] = 0.0
+    return u
+
+
+def _nnls_osqp(E: np.ndarray, f: np.ndarray) -> np.ndarray:
+    import osqp
+
+    n = E.shape[1]
+    solver = osqp.OSQP()
+    P = sp.csc_matrix(np.triu(E.T @ E))
+    solver.setup(P, -(E.T @ f), sp.eye(n, format="csc"), np.zeros(n), np.full(n, np.inf), verbose=False,
+                 eps_abs=1e-12, eps_rel=1e-12, polishing=True, max_iter=200000)  # fmt: skip
+    return np.maximum(solver.solve(raise_error=False).x, 0.0)
+
+
 def _nnls(E: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """min ||E u - f||, u >= 0 for the 7-row LDP matrix, with a checked answer.
+
+    SciPy's compiled Lawson-Hanson first; its answer is accepted only with a KKT certificate,
+    because on exactly degenerate problems (e.g. a symmetric pinch whose wrench matrix has a zero
+    row) it can stop at a wrong point and report a residual norm its own u does not have
+    (scipy 1.17). Then the numpy active set, then OSQP as the last resort.
+    """
     n = E.shape[1]
     if _nnls_c is not None:
         u, _, info = _nnls_c(E, f, 20 * n)
-        if info == 1:
-            return u
-    # public wrapper: raises RuntimeError on an iteration cap, which we never expect to reach
-    return _nnls_public(E, f, maxiter=20 * n)[0]
+    else:
+        try:
+            u, info = _nnls_public(E, f, maxiter=20 * n)[0], 1
+        except RuntimeError:  # iteration cap
+            u, info = None, 0
+    if info == 1 and _is_optimal(E, f, u):
+        SOLVER_STATS["scipy"] += 1
+        return u
+    u = _nnls_active_set(E, f)
+    if _is_optimal(E, f, u):
+        SOLVER_STATS["active_set"] += 1
+        return u
+    SOLVER_STATS["osqp"] += 1
+    return _nnls_osqp(E, f)
 
 
 def solve(J: np.ndarray, b: np.ndarray, q: np.ndarray | None = None) -> QPSolution:
@@ -91,8 +161,21 @@ def solve(J: np.ndarray, b: np.ndarray, q: np.ndarray | None = None) -> QPSoluti
     b -> b/s, q -> q/s, l -> l/s), so 1 - h . u = 1 / (1 + ||J l||^2) stays well away from 0.
     """
     J = np.asarray(J, dtype=float)
-    sol = solve_many(J, np.asarray(b, dtype=float)[None], q, np.array([J.shape[1]]))
-    return QPSolution(sol.lambdas, sol.residual[0], float(sol.energy[0]), float(sol.e_rel[0]))
+    b = np.asarray(b, dtype=float)
+    n = J.shape[1]
+    scale = math.sqrt(float(b @ b))
+    if n == 0 or scale < _TINY:
+        # E >= 0 = E(0) when b = 0 (q >= 0); with no contacts nothing explains the target
+        return QPSolution(np.zeros(n), b.copy(), float(b @ b), 0.0)
+    E = np.empty((7, n))
+    np.negative(J, out=E[:6])
+    h = b @ J if q is None else b @ J - 0.5 * np.asarray(q, dtype=float)
+    np.multiply(h, 1.0 / scale, out=E[6])
+    u = _nnls(E, _E7)
+    lam = u * (scale / (1.0 - E[6] @ u))
+    residual = b - J @ lam
+    e_rel = 0.0 if q is None else float(np.asarray(q, dtype=float) @ lam)
+    return QPSolution(lam, residual, float(residual @ residual) + e_rel, e_rel)
 
 
 @dataclass(frozen=True)
@@ -105,9 +188,6 @@ class BatchQPSolution:
     residual: np.ndarray
     energy: np.ndarray
     e_rel: np.ndarray
-
-
-_E7 = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
 
 
 def solve_many(J: np.ndarray, b: np.ndarray, q: np.ndarray | None, counts: np.ndarray) -> BatchQPSolution:

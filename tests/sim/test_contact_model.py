@@ -312,6 +312,28 @@ def test_agrees_with_osqp():
         np.testing.assert_allclose(ours.residual, ref.residual, atol=1e-4 * (1 + np.linalg.norm(b)))
 
 
+def test_degenerate_symmetric_problem_and_fallback_solver():
+    """A symmetric point-contact pinch asked for torsion: the wrench matrix has a zero row and
+    rank-deficient column pairs (SciPy 1.17's NNLS stops at a wrong point here). The answer is
+    accepted only with a KKT certificate; the numpy active set solves such problems too."""
+    _, J, _ = cm.qp_terms(np.array(PINCH_P), np.array(PINCH_N), Z3, G, 1.0, None, None, "pcm", 0.0025, 1.0)
+    f, tau = cm.target_wrench(MASS, box_inertia(), Z3, Z3, np.array([5.0, 0, 0]), G)
+    b = np.concatenate([f, tau])
+    sol = qp.solve(J, b)
+    assert qp.kkt_violation(J, b, None, sol.lambdas)["dual"] < 1e-9
+    np.testing.assert_allclose(sol.residual, [0, 0, 0, tau[0], 0, 0], atol=1e-12)
+    E = np.vstack([-J, (b @ J) / np.linalg.norm(b)])
+    u = qp._nnls_active_set(E, qp._E7)
+    assert qp._is_optimal(E, qp._E7, u)
+    assert not qp._is_optimal(E, qp._E7, np.zeros(E.shape[1]))  # the certificate can fail
+    for J, b, q in _problems(7, 10):
+        E = np.vstack([-J, (J.T @ b - 0.5 * q) / np.linalg.norm(b)])
+        u = qp._nnls_active_set(E, qp._E7)
+        assert qp._is_optimal(E, qp._E7, u)
+        lam = u * (np.linalg.norm(b) / (1.0 - E[6] @ u))
+        np.testing.assert_allclose(lam @ J.T, qp.solve(J, b, q).lambdas @ J.T, atol=1e-9)
+
+
 def test_trivial_problems():
     sol = qp.solve(np.zeros((6, 0)), np.ones(6))
     np.testing.assert_array_equal(sol.residual, np.ones(6))
