@@ -11,6 +11,8 @@ Keys written to benchmarks/out/qp.json (times in microseconds, medians over prob
     qp_median_us_{20,100,200,400}vars        hoic.sim.qp.solve
     osqp_median_us_{20,...}vars              OSQP, eps 1e-6 + polishing (accurate residuals)
     osqp_default_median_us_{20,...}vars      OSQP with its default settings (eps 1e-3)
+    osqp_unsolved_fraction_{20,...}vars      share of problems where OSQP (eps 1e-6) hit its
+                                             iteration cap (100000) without "solved"
     osqp_over_qp_100vars                     speed-up of ours over OSQP at 100 variables
     contact_model_median_us_100vars          surface_contact_model: assembly + QP, one object
     batch_us_per_env_B{32,256}               surface_contact_model_batch, 5 contacts per env
@@ -107,11 +109,11 @@ def compare_solvers(n_vars: int, count: int, seed: int = 0) -> dict:
         J, b, q = qp_data(scene(rng, n_vars // 20))
         t, ours = _us(lambda J=J, b=b, q=q: qp.solve(J, b, q))
         t_ours.append(t)
-        t, ref = _us(lambda J=J, b=b, q=q: qp.solve_osqp(J, b, q, eps_abs=1e-6, eps_rel=1e-6))
+        t, ref = _us(lambda J=J, b=b, q=q: qp.solve_osqp(J, b, q, check=False, eps_abs=1e-6, eps_rel=1e-6))
         t_osqp.append(t)
         t, _ = _us(lambda J=J, b=b, q=q: _osqp_default(J, b, q))
         t_default.append(t)
-        gaps.append((ref.energy - ours.energy) / (1.0 + b @ b))
+        gaps.append((ref.energy - ours.energy) / (1.0 + b @ b))  # NaN where OSQP did not finish
         kkt = qp.kkt_violation(J, b, q, ours.lambdas)
         dual.append(kkt["dual"])
         comp.append(kkt["complementarity"])
@@ -119,8 +121,9 @@ def compare_solvers(n_vars: int, count: int, seed: int = 0) -> dict:
         f"qp_median_us_{n_vars}vars": float(np.median(t_ours)),
         f"osqp_median_us_{n_vars}vars": float(np.median(t_osqp)),
         f"osqp_default_median_us_{n_vars}vars": float(np.median(t_default)),
-        "_gap": float(np.max(gaps)),
-        "_min_gap": float(np.min(gaps)),
+        f"osqp_unsolved_fraction_{n_vars}vars": float(np.mean(np.isnan(gaps))),
+        "_gap": float(np.nanmax(gaps)),
+        "_min_gap": float(np.nanmin(gaps)),
         "_dual": float(np.max(dual)),
         "_comp": float(np.max(comp)),
     }

@@ -269,11 +269,14 @@ def osqp_problem(J: np.ndarray, b: np.ndarray, q: np.ndarray | None):
     return P, c, A, lower, upper
 
 
-def solve_osqp(J: np.ndarray, b: np.ndarray, q: np.ndarray | None = None, **settings) -> QPSolution:
+def solve_osqp(
+    J: np.ndarray, b: np.ndarray, q: np.ndarray | None = None, check: bool = True, **settings
+) -> QPSolution:
     """Reference solution by OSQP (the design's QP package): setup + solve, polished.
 
     ``settings`` override OSQP's (defaults here: eps_abs = eps_rel = 1e-9, polishing on).
-    Raises RuntimeError if OSQP stops without the status "solved"."""
+    Raises RuntimeError if OSQP stops without the status "solved" (``check``; else returns its
+    last iterate, energy NaN)."""
     import osqp
 
     J = np.asarray(J, float)
@@ -287,10 +290,12 @@ def solve_osqp(J: np.ndarray, b: np.ndarray, q: np.ndarray | None = None, **sett
     solver = osqp.OSQP()
     solver.setup(P, c, A, lo, hi, **opts)
     res = solver.solve(raise_error=False)
-    if res.info.status != "solved":
+    unsolved = res.info.status != "solved"
+    if unsolved and check:
         raise RuntimeError(f"OSQP did not solve the contact QP ({n} variables): {res.info.status}")
     lam = np.maximum(res.x[:n], 0.0)
     residual = b - J @ lam
     qv = np.zeros(n) if q is None else np.asarray(q, float)
     e_rel = float(qv @ lam)
-    return QPSolution(lam, residual, float(residual @ residual) + e_rel, e_rel)
+    energy = float("nan") if unsolved else float(residual @ residual) + e_rel
+    return QPSolution(lam, residual, energy, e_rel)
