@@ -114,7 +114,7 @@ metrics:
 
 # Recordings (rule record, hoic/record.py): results/<obj>/<cap>.rrd, open with `rerun <file>`.
 record:
-  point_stride: 4             # keep every n-th depth pixel (in each direction) in the point cloud
+  point_stride: 8             # every n-th depth pixel (each direction) in the point cloud: ~0.09 MB/frame
   max_depth: 1.5              # m: farther depth is left out of the point cloud
   jpeg_quality: 80            # colour images are stored JPEG-compressed
   frame_stride: 1             # images and point clouds every n-th frame (poses every frame)

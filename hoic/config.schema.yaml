@@ -233,7 +233,7 @@ properties:
     additionalProperties: false
     default: {}
     properties:
-      point_stride: {type: integer, minimum: 1, default: 4, description: "keep every n-th depth pixel in each direction for the point cloud"}
+      point_stride: {type: integer, minimum: 1, default: 8, description: "keep every n-th depth pixel in each direction for the point cloud"}
       max_depth: {type: number, exclusiveMinimum: 0, default: 1.5, description: "depth (m) beyond which points are left out"}
       jpeg_quality: {type: integer, minimum: 1, maximum: 100, default: 80, description: "JPEG quality of the stored colour images"}
       frame_stride: {type: integer, minimum: 1, default: 1, description: "log images and point clouds every n-th frame"}

@@ -126,7 +126,7 @@ def write_recording(
     com_local: np.ndarray,
     series: dict[str, dict[str, np.ndarray]] | None = None,
     *,
-    point_stride: int = 4,
+    point_stride: int = 8,
     max_depth: float = 1.5,
     jpeg_quality: int = 80,
     frame_stride: int = 1,
