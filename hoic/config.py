@@ -53,3 +53,24 @@ def load(path: str | os.PathLike = "config.yaml") -> dict:
 def section(config: dict, key: str) -> dict:
     """A deep copy of one top-level section, safe to hand to code that edits dicts (rsl-rl)."""
     return copy.deepcopy(config.get(key, {}))
+
+
+def section_defaults(key: str) -> dict:
+    """The schema's defaults of one top-level section, validated on its own (so that library
+    callers get the configured defaults even while another section is being edited)."""
+    import jsonschema
+
+    schema = yaml.safe_load(SCHEMA.read_text())
+    sub = schema["properties"][key]
+
+    def fill(validator, props, instance, schema_):
+        for name, s in props.items():
+            if isinstance(instance, dict) and "default" in s:
+                instance.setdefault(name, copy.deepcopy(s["default"]))
+        base = jsonschema.Draft202012Validator.VALIDATORS["properties"]
+        yield from base(validator, props, instance, schema_)
+
+    cls = jsonschema.validators.extend(jsonschema.Draft202012Validator, {"properties": fill})
+    data = copy.deepcopy(sub.get("default", {}))
+    cls(sub).validate(data)
+    return data

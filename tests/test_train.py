@@ -21,7 +21,10 @@ def tiny(tmp_path_factory):
     root = tmp_path_factory.mktemp("train")
     ref = demo_reference(root / "object", frames=20, clips=2)
     dataset.save(ref, root / "dataset.npz")
-    cfg = config_mod.validate({})
+    cfg = {
+        "seed": 0,
+        **{k: config_mod.section_defaults(k) for k in ("env", "rewards", "contact_model", "train")},
+    }
     cfg["train"]["profiles"]["tiny"] = {"num_envs": 4, "num_steps_per_env": 8, "samples": 4 * 8 * 2}
     cfg["train"]["profile"] = "tiny"
     cfg["train"]["save_interval"] = 1
@@ -76,11 +79,11 @@ def test_train_resume_export_round_trip(tiny):
 
 
 def test_rsl_rl_config_matches_the_sections():
-    cfg = config_mod.validate({})["train"]
+    cfg = config_mod.section_defaults("train")
     rc = rsl_rl_config(cfg, 24)
     assert rc["num_steps_per_env"] == 24 and rc["obs_groups"]["actor"] == ["policy"]
     assert rc["actor"]["hidden_dims"] == cfg["network"]["actor_hidden_dims"]
     assert rc["actor"]["obs_normalization"] and rc["critic"]["obs_normalization"]
     assert rc["algorithm"]["learning_rate"] == cfg["ppo"]["learning_rate"]
     with pytest.raises(ValueError, match="profile 'nope'"):
-        train("x.npz", "/nonexistent", config=config_mod.validate({}), profile="nope")
+        train("x.npz", "/nonexistent", config={"train": cfg}, profile="nope")

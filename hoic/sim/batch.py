@@ -123,6 +123,20 @@ class SimFrame:
         return self.object_cvel[:, None, 3:] + np.cross(w, r)
 
 
+class _RawBuffers:
+    """Per-env copies of MjData arrays (E leading), filled by the stepping threads."""
+
+    def __init__(self, E: int, m: mujoco.MjModel, capacity: int):
+        z = np.zeros
+        self.qpos, self.qvel = z((E, m.nq)), z((E, m.nv))
+        self.xpos, self.xmat, self.xipos = z((E, m.nbody, 3)), z((E, m.nbody, 9)), z((E, m.nbody, 3))
+        self.cvel, self.subtree_com = z((E, m.nbody, 6)), z((E, 3))
+        self.site_xpos = z((E, m.nsite, 3))
+        self.unstable, self.ncon = z(E, bool), z(E, np.int64)
+        self.geom = z((E, capacity, 2), np.int64)
+        self.pos, self.normal, self.dist = z((E, capacity, 3)), z((E, capacity, 3)), z((E, capacity))
+
+
 class BatchSim:
     """``num_envs`` MjData of one model, stepped by a pool of ``num_threads`` threads.
 
@@ -161,6 +175,8 @@ class BatchSim:
         self._palm = index.palm_body
         self._gclass = index.geom_class
         self._ghand = index.geom_hand_body
+        self._raw_capacity = max(4 * max_contacts, 64)
+        self._raw = _RawBuffers(num_envs, model, self._raw_capacity)
 
     def close(self) -> None:
         if self._pool is not None:
@@ -186,6 +202,7 @@ class BatchSim:
             d.ctrl[:] = self._ctrl[e]
             mujoco.mj_step1(m, d)
             self._gather(e)
+        self._assemble(np.asarray(env_ids, int))
 
     def step(self, ctrl: np.ndarray, wrench: np.ndarray) -> SimFrame:
         """One policy step of every env: PD targets ``ctrl`` (E, nu) and the object wrench
@@ -197,6 +214,7 @@ class BatchSim:
         else:
             for f in [self._pool.submit(self._run, c) for c in self._chunks]:
                 f.result()
+        self._assemble(slice(None))
         return self.frame
 
     def _run(self, envs: range) -> None:
@@ -212,48 +230,63 @@ class BatchSim:
             self._gather(e)
 
     def _gather(self, e: int) -> None:
-        """Copy env e's state into the batched frame (runs in the worker thread)."""
-        d, f, K = self.datas[e], self.frame, self.max_contacts
-        f.qpos[e] = d.qpos
-        f.qvel[e] = d.qvel
-        hb = self._hand_bodies
-        f.body_pos[e] = d.xpos[hb]
-        f.body_rot[e] = d.xmat[hb].reshape(-1, 3, 3)
-        f.body_cvel[e] = d.cvel[hb]
-        f.hand_com[e] = d.subtree_com[self._palm]
-        f.tip_pos[e] = d.site_xpos[self._tips]
-        obj = self._obj
-        f.object_pos[e] = d.xpos[obj]
-        f.object_rot[e] = d.xmat[obj].reshape(3, 3)
-        f.object_com[e] = d.xipos[obj]
-        f.object_cvel[e] = d.cvel[obj]
+        """Copy env e's raw arrays into the batch buffers (in the worker thread, while the other
+        threads step: whole-array copies only, the selection happens batched in ``_assemble``)."""
+        d, r = self.datas[e], self._raw
+        r.qpos[e] = d.qpos
+        r.qvel[e] = d.qvel
+        r.xpos[e] = d.xpos
+        r.xmat[e] = d.xmat
+        r.xipos[e] = d.xipos
+        r.cvel[e] = d.cvel
+        r.subtree_com[e] = d.subtree_com[self._palm]
+        r.site_xpos[e] = d.site_xpos
         w = d.warning
-        f.unstable[e] = any(w[k].number > 0 for k in _BAD)
-        f.contact_valid[e] = False
-        f.contact_overflow[e] = 0
-        if d.ncon == 0:
-            return
-        con = d.contact
-        g = con.geom
-        c1, c2 = self._gclass[g[:, 0]], self._gclass[g[:, 1]]
-        # every contact of the object: with the hand, or with the table (class OTHER)
-        fwd = (c2 == OBJECT) & (c1 != OBJECT)
-        sel = np.flatnonzero(fwd | ((c1 == OBJECT) & (c2 != OBJECT)))
-        if sel.size == 0:
-            return
-        dist = con.dist[sel]
-        if sel.size > K:  # keep the deepest K
-            keep = np.argsort(dist, kind="stable")[:K]
-            f.contact_overflow[e] = sel.size - K
-            sel, dist = sel[keep], dist[keep]
-        k = sel.size
-        # MuJoCo's normal (first row of frame) points from geom1 to geom2
-        sign = np.where(fwd[sel], 1.0, -1.0)
-        f.contact_pos[e, :k] = con.pos[sel]
-        f.contact_normal[e, :k] = con.frame[sel, :3] * sign[:, None]
-        f.contact_dist[e, :k] = dist
-        other = np.where(fwd[sel], g[sel, 0], g[sel, 1])
-        hb = self._ghand[other]
-        f.contact_hand_body[e, :k] = np.maximum(hb, 0)
-        f.contact_support[e, :k] = hb < 0
-        f.contact_valid[e, :k] = True
+        r.unstable[e] = w[_BAD[0]].number > 0 or w[_BAD[1]].number > 0 or w[_BAD[2]].number > 0
+        n = min(d.ncon, self._raw_capacity)
+        r.ncon[e] = d.ncon
+        if n:
+            con = d.contact
+            r.geom[e, :n] = con.geom[:n]
+            r.pos[e, :n] = con.pos[:n]
+            r.normal[e, :n] = con.frame[:n, :3]
+            r.dist[e, :n] = con.dist[:n]
+
+    def _assemble(self, ids: np.ndarray | slice) -> None:
+        """Batched selection of the raw buffers of envs ``ids`` into ``self.frame``."""
+        r, f, K = self._raw, self.frame, self.max_contacts
+        f.qpos[ids] = r.qpos[ids]
+        f.qvel[ids] = r.qvel[ids]
+        hb, obj = self._hand_bodies, self._obj
+        f.body_pos[ids] = r.xpos[ids][:, hb]
+        f.body_rot[ids] = r.xmat[ids][:, hb].reshape(-1, len(hb), 3, 3)
+        f.body_cvel[ids] = r.cvel[ids][:, hb]
+        f.hand_com[ids] = r.subtree_com[ids]
+        f.tip_pos[ids] = r.site_xpos[ids][:, self._tips]
+        f.object_pos[ids] = r.xpos[ids][:, obj]
+        f.object_rot[ids] = r.xmat[ids][:, obj].reshape(-1, 3, 3)
+        f.object_com[ids] = r.xipos[ids][:, obj]
+        f.object_cvel[ids] = r.cvel[ids][:, obj]
+        f.unstable[ids] = r.unstable[ids]
+        # object contacts (with the hand or the table), deepest K first
+        C = self._raw_capacity
+        ncon = np.minimum(r.ncon[ids], C)
+        g = r.geom[ids]
+        c1, c2 = self._gclass[g[..., 0]], self._gclass[g[..., 1]]
+        used = np.arange(C)[None] < ncon[:, None]
+        fwd = (c2 == OBJECT) & (c1 != OBJECT)  # MuJoCo's normal points from geom1 to geom2
+        sel = used & (fwd | ((c1 == OBJECT) & (c2 != OBJECT)))
+        key = np.where(sel, r.dist[ids], np.inf)
+        order = np.argsort(key, axis=1, kind="stable")[:, :K]
+        take = lambda a: np.take_along_axis(a, order.reshape(order.shape + (1,) * (a.ndim - 2)), axis=1)  # noqa: E731
+        valid = take(sel)
+        fw = take(fwd)
+        other = np.where(fw, take(g[..., 0]), take(g[..., 1]))
+        hand_body = self._ghand[other]
+        f.contact_valid[ids] = valid
+        f.contact_pos[ids] = take(r.pos[ids])
+        f.contact_normal[ids] = take(r.normal[ids]) * np.where(fw, 1.0, -1.0)[..., None]
+        f.contact_dist[ids] = take(r.dist[ids])
+        f.contact_hand_body[ids] = np.maximum(hand_body, 0)
+        f.contact_support[ids] = valid & (hand_body < 0)
+        f.contact_overflow[ids] = np.maximum(sel.sum(axis=1) - K, 0) + (r.ncon[ids] - ncon)

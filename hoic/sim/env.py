@@ -116,10 +116,9 @@ class ImitationEnv:
         self.sim = BatchSim(self.model, self.index, num_envs, max_contacts, num_threads)
         self.dt = 1.0 / reference.fps
         self.gravity = self.model.opt.gravity.copy()
-        if rewards is None or contact_model is None:  # the configuration's defaults
-            defaults = config.validate({})
-            rewards = defaults["rewards"] if rewards is None else rewards
-            contact_model = defaults["contact_model"] if contact_model is None else contact_model
+        # None: the configuration's defaults
+        rewards = config.section_defaults("rewards") if rewards is None else rewards
+        contact_model = config.section_defaults("contact_model") if contact_model is None else contact_model
         self.rewards = env_rewards.RewardWiring(self.model, self.index, rewards, contact_model)
         self._precompute_reference()
 

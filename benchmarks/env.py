@@ -1,0 +1,223 @@
+"""Imitation env throughput (issue: physics core), measured side by side in one run.
+
+Keys written to benchmarks/out/env.json:
+
+    env_samples_per_s            full rsl-rl VecEnv step (actions -> PD + wrench, 15 substeps,
+                                 contacts, surface contact model QP, rewards, termination,
+                                 resets, observation), all threads
+    env_samples_per_s_per_core   the same divided by the stepping threads (= cores)
+    raw_policy_steps_per_s       bare mj_step x 15 on the same model and states, same threads
+    env_vs_raw_ratio             env_samples_per_s / raw_policy_steps_per_s
+    rollout_policy_steps_per_s   mujoco.rollout (ctrl + xfrc_applied, persistent MjData per
+                                 thread) doing the same 15 substeps: the alternative stepper
+    thread_pool_vs_rollout       raw thread pool / rollout (> 1: the thread pool is faster)
+    qp_median_us_100vars         contact-model QP (hoic.sim.qp.solve) at 100 variables
+    osqp_median_us_100vars       OSQP on the same problems (from benchmarks/qp.py when present)
+    qp_share_of_step             time in the contact model / time of the env step
+    mem_mb_per_env               resident memory per env (MjData + buffers)
+    num_envs, threads, contacts_per_env
+
+Targets: env_samples_per_s_per_core >= 1000 (the paper: about 72 per core),
+env_vs_raw_ratio >= 0.7. The reference is the box ground truth when its dataset exists
+(work/box/dataset.npz), else the scripted demo clip (hoic.sim.demo).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from hoic import config as config_mod  # noqa: E402
+from hoic import dataset  # noqa: E402
+from hoic.sim import contact_model as cm  # noqa: E402
+from hoic.sim import qp  # noqa: E402
+from hoic.sim.demo import demo_reference  # noqa: E402
+from hoic.sim.env import ImitationEnv  # noqa: E402
+from hoic.sim.vec_env import HOIVecEnv  # noqa: E402
+
+OUT = Path(__file__).parent / "out" / "env.json"
+
+
+def rss_mb() -> float:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return float(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def qp_medians(repeats: int) -> tuple[float, float]:
+    """Median solve times (us) at 100 variables: benchmarks/qp.py's when it offers them."""
+    try:
+        sys.path.insert(0, str(Path(__file__).parent))
+        import qp as qp_bench  # type: ignore
+
+        return qp_bench.medians_100vars(repeats)
+    except (ImportError, AttributeError):
+        pass
+    rng = np.random.default_rng(0)
+    t_own, t_osqp = [], []
+    for _ in range(repeats):
+        J = rng.normal(size=(6, 100))
+        b = rng.normal(size=6)
+        q = rng.uniform(0, 0.1, 100)
+        t0 = time.perf_counter()
+        qp.solve(J, b, q)
+        t1 = time.perf_counter()
+        qp.solve_osqp(J, b, q)
+        t2 = time.perf_counter()
+        t_own.append(t1 - t0)
+        t_osqp.append(t2 - t1)
+    return float(np.median(t_own) * 1e6), float(np.median(t_osqp) * 1e6)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="short run (< 60 s)")
+    ap.add_argument("--envs", type=int, default=64)
+    ap.add_argument("--threads", type=int, default=0, help="0 = one per core")
+    ap.add_argument("--profile", action="store_true", help="cProfile the env step, print the top")
+    args = ap.parse_args()
+    steps = 30 if args.quick else 200
+    threads = args.threads or os.cpu_count() or 1
+    cfg = config_mod.load(Path(__file__).resolve().parent.parent / "config.yaml")
+    box = Path("work/box/dataset.npz")
+    tmp = tempfile.TemporaryDirectory()
+    ref = dataset.load(box) if box.is_file() else demo_reference(tmp.name, frames=90, clips=4)
+    source = "box ground truth" if box.is_file() else "scripted demo clip"
+
+    mem0 = rss_mb()
+    env = ImitationEnv(
+        ref,
+        num_envs=args.envs,
+        seed=0,
+        **{**cfg["env"], "num_threads": threads},
+        rewards=cfg["rewards"],
+        contact_model=cfg["contact_model"],
+    )
+    mem_per_env = (rss_mb() - mem0) / args.envs
+    vec = HOIVecEnv(env, steps_per_iteration=24)
+    rng = np.random.default_rng(0)
+    # policy-like actions: small residuals around the reference, small compensation
+    acts = [
+        torch.from_numpy(rng.normal(0.0, 0.1, (args.envs, env.num_actions)).astype(np.float32))
+        for _ in range(steps)
+    ]
+
+    # contact-model time inside the env step (wrapped, same call)
+    qp_time = [0.0]
+    orig = cm.surface_contact_model_batch
+
+    def timed(*a, **k):
+        t = time.perf_counter()
+        r = orig(*a, **k)
+        qp_time[0] += time.perf_counter() - t
+        return r
+
+    for a in acts[:5]:
+        vec.step(a)
+    contacts = []
+    cm.surface_contact_model_batch = timed
+    t0 = time.perf_counter()
+    for a in acts:
+        vec.step(a)
+        contacts.append(env.frame.contact_valid.sum(axis=1).mean())
+    t_env = time.perf_counter() - t0
+    cm.surface_contact_model_batch = orig
+    env_sps = steps * args.envs / t_env
+
+    # raw: bare mj_step x n_substeps on copies of the same states, same thread layout
+    m = env.model
+    n_sub = env.index.n_substeps
+    datas = [mujoco.MjData(m) for _ in range(args.envs)]
+    for d, src in zip(datas, env.sim.datas, strict=True):
+        d.qpos[:], d.qvel[:], d.ctrl[:] = src.qpos, src.qvel, src.ctrl
+        mujoco.mj_forward(m, d)
+    bounds = np.linspace(0, args.envs, threads + 1).astype(int)
+    chunks = [datas[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+
+    def run(ch):
+        for d in ch:
+            mujoco.mj_step(m, d, n_sub)
+
+    with ThreadPoolExecutor(threads) as pool:
+        list(pool.map(run, chunks))
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            list(pool.map(run, chunks))
+        t_raw = time.perf_counter() - t0
+    raw_sps = steps * args.envs / t_raw
+
+    # mujoco.rollout: the same steps from the same states, ctrl + xfrc_applied as controls
+    from mujoco import rollout
+
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    cspec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
+    state = np.empty((args.envs, mujoco.mj_stateSize(m, spec)))
+    ctrl = np.empty((args.envs, 1, mujoco.mj_stateSize(m, cspec)))
+    for i, d in enumerate(env.sim.datas):
+        mujoco.mj_getState(m, d, state[i], spec)
+        mujoco.mj_getState(m, d, ctrl[i, 0], cspec)
+    ctrl = np.repeat(ctrl, n_sub, axis=1)
+    with rollout.Rollout(nthread=threads) as ro:
+        rd = [mujoco.MjData(m) for _ in range(threads)]
+        out = None
+        out, _ = ro.rollout(m, rd, state, ctrl, control_spec=cspec, state=out)
+        t0 = time.perf_counter()
+        s = state
+        for _ in range(steps):
+            out, _ = ro.rollout(m, rd, s, ctrl, control_spec=cspec, state=out)
+            s = out[:, -1]
+        t_roll = time.perf_counter() - t0
+    roll_sps = steps * args.envs / t_roll
+
+    qp_us, osqp_us = qp_medians(200 if args.quick else 2000)
+    res = {
+        "env_samples_per_s": env_sps,
+        "env_samples_per_s_per_core": env_sps / threads,
+        "raw_policy_steps_per_s": raw_sps,
+        "env_vs_raw_ratio": env_sps / raw_sps,
+        "rollout_policy_steps_per_s": roll_sps,
+        "thread_pool_vs_rollout": raw_sps / roll_sps,
+        "qp_median_us_100vars": qp_us,
+        "osqp_median_us_100vars": osqp_us,
+        "qp_share_of_step": qp_time[0] / t_env,
+        "mem_mb_per_env": mem_per_env,
+        "num_envs": float(args.envs),
+        "threads": float(threads),
+        "contacts_per_env": float(np.mean(contacts)),
+    }
+    print(f"reference: {source}; {args.envs} envs, {threads} threads, {steps} policy steps")
+    print(f"{'key':32s} {'value':>12s}")
+    for k, v in res.items():
+        print(f"{k:32s} {v:12.3f}")
+    print("targets: env_samples_per_s_per_core >= 1000, env_vs_raw_ratio >= 0.7")
+    OUT.parent.mkdir(parents=True, exist_ok=True)
+    OUT.write_text(json.dumps(res, indent=1))
+
+    if args.profile:
+        import cProfile
+        import pstats
+
+        pr = cProfile.Profile()
+        pr.enable()
+        for a in acts[: min(steps, 50)]:
+            vec.step(a)
+        pr.disable()
+        pstats.Stats(pr).sort_stats("tottime").print_stats(20)
+    env.close()
+    tmp.cleanup()
+
+
+if __name__ == "__main__":
+    main()
