@@ -117,6 +117,27 @@ def _nnls_osqp(E: np.ndarray, f: np.ndarray) -> np.ndarray:
     return np.maximum(solver.solve(raise_error=False).x, 0.0)
 
 
+def _nnls_scipy(E: np.ndarray, f: np.ndarray) -> tuple[np.ndarray | None, bool]:
+    """SciPy's compiled Lawson-Hanson (unchecked): (u, whether it reports convergence)."""
+    n = E.shape[1]
+    if _nnls_c is not None:
+        u, _, info = _nnls_c(E, f, 20 * n)
+        return u, info == 1
+    try:
+        return _nnls_public(E, f, maxiter=20 * n)[0], True
+    except RuntimeError:  # iteration cap
+        return None, False
+
+
+def _nnls_fallback(E: np.ndarray, f: np.ndarray) -> np.ndarray:
+    u = _nnls_active_set(E, f)
+    if _is_optimal(E, f, u):
+        SOLVER_STATS["active_set"] += 1
+        return u
+    SOLVER_STATS["osqp"] += 1
+    return _nnls_osqp(E, f)
+
+
 def _nnls(E: np.ndarray, f: np.ndarray) -> np.ndarray:
     """min ||E u - f||, u >= 0 for the 7-row LDP matrix, with a checked answer.
 
@@ -125,23 +146,11 @@ def _nnls(E: np.ndarray, f: np.ndarray) -> np.ndarray:
     row) it can stop at a wrong point and report a residual norm its own u does not have
     (scipy 1.17). Then the numpy active set, then OSQP as the last resort.
     """
-    n = E.shape[1]
-    if _nnls_c is not None:
-        u, _, info = _nnls_c(E, f, 20 * n)
-    else:
-        try:
-            u, info = _nnls_public(E, f, maxiter=20 * n)[0], 1
-        except RuntimeError:  # iteration cap
-            u, info = None, 0
-    if info == 1 and _is_optimal(E, f, u):
+    u, ok = _nnls_scipy(E, f)
+    if ok and _is_optimal(E, f, u):
         SOLVER_STATS["scipy"] += 1
         return u
-    u = _nnls_active_set(E, f)
-    if _is_optimal(E, f, u):
-        SOLVER_STATS["active_set"] += 1
-        return u
-    SOLVER_STATS["osqp"] += 1
-    return _nnls_osqp(E, f)
+    return _nnls_fallback(E, f)
 
 
 def solve(J: np.ndarray, b: np.ndarray, q: np.ndarray | None = None) -> QPSolution:
@@ -216,14 +225,40 @@ def solve_many(J: np.ndarray, b: np.ndarray, q: np.ndarray | None, counts: np.nd
     ET[:, :6] = -J.T
     safe = np.where(scale > _TINY, scale, 1.0)
     ET[:, 6] = (np.einsum("in,ni->n", J, b[col_env]) - 0.5 * q) / safe[col_env]
-    lam = np.zeros(N)
-    for i in np.flatnonzero((counts > 0) & (scale > _TINY)):
+    u = np.zeros(N)
+    todo = np.flatnonzero((counts > 0) & (scale > _TINY))
+    failed = []
+    for i in todo:
         s, e = starts[i], stops[i]
-        u = _nnls(ET[s:e].T, _E7)
-        lam[s:e] = u * (scale[i] / (1.0 - ET[s:e, 6] @ u))
+        ui, ok = _nnls_scipy(ET[s:e].T, _E7)
+        if ok:
+            u[s:e] = ui
+        else:
+            failed.append(i)
+    nonempty = np.flatnonzero(counts > 0)
+    if len(todo):
+        # KKT certificate of every NNLS at once: w = E^T (e_7 - E u) <= tol, ~0 where u > 0
+        r = np.zeros((B, 7))
+        r[nonempty] = -np.add.reduceat(ET * u[:, None], starts[nonempty], axis=0)
+        r[:, 6] += 1.0
+        w = np.einsum("nk,nk->n", ET, r[col_env])
+        bad = (w > _KKT_TOL) | ((u > 0) & (np.abs(w) > _KKT_TOL)) | (u < 0)
+        bad_env = np.zeros(B, bool)
+        bad_env[col_env[bad]] = True
+        bad_env[failed] = True  # SciPy reported no convergence
+        failed = todo[bad_env[todo]]
+        SOLVER_STATS["scipy"] += len(todo) - len(failed)
+        for i in failed:
+            s, e = starts[i], stops[i]
+            u[s:e] = _nnls_fallback(ET[s:e].T, _E7)
+        hu = np.zeros(B)
+        hu[nonempty] = np.add.reduceat(ET[:, 6] * u, starts[nonempty])
+        factor = np.where(scale > _TINY, scale / (1.0 - hu), 0.0)
+        lam = u * factor[col_env]
+    else:
+        lam = u
     residual = b.copy()
     e_rel = np.zeros(B)
-    nonempty = np.flatnonzero(counts > 0)
     if len(nonempty):
         # per-problem sums of J l and q . l over contiguous column blocks
         residual[nonempty] -= np.add.reduceat(J * lam, starts[nonempty], axis=1).T

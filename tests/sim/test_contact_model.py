@@ -334,6 +334,23 @@ def test_degenerate_symmetric_problem_and_fallback_solver():
         np.testing.assert_allclose(lam @ J.T, qp.solve(J, b, q).lambdas @ J.T, atol=1e-9)
 
 
+def test_wrong_nnls_answers_are_caught(monkeypatch):
+    """Fault injection: if the compiled NNLS returned a wrong point claiming success, the KKT
+    certificate (single and batched paths) sends the problem to the fallback solver."""
+    problems = list(_problems(8, 4))
+    want = [qp.solve(J, b, q) for J, b, q in problems]
+    monkeypatch.setattr(qp, "_nnls_scipy", lambda E, f: (np.zeros(E.shape[1]), True))
+    before = qp.SOLVER_STATS["active_set"]
+    for (J, b, q), w in zip(problems, want, strict=True):
+        np.testing.assert_allclose(qp.solve(J, b, q).residual, w.residual, atol=1e-9)
+    J = np.concatenate([p[0] for p in problems], axis=1)
+    q = np.concatenate([p[2] for p in problems])
+    b = np.stack([p[1] for p in problems])
+    many = qp.solve_many(J, b, q, np.array([p[0].shape[1] for p in problems]))
+    np.testing.assert_allclose(many.residual, np.stack([w.residual for w in want]), atol=1e-9)
+    assert qp.SOLVER_STATS["active_set"] - before == 2 * len(problems)
+
+
 def test_trivial_problems():
     sol = qp.solve(np.zeros((6, 0)), np.ones(6))
     np.testing.assert_array_equal(sol.residual, np.ones(6))
