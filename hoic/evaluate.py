@@ -65,6 +65,15 @@ SERIES = (
 )
 
 
+# ground-truth arrays the metrics read (labels.npz), per-frame shapes
+LABEL_SHAPES = {
+    "fingertips_px": (5, 2),
+    "fingertips_3d": (5, 3),
+    "hand_pose": (hand.NUM_DOF,),
+    "object_pose": (7,),
+}
+
+
 @dataclass
 class Evaluation:
     """``row``: one metrics.csv row (COLUMNS; NaN = not measurable); ``series``: per-frame values."""
@@ -102,6 +111,9 @@ def load_trajectory(path: str | os.PathLike, n_frames: int | None = None) -> dic
     if n_frames is not None and T != n_frames:
         raise CaptureError([f"{path}: {T} frames, but the capture has {n_frames}"])
     q = data["object_pose"][:, 3:]
+    bad = np.flatnonzero(np.linalg.norm(q, axis=1) < 1e-6)
+    if len(bad):
+        raise CaptureError([f"{path}: 'object_pose' has a zero quaternion at frame {bad[0]}"])
     data["object_pose"] = np.concatenate(
         [data["object_pose"][:, :3], q / np.linalg.norm(q, axis=1, keepdims=True)], 1
     )
@@ -177,6 +189,12 @@ def evaluate_trajectory(
     T = len(hp)
     fps = float(capture.intrinsics.fps)
     labels = capture.labels() or {}
+    for k, shape in LABEL_SHAPES.items():
+        if k in labels and labels[k].shape != (T, *shape):
+            f = capture.path / "labels" / "labels.npz"
+            raise CaptureError(
+                [f"{f}: {k!r} has shape {labels[k].shape}, expected {(T, *shape)} for {T} frames"]
+            )
     kin = hand.HandKinematics()
     fk = kin.forward(hp)
     series: dict[str, np.ndarray] = {}

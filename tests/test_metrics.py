@@ -232,3 +232,14 @@ def test_bad_trajectory_names_the_file(tmp_path):
     with pytest.raises(CaptureError, match="bad.npz.*4 frames.*10"):
         np.savez(f, hand_pose=np.zeros((4, 26)), object_pose=np.tile([0, 0, 0, 1.0, 0, 0, 0], (4, 1)))
         load_trajectory(f, n_frames=10)
+    q = np.tile([0, 0, 0, 1.0, 0, 0, 0], (4, 1))
+    q[3, 3:] = 0.0
+    np.savez(f, hand_pose=np.zeros((4, 26)), object_pose=q)
+    with pytest.raises(CaptureError, match="bad.npz.*zero quaternion at frame 3"):
+        load_trajectory(f)
+
+
+def test_labels_of_the_wrong_length_name_the_file(tmp_path):
+    labels = {"fingertips_px": np.zeros((3, 5, 2))}  # the capture has 4 frames
+    with pytest.raises(CaptureError, match="labels.npz.*fingertips_px.*4 frames"):
+        _evaluate(tmp_path, _traj(4, [0.0, 0.0, 0.3]), labels=labels)
