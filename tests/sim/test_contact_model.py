@@ -1,4 +1,5 @@
-"""Surface contact model (Sec. 3.2): hand-made scenes with known answers, invariances, KKT, OSQP."""
+"""Surface contact model (Sec. 3.2; hoic/sim/contact_model.py, contact_geometry.py, qp.py): hand-made
+scenes with known answers, invariances, KKT, OSQP."""
 
 from __future__ import annotations
 

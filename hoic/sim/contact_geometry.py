@@ -1,0 +1,244 @@
+"""Geometry of the surface contact model (paper Sec. 3.2): tangent frames, extended contact
+points, friction pyramids, the Newton-Euler target wrench and the QP's matrices.
+
+Pure array functions, world frame. ``hoic.sim.contact_model`` is the interface that uses them;
+``extended_contacts`` and ``friction_pyramid`` are the readable definitions, ``qp_terms`` builds
+the same matrices with a few whole-array operations (tested equal) because it runs every policy
+step.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+# a reference direction closer than ~0.06 deg to the normal is not used for the tangent basis
+_REF_TOL = 1e-6
+_LEVI_CIVITA = np.zeros((3, 3, 3))
+_LEVI_CIVITA[0, 1, 2] = _LEVI_CIVITA[1, 2, 0] = _LEVI_CIVITA[2, 0, 1] = 1.0
+_LEVI_CIVITA[0, 2, 1] = _LEVI_CIVITA[2, 1, 0] = _LEVI_CIVITA[1, 0, 2] = -1.0
+
+
+class ContactModelError(ValueError):
+    """Bad input to the contact model (shape, non-finite value, zero normal)."""
+
+
+def unit_normals(normals: np.ndarray) -> np.ndarray:
+    """(..., 3) -> unit vectors; a (near) zero normal is an error, not a NaN."""
+    n = np.asarray(normals, float)
+    length = np.linalg.norm(n, axis=-1, keepdims=True)
+    if np.any(length < 1e-9):
+        raise ContactModelError("contact model: a contact normal has zero length")
+    return n / length
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis, broadcasting; one einsum (np.cross costs ~6x more on small arrays)."""
+    return np.einsum("ijk,...j,...k->...i", _LEVI_CIVITA, a, b)
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.einsum("...i,...i->...", a, b)
+
+
+def _unit_tangent(n: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit tangential part of ``ref`` (3,) or (K, 3) at normals n (K, 3), and where it is defined."""
+    u = ref - _dot(ref, n)[:, None] * n
+    uu = _dot(u, u)[:, None]
+    ok = uu > _REF_TOL * _dot(ref, ref)[..., None] + 1e-300
+    return u / np.sqrt(np.where(ok, uu, 1.0)), ok
+
+
+def tangent_basis(normals: np.ndarray, *references: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit tangents (..., 3) with (t1, t2, n) orthonormal and right-handed (t1 x t2 = n).
+
+    t1 is the tangential part of the first reference direction (e.g. gravity, then the lever arm)
+    that is not (nearly) parallel to n, which makes the pyramid and the extended points turn with
+    the scene (a rotated scene gives the same residual). Where every reference is parallel to n
+    (or none is given), t1 = n x e / |n x e| with e the coordinate axis least aligned with n, so
+    |n x e| >= sqrt(2/3): no division by ~0 and no NaN for axis-aligned normals (a mistake of the
+    public code).
+    """
+    n = np.asarray(normals, float)
+    t1 = np.zeros_like(n)
+    done = np.zeros(n.shape[:-1] + (1,), bool)
+    for ref in references:
+        cand, ok = _unit_tangent(n, np.asarray(ref, float))
+        t1 = np.where(ok & ~done, cand, t1)
+        done |= ok
+        if done.all():
+            break
+    if not done.all():
+        axis = np.argmin(np.abs(n), axis=-1)
+        e = np.zeros_like(n)
+        np.put_along_axis(e, axis[..., None], 1.0, axis=-1)
+        cand = _cross(n, e)
+        cand /= np.linalg.norm(cand, axis=-1, keepdims=True)
+        t1 = np.where(done, t1, cand)
+    return t1, _cross(n, t1)
+
+
+def extended_contacts(
+    points: np.ndarray,
+    normals: np.ndarray,
+    t1: np.ndarray,
+    t2: np.ndarray,
+    mode: str = "scm",
+    point_offset: float = 0.0025,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Extended contact points (Sec. 3.2): each contact -> itself + 4 points ``point_offset`` away
+    along +t1, -t1, +t2, -t2 ("scm"), or itself alone ("pcm").
+
+    Args: points, normals, t1, t2 (K, 3) (unit normals and their ``tangent_basis``).
+    Returns points, normals, t1, t2 (P, 3) with P = 5 K or K; the 5 points of contact i are rows
+    5 i .. 5 i + 4. (The readable definition; ``qp_terms`` builds the same thing faster.)
+    """
+    if mode == "pcm":
+        return points, normals, t1, t2
+    if mode != "scm":
+        raise ContactModelError(f"contact model: extended points need mode scm or pcm, not {mode!r}")
+    d = point_offset
+    offsets = np.stack([np.zeros_like(t1), d * t1, -d * t1, d * t2, -d * t2], axis=1)  # (K, 5, 3)
+    ext = (points[:, None, :] + offsets).reshape(-1, 3)
+    rep = lambda a: np.repeat(a, 5, axis=0)  # noqa: E731
+    return ext, rep(normals), rep(t1), rep(t2)
+
+
+def friction_pyramid(normals: np.ndarray, t1: np.ndarray, t2: np.ndarray, mu: float) -> np.ndarray:
+    """Edge matrices A_i (P, 3, 4): columns (n + mu t1, n - mu t1, n + mu t2, n - mu t2) / sqrt(1+mu^2),
+    the unit edges of the 4-sided friction pyramid (Sec. 3.2, following Lynch & Park)."""
+    s = 1.0 / np.sqrt(1.0 + mu * mu)
+    n = normals[:, :, None]
+    A = np.concatenate(
+        [n + mu * t1[:, :, None], n - mu * t1[:, :, None], n + mu * t2[:, :, None], n - mu * t2[:, :, None]],
+        axis=2,
+    )
+    return A * s
+
+
+def inertia_world(rotation: np.ndarray, principal_inertia: np.ndarray) -> np.ndarray:
+    """World-frame inertia about the COM, R diag(I) R^T, from MuJoCo's data.ximat (..., 3, 3)
+    (the inertial frame's orientation) and model.body_inertia (..., 3)."""
+    R = np.asarray(rotation, float)
+    return np.einsum("...ij,...j,...kj->...ik", R, np.asarray(principal_inertia, float), R)
+
+
+def target_wrench(
+    mass, inertia: np.ndarray, lin_acc: np.ndarray, ang_vel: np.ndarray, ang_acc: np.ndarray, gravity
+) -> tuple[np.ndarray, np.ndarray]:
+    """Newton-Euler target (Eq. 11, 12): f_target = m vdot - m g, tau_target = I wdot + w x (I w).
+
+    Works on single objects ((3,), (3, 3)) and batches ((B, 3), (B, 3, 3), mass (B,))."""
+    m = np.asarray(mass, float)[..., None]
+    f = m * (lin_acc - np.asarray(gravity, float))
+    Iw = np.einsum("...ij,...j->...i", inertia, ang_vel)
+    tau = np.einsum("...ij,...j->...i", inertia, ang_acc) + _cross(ang_vel, Iw)
+    return f, tau
+
+
+def relative_velocity(
+    points: np.ndarray,
+    com: np.ndarray,
+    obj_lin_vel: np.ndarray,
+    ang_vel: np.ndarray,
+    other_point_vel: np.ndarray,
+    other_ang_vel: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity of the object relative to the touching body at each contact point.
+
+    Args:
+        points (K, 3); com (3,); obj_lin_vel (3,) COM velocity; ang_vel (3,) object angular
+        velocity (world); other_point_vel (K, 3) velocity of the hand (or table) material point
+        at p_i; other_ang_vel (K, 3) that body's angular velocity (world).
+    Returns: rel_vel (K, 3) = v_obj(p_i) - v_other(p_i), rel_ang_vel (K, 3) = w_obj - w_other.
+    """
+    v_obj = obj_lin_vel + _cross(ang_vel, points - com)
+    return v_obj - other_point_vel, ang_vel - other_ang_vel
+
+
+@lru_cache(maxsize=32)
+def _coefficients(mode: str, mu: float, offset: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Constant tables that build every extended point's pyramid-edge wrench from 6 per-contact
+    vectors V = (n, t1, t2, r x n, r x t1, r x t2), r = p - c (see ``qp_terms``).
+
+    Extended point e has offset o_e in (0, +d t1, -d t1, +d t2, -d t2); edge k of the pyramid is
+    s (n + sigma_k mu t_jk) with (sigma, t) = (+, t1), (-, t1), (+, t2), (-, t2), s = 1/sqrt(1+mu^2).
+    Its torque (r + o_e) x edge uses t1 x n = -t2, t2 x n = t1, t2 x t1 = -n, t1 x t2 = n.
+    Returns (wrench (2 * E * 4, 6): force rows then torque rows, offsets (E, 2) in (t1, t2),
+    spin (E, 2): d (w . n) coefficients of the tangential velocity change at each point).
+    """
+    E = 5 if mode == "scm" else 1
+    d = offset
+    s = 1.0 / np.sqrt(1.0 + mu * mu)
+    off = np.array([[0, 0], [d, 0], [-d, 0], [0, d], [0, -d]], float)[:E]
+    # (r + o) x n, x t1, x t2 in the basis (n, t1, t2, rxn, rxt1, rxt2)
+    cross_n = np.zeros((E, 6))
+    cross_t = np.zeros((E, 2, 6))
+    for e, (a, b) in enumerate(off):  # o = a t1 + b t2
+        cross_n[e, 3] = 1.0
+        cross_n[e, 2] -= a  # a t1 x n = -a t2
+        cross_n[e, 1] += b  # b t2 x n = b t1
+        cross_t[e, 0, 4] = 1.0
+        cross_t[e, 0, 0] -= b  # b t2 x t1 = -b n
+        cross_t[e, 1, 5] = 1.0
+        cross_t[e, 1, 0] += a  # a t1 x t2 = a n
+    force = np.zeros((E, 4, 6))
+    torque = np.zeros((E, 4, 6))
+    for k, (sign, j) in enumerate(((1.0, 0), (-1.0, 0), (1.0, 1), (-1.0, 1))):
+        force[:, k, 0] = s
+        force[:, k, 1 + j] = sign * mu * s
+        torque[:, k] = s * (cross_n + sign * mu * cross_t[:, j])
+    wrench = np.concatenate([force.reshape(E * 4, 6), torque.reshape(E * 4, 6)])
+    # tangential velocity at o_e changes by w x o: t1 . (w x b t2) = -b w.n, t2 . (w x a t1) = a w.n
+    spin = np.stack([-off[:, 1], off[:, 0]], axis=1)
+    return wrench, off, spin
+
+
+def qp_terms(
+    points: np.ndarray,
+    normals: np.ndarray,
+    com: np.ndarray,
+    gravity: np.ndarray,
+    mu: float,
+    rel_vel: np.ndarray | None,
+    rel_ang_vel: np.ndarray | None,
+    mode: str,
+    point_offset: float,
+    rel_weight: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The QP's data (Eq. 10-13) for K contacts: extended points (P, 3), J (6, 4 P), q (4 P,) | None.
+
+    Column 4 e + k of J is the wrench (force; torque about the COM) of the unit pyramid edge k at
+    extended point e, i.e. [A_e; [p_e - c]x A_e]; q is E_rel's linear term
+    rel_weight (beta_e + A_e^T v_t,e) with v_t,e the tangential relative velocity at p_e.
+    The same as composing ``tangent_basis``, ``extended_contacts`` and ``friction_pyramid`` (tested),
+    written with a few whole-array operations because it runs every policy step.
+
+    Args: points, normals (unit) (K, 3); com and gravity (3,) or one row per contact (K, 3)
+    (batched call); rel_vel, rel_ang_vel (K, 3) or None; the rest as in the config.
+    """
+    K = len(points)
+    E = 5 if mode == "scm" else 1
+    wrench, off, spin = _coefficients(mode, float(mu), float(point_offset))
+    r = points - com
+    t1, t2 = tangent_basis(normals, -gravity, r)  # scene-fixed references: pyramids turn with it
+    basis = np.empty((K, 6, 3))
+    basis[:, 0], basis[:, 1], basis[:, 2] = normals, t1, t2
+    basis[:, 3:] = _cross(r[:, None, :], basis[:, :3])
+    cols = np.matmul(wrench, basis)  # (K, 2 E 4, 3)
+    J = cols.reshape(K, 2, E * 4, 3).transpose(1, 3, 0, 2).reshape(6, K * E * 4)
+    ext = (points[:, None, :] + np.matmul(off, basis[:, 1:3])).reshape(K * E, 3)
+    q = None
+    if rel_vel is not None and rel_weight != 0.0:
+        c = np.einsum("kj,kij->ki", rel_vel, basis[:, 1:3])  # tangential components (K, 2)
+        c = np.broadcast_to(c[:, None, :], (K, E, 2))
+        if rel_ang_vel is not None:  # rigid-body transport of the velocity to the extended points
+            c = c + _dot(rel_ang_vel, normals)[:, None, None] * spin
+        s = float(mu) / np.sqrt(1.0 + float(mu) ** 2)
+        Av = np.empty((K, E, 4))  # A_e^T v_t,e: the normal component of every edge drops out
+        Av[..., 0], Av[..., 2] = s * c[..., 0], s * c[..., 1]
+        Av[..., 1], Av[..., 3] = -Av[..., 0], -Av[..., 2]
+        beta = np.max(np.abs(Av), axis=2, keepdims=True)  # ||A_e^T v||_inf
+        q = (rel_weight * (beta + Av)).reshape(-1)  # >= 0: edges opposing the sliding are free
+    return ext, J, q
