@@ -1,0 +1,97 @@
+"""The synthetic captures' fixed RGBD camera: placement, projection, and MuJoCo's camera fields.
+
+Camera frame = OpenCV's (x right, y down, z forward), as ``intrinsics.json``'s
+``world_from_camera`` stores it (CONTRIBUTING.md). MuJoCo's cameras look along their -z with +y
+up, so the MuJoCo camera frame is the OpenCV frame turned by pi about x.
+
+Pure array functions; ``mujoco_camera_fields`` gives what ``scene.build_scene`` writes into the
+MjSpec camera so that MuJoCo renders with exactly the pinhole model of ``Intrinsics``
+(off-centre principal point included; checked against projected points in tests/synth).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hoic.capture import Intrinsics
+from hoic.geometry import mat_to_quat
+
+# MuJoCo camera axes expressed in the OpenCV camera frame (and back: the matrix is its own inverse)
+CV_FROM_MJ = np.diag([1.0, -1.0, -1.0])
+
+
+def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray = (0.0, 0.0, 1.0)) -> np.ndarray:
+    """(4, 4) world_from_camera of a camera at ``eye`` (m) whose optical axis passes ``target``,
+    image 'up' as close to world ``up`` as possible. OpenCV axes."""
+    eye, target, up = (np.asarray(v, float) for v in (eye, target, up))
+    z = target - eye
+    z /= np.linalg.norm(z)
+    x = np.cross(z, up)  # right = forward x up (with y down)
+    if np.linalg.norm(x) < 1e-9:
+        raise ValueError("camera optical axis is parallel to the up vector")
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    T = np.eye(4)
+    T[:3, :3] = np.stack([x, y, z], axis=1)
+    T[:3, 3] = eye
+    return T
+
+
+def camera_intrinsics(
+    width: int,
+    height: int,
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
+    fps: float,
+    depth_scale: float,
+    eye: np.ndarray,
+    target: np.ndarray,
+) -> Intrinsics:
+    """The capture's ``Intrinsics`` including ``world_from_camera``."""
+    return Intrinsics(width, height, fx, fy, cx, cy, depth_scale, fps, look_at(eye, target))
+
+
+def project(points: np.ndarray, intr: Intrinsics) -> np.ndarray:
+    """World points (..., 3) -> pixel (u, v) (..., 2) of ``intr`` (pixel centres at integers).
+    Points behind the camera give NaN."""
+    T = np.linalg.inv(np.asarray(intr.world_from_camera, float))
+    pc = np.asarray(points, float) @ T[:3, :3].T + T[:3, 3]
+    z = pc[..., 2:3]
+    z = np.where(z > 1e-9, z, np.nan)
+    uv = pc[..., :2] / z
+    return np.stack([intr.fx * uv[..., 0] + intr.cx, intr.fy * uv[..., 1] + intr.cy], axis=-1)
+
+
+def pixel_rays(uv: np.ndarray, intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
+    """Rays through pixels (..., 2): origin (3,) and unit directions (..., 3) in world, plus
+    nothing else; ``z-depth = ray distance * (direction . optical axis)``."""
+    uv = np.asarray(uv, float)
+    d_cam = np.stack(
+        [(uv[..., 0] - intr.cx) / intr.fx, (uv[..., 1] - intr.cy) / intr.fy, np.ones(uv.shape[:-1])], axis=-1
+    )
+    d_cam /= np.linalg.norm(d_cam, axis=-1, keepdims=True)
+    T = np.asarray(intr.world_from_camera, float)
+    return T[:3, 3].copy(), d_cam @ T[:3, :3].T
+
+
+def mujoco_camera_fields(intr: Intrinsics) -> dict:
+    """Fields of an ``MjsCamera`` that reproduce ``intr``: pos, quat (MuJoCo camera axes),
+    resolution, focal_pixel, principal_pixel, sensor_size.
+
+    MuJoCo's ``principalpixel`` is the offset of the image centre from the principal point
+    (measured: a point on the optical axis lands on pixel ((W - 1) / 2 - p_x, (H - 1) / 2 - p_y)),
+    so p = ((W - 1) / 2 - cx, (H - 1) / 2 - cy) puts the optical axis at (cx, cy).
+    """
+    T = np.asarray(intr.world_from_camera, float)
+    R_mj = T[:3, :3] @ CV_FROM_MJ
+    return {
+        "pos": T[:3, 3].copy(),
+        "quat": mat_to_quat(R_mj),
+        "resolution": [float(intr.width), float(intr.height)],
+        "focal_pixel": [intr.fx, intr.fy],
+        "principal_pixel": [(intr.width - 1) / 2 - intr.cx, (intr.height - 1) / 2 - intr.cy],
+        # any physical size works with pixel units; 1 um pixels keep the numbers readable
+        "sensor_size": [intr.width * 1e-3, intr.height * 1e-3],
+    }

@@ -1,0 +1,425 @@
+"""``hoic synth``: one synthetic RGBD capture of a demo object, with ground truth.
+
+    generate_capture(raw/<obj>, <cap>, seconds, seed, **config["synth"]) -> stats
+
+1. The object model for the simulator: raw/<obj>/mesh.obj -> CoACD parts (no inward offset:
+   the simulated object *is* the mesh) -> MJCF with the mass of raw/<obj>/object.yaml.
+2. Takes are simulated (``take.py``, ``programs.py``) until one passes the rejection rules; each
+   attempt draws its own random stream from the seed (numpy SeedSequence of the seed, the object
+   and the capture name, then one child per attempt), so the result is a pure function of the
+   config and the seed.
+3. The accepted take is re-posed frame by frame and rendered (``render.py``) through the sensor
+   model (``sensor.py``); ground truth goes to labels/ in the format of ``hoic.capture``.
+4. Everything is written into a hidden sibling folder that replaces raw/<obj>/<cap>/ at the end
+   (intrinsics.json last). A capture folder that holds files but no labels/synth.json was not
+   made by this generator and is never touched.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+import tempfile
+import time
+import zlib
+from pathlib import Path
+
+import cv2
+import mujoco
+import numpy as np
+import trimesh
+
+import hoic
+from hoic import object_model
+from hoic.capture import CaptureError, load_object_yaml, save_npz, write_json, write_png
+from hoic.geometry import quat_to_mat
+from hoic.hand import HandKinematics
+from hoic.synth import sensor as sensor_mod
+from hoic.synth.camera import camera_intrinsics, project
+from hoic.synth.grasp_ik import GraspIK
+from hoic.synth.grasps import REST_ROTATION
+from hoic.synth.programs import Context, capture_program, object_rest_pose, start_pose
+from hoic.synth.render import CameraRenderer
+from hoic.synth.scene import Appearance, build_scene
+from hoic.synth.take import REJECT_REASONS, Rejected, Take
+
+log = logging.getLogger(__name__)
+
+GENERATOR = "hoic.synth"
+GENERATOR_VERSION = 1
+SYNTH_JSON = Path("labels") / "synth.json"
+
+
+def check_overwrite(out: Path) -> None:
+    """Refuse to replace a capture folder this generator did not make (non-empty, no synth.json)."""
+    if out.is_dir() and any(out.iterdir()) and not (out / SYNTH_JSON).is_file():
+        raise CaptureError(
+            [
+                f"{out}: exists and was not made by hoic synth (no {SYNTH_JSON}); refusing to overwrite it. "
+                "Move it away or give the synthetic capture another name."
+            ]
+        )
+
+
+def capture_seed(seed: int, obj: str, capture: str) -> np.random.SeedSequence:
+    return np.random.SeedSequence([int(seed), zlib.crc32(obj.encode()), zlib.crc32(capture.encode())])
+
+
+def sample_appearance(rng: np.random.Generator, meta: dict) -> Appearance:
+    hints = meta["color_hints"]
+
+    def jitter(rgb, s):
+        return tuple(float(np.clip(c / 255 * rng.uniform(1 - s, 1 + s), 0, 1)) for c in rgb)
+
+    wood = np.array([0.62, 0.48, 0.34]) * rng.uniform(0.75, 1.15)
+    grey = rng.uniform(0.55, 0.85)
+    return Appearance(
+        hand_rgb=jitter(hints["hand_rgb"], 0.05),
+        object_rgb=jitter(hints["object_rgb"], 0.04),
+        sleeve_rgb=tuple(float(x) for x in rng.uniform(0.04, 0.14, 3)),
+        table_rgb=tuple(float(x) for x in np.clip(wood, 0, 1)),
+        wall_rgb=(grey, grey * rng.uniform(0.95, 1.02), grey * rng.uniform(0.92, 1.0)),
+        light_dir=(
+            float(rng.uniform(-0.5, 0.5)),
+            float(rng.uniform(-0.7, -0.1)),
+            -1.0,
+        ),  # from above the camera
+        texture_seed=int(rng.integers(2**31)),
+    )
+
+
+def build_object_model(mesh: trimesh.Trimesh, meta: dict, out: Path, coacd_threshold: float) -> None:
+    parts = object_model.convex_parts(mesh, threshold=coacd_threshold, shrink_mm=0.0, seed=0)
+    object_model.write_object_model(
+        out, meta["name"], mesh, parts, mass=meta.get("mass"), density=meta.get("density")
+    )
+
+
+def generate_capture(
+    obj_dir: str | os.PathLike,
+    capture: str,
+    seconds: float | None = None,
+    seed: int = 0,
+    *,
+    objects: dict,
+    captures: dict,
+    camera: dict,
+    fps: float,
+    substeps: int,
+    color_format: str,
+    jpeg_quality: int,
+    max_attempts: int,
+    max_penetration_mm: float,
+    view_margin_px: float,
+    coacd_threshold: float,
+    gains: dict,
+    contact: dict,
+    skin: dict,
+    motion: dict,
+    sensor: dict,
+) -> dict:
+    """Simulate, render and write raw/<obj>/<capture>/. Returns stats (frames, attempts,
+    rejections per reason, seconds spent simulating and rendering)."""
+    obj_dir = Path(obj_dir)
+    name = obj_dir.name
+    if name not in objects:
+        raise CaptureError(
+            [f"{obj_dir}: {name!r} is not a demo object (config synth.objects: {', '.join(objects)})"]
+        )
+    if seconds is None and capture not in captures:
+        raise CaptureError(
+            [f"{obj_dir / capture}: no duration given and {capture!r} is not in synth.captures"]
+        )
+    seconds = float(captures[capture] if seconds is None else seconds)
+    out = obj_dir / capture
+    check_overwrite(out)
+    meta = load_object_yaml(obj_dir)
+    mesh_path = obj_dir / meta.get("mesh", "mesh.obj")
+    if not mesh_path.is_file():
+        raise CaptureError([f"{mesh_path}: missing (the demo_mesh rule makes it)"])
+    mesh = trimesh.load(mesh_path, force="mesh")
+    shape = objects[name]["shape"]
+    cfg_used = {k: v for k, v in locals().items() if k in _CONFIG_KEYS}
+    intr = camera_intrinsics(
+        camera["width"],
+        camera["height"],
+        camera["fx"],
+        camera["fy"],
+        camera["cx"],
+        camera["cy"],
+        fps,
+        camera["depth_scale"],
+        eye=camera["eye"],
+        target=camera["target"],
+    )
+    n_frames = int(round(seconds * fps))
+    stats = {"frames": n_frames, "attempts": 0, **{f"rejected_{r}": 0 for r in REJECT_REASONS}}
+    with tempfile.TemporaryDirectory(prefix="hoic_synth_") as work:
+        build_object_model(mesh, meta, Path(work) / "object", coacd_threshold)
+        sim = simulate_take(
+            Path(work) / "object",
+            mesh,
+            meta,
+            shape,
+            intr,
+            seconds,
+            capture_seed(seed, name, capture),
+            stats,
+            max_attempts=max_attempts,
+            substeps=substeps,
+            max_penetration_mm=max_penetration_mm,
+            view_margin_px=view_margin_px,
+            gains=gains,
+            contact=contact,
+            skin=skin,
+            motion=motion,
+            label=f"{name}/{capture}",
+        )
+        take, ctx, app, render_seed = sim
+        tmp = Path(tempfile.mkdtemp(prefix=f".{capture}.", dir=obj_dir))
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; the capture is an ordinary folder
+        try:
+            t1 = time.perf_counter()
+            _write_frames(
+                tmp,
+                take,
+                intr,
+                np.random.default_rng(render_seed),
+                color_format,
+                jpeg_quality,
+                sensor,
+                f"{name}/{capture}",
+            )
+            stats["render_s"] = time.perf_counter() - t1
+            labels = take.arrays()
+            labels["fingertips_px"] = project(labels["fingertips_3d"], intr)
+            save_npz(tmp / "labels" / "labels.npz", **labels)
+            write_json(
+                tmp / SYNTH_JSON,
+                {
+                    "generator": GENERATOR,
+                    "version": GENERATOR_VERSION,
+                    "hoic_version": hoic.__version__,
+                    "object": name,
+                    "shape": shape,
+                    "capture": capture,
+                    "seed": int(seed),
+                    "attempt": stats["attempts"] - 1,
+                    "rejections": {r: stats[f"rejected_{r}"] for r in REJECT_REASONS},
+                    "seconds": seconds,
+                    "frames": n_frames,
+                    "program": ctx.log,
+                    "appearance": {k: v for k, v in app.__dict__.items()},
+                    "config": cfg_used,
+                },
+            )
+            write_json(tmp / "intrinsics.json", intr.to_json())  # last: the Snakemake target
+            _replace_dir(tmp, out)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+    return stats
+
+
+_CONFIG_KEYS = (
+    "objects",
+    "captures",
+    "camera",
+    "fps",
+    "substeps",
+    "color_format",
+    "jpeg_quality",
+    "max_attempts",
+    "max_penetration_mm",
+    "view_margin_px",
+    "coacd_threshold",
+    "gains",
+    "contact",
+    "skin",
+    "motion",
+    "sensor",
+)
+
+
+def simulate_take(
+    object_model_dir: Path,
+    mesh: trimesh.Trimesh,
+    meta: dict,
+    shape: str,
+    intr,
+    seconds: float,
+    seq: np.random.SeedSequence,
+    stats: dict,
+    *,
+    max_attempts: int,
+    substeps: int,
+    max_penetration_mm: float,
+    view_margin_px: float,
+    gains: dict,
+    contact: dict,
+    skin: dict,
+    motion: dict,
+    label: str = "",
+) -> tuple[Take, Context, Appearance, np.random.SeedSequence]:
+    """Simulate takes until one passes the rejection rules (attempt i uses child i of ``seq``).
+    Updates ``stats`` (attempts, rejected_<reason>, simulate_s). Returns the accepted take, its
+    program context, its appearance and the seed sequence of its sensor noise."""
+    n_frames = int(round(seconds * intr.fps))
+    t0 = time.perf_counter()
+    for attempt, child in enumerate(seq.spawn(max_attempts)):
+        stats["attempts"] = attempt + 1
+        sim_seq, render_seq = child.spawn(2)
+        rng = np.random.default_rng(sim_seq)
+        app = sample_appearance(rng, meta)
+        scene = build_scene(object_model_dir, intr, app, gains, skin)
+        _set_contact(scene, **contact)
+        take = Take(scene, intr, intr.fps, substeps, max_penetration_mm * 1e-3, view_margin_px)
+        take.set_object_vertices(np.asarray(mesh.vertices))
+        ctx = Context(
+            take,
+            GraspIK(mesh, np.array([0, 0, 1.0, 0])),
+            shape,
+            np.asarray(mesh.extents),
+            REST_ROTATION[shape],
+            float(scene.model.body_mass[scene.object_body]),
+            rng,
+            {**motion, "finger_kp": gains["finger_kp"]},
+        )
+        try:
+            obj_pose = _initial_object_pose(ctx, mesh, rng)
+            take.reset(_initial_hand_pose(ctx, obj_pose, intr, mesh), obj_pose)
+            take.run(capture_program(ctx, seconds), n_frames)
+        except Rejected as e:
+            stats[f"rejected_{e.reason}"] += 1
+            log.info(
+                "%s attempt %d rejected (%s); regenerating with the next sub-seed", label, attempt + 1, e
+            )
+            continue
+        stats["simulate_s"] = time.perf_counter() - t0
+        log.info(
+            "%s: take accepted after %d attempt(s), %.1f s simulated in %.1f s",
+            label,
+            attempt + 1,
+            seconds,
+            stats["simulate_s"],
+        )
+        return take, ctx, app, render_seq
+    raise RuntimeError(f"{label}: no valid take in {max_attempts} attempts ({stats})")
+
+
+def _set_contact(scene, solref: list, solimp: list, condim: int, torsion: float) -> None:
+    """Contact softness of every geom; the object's parts get a soft-finger contact (condim 4):
+    torsional friction ``torsion`` (m) stands for the finger pad's contact patch, the resistance
+    the paper's surface contact model (5 points over 2.5 mm) gives a contact against twisting."""
+    m = scene.model
+    m.geom_solref[:] = solref
+    m.geom_solimp[:, :3] = solimp
+    m.geom_condim[scene.object_geoms] = condim
+    m.geom_friction[scene.object_geoms, 1] = torsion
+
+
+def _initial_object_pose(ctx: Context, mesh: trimesh.Trimesh, rng: np.random.Generator) -> np.ndarray:
+    """Resting on the table near the centre, the thin/long axis roughly along the view."""
+    yaw = rng.uniform(-0.5, 0.5) + (np.pi if rng.random() < 0.5 else 0.0)
+    xy = rng.uniform([-0.09, -0.03], [-0.05, 0.03])  # left of centre: the hand starts on the right
+    return object_rest_pose(ctx.rest_rotation, np.asarray(mesh.vertices), xy, yaw)
+
+
+def _initial_hand_pose(ctx: Context, obj_pose: np.ndarray, intr, mesh: trimesh.Trimesh) -> np.ndarray:
+    """The protocol's start pose, resampled until hand and object are in view and every hand
+    surface point is at least 10 cm from the object's surface."""
+    kin = HandKinematics()
+    surf = trimesh.sample.sample_surface(mesh, 600, seed=0)[0] @ quat_to_mat(obj_pose[3:]).T + obj_pose[:3]
+    corners = ctx.take._vertices @ quat_to_mat(obj_pose[3:]).T + obj_pose[:3]
+    s = np.linspace(0.0, 1.0, 5)[None, :, None]
+    for _ in range(100):
+        q = start_pose(ctx)
+        fk = kin.forward(q)
+        a, b, r = kin.capsules_world(fk)
+        pts = (a[:, None] + s * (b - a)[:, None]).reshape(-1, 3)
+        gap = np.min(
+            np.linalg.norm(pts[:, None, :] - surf[None], axis=-1) - np.repeat(r, s.shape[1])[:, None]
+        )
+        uv = project(np.concatenate([pts, fk.tip_pos, corners]), intr)
+        m = 20
+        inside = (uv[:, 0] > m) & (uv[:, 0] < intr.width - m) & (uv[:, 1] > m) & (uv[:, 1] < intr.height - m)
+        if gap >= 0.10 and np.all(inside):
+            return q
+    raise Rejected("out_of_view", "no start pose with hand and object in view")
+
+
+def _write_frames(
+    tmp: Path,
+    take: Take,
+    intr,
+    rng: np.random.Generator,
+    color_format: str,
+    jpeg_quality: int,
+    sensor_model: dict,
+    label: str,
+) -> None:
+    """Render every frame through the sensor model: color/, depth/, labels/mask/."""
+    scene = take.scene
+    d = mujoco.MjData(scene.model)
+    frames = take.qpos_frames()
+    sleeve = scene.sleeve_geoms
+    t_start = last = time.perf_counter()
+    with CameraRenderer(scene, intr.width, intr.height) as cam:
+        for i, qpos in enumerate(frames):
+            d.qpos[:] = qpos
+            mujoco.mj_forward(scene.model, d)
+            f = cam.render(d)
+            dark = np.isin(f.geom, sleeve) if len(sleeve) else None
+            depth = sensor_mod.depth_image(
+                f.depth, rng, dark, depth_scale=intr.depth_scale, **sensor_model["depth"]
+            )
+            rgb = sensor_mod.color_image(f.rgb, rng, **sensor_model["color"])
+            name = f"{i:06d}"
+            if color_format == "jpg":
+                _write_jpg(tmp / "color" / f"{name}.jpg", rgb, jpeg_quality)
+            else:
+                write_png(tmp / "color" / f"{name}.png", rgb)
+            write_png(tmp / "depth" / f"{name}.png", depth)
+            write_png(
+                tmp / "labels" / "mask" / f"{name}.png",
+                (f.geom == scene.object_visual).astype(np.uint8) * 255,
+            )
+            now = time.perf_counter()
+            if now - last > 5.0 or i == len(frames) - 1:
+                rate = (i + 1) / (now - t_start)
+                log.info(
+                    "%s: rendered %d/%d frames, %.1f frames/s, ETA %.0f s",
+                    label,
+                    i + 1,
+                    len(frames),
+                    rate,
+                    (len(frames) - i - 1) / rate,
+                )
+                last = now
+
+
+def _write_jpg(path: Path, rgb: np.ndarray, quality: int) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    ok, buf = cv2.imencode(
+        ".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, int(quality)]
+    )
+    if not ok:
+        raise RuntimeError(f"could not encode {path}")
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_bytes(buf.tobytes())
+    os.replace(tmp, path)
+
+
+def _replace_dir(tmp: Path, out: Path) -> None:
+    """Put the finished folder in place; an older capture of ours (or an empty folder) goes."""
+    check_overwrite(out)
+    if out.exists():
+        trash = out.with_name(f".{out.name}.old.{os.getpid()}")
+        os.replace(out, trash)
+        os.replace(tmp, out)
+        shutil.rmtree(trash, ignore_errors=True)
+    else:
+        os.replace(tmp, out)

@@ -1,0 +1,367 @@
+"""Scripted manipulation programs with randomised parameters: approach, power and precision
+grasps, lift, rotate, translate, shake, place, release, re-grasp.
+
+Each primitive is a generator over video frames (see ``take.py``): it yields the hand's target
+trajectory for the next frame and may look at the simulated state in between (closing the
+fingers until they touch, placing the object back on the table). ``capture_program`` strings
+primitives together for the capture's duration:
+
+    hold_open (~1 s, the capture protocol: open hand, palm to the camera, fingers up)
+    repeat while time is left:
+        approach (reach to a pre-grasp, then in along the approach direction)
+        close (fingers flex until contact, then squeeze with a grip force for the object's weight)
+        lift, 2-4 of {rotate, translate, shake, pause}, place, release (a later cycle re-grasps)
+
+Moves are minimum-jerk at human speeds (``motion.py``). Randomness comes only from ``ctx.rng``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hoic.geometry import mat_to_rotvec, quat_to_mat, rotvec_to_mat
+from hoic.hand import joint_ranges
+from hoic.synth import grasps as grasp_mod
+from hoic.synth.grasp_ik import GraspIK
+from hoic.synth.motion import Move, duration_for, rotation_angle
+from hoic.synth.take import Hold, Rejected, Take
+
+# Open hand of the protocol: fingers extended, slightly spread, thumb a little abducted.
+OPEN_HAND = np.array(
+    [
+        0.15,
+        0.05,
+        0.05,
+        0.03,
+        0.0,
+        0.05,
+        0.05,
+        0.03,
+        -0.1,
+        0.05,
+        0.05,
+        0.03,
+        -0.25,
+        0.05,
+        0.05,
+        0.03,
+        0.25,
+        0.1,
+        0.05,
+        0.05,
+    ]
+)
+CURLED = np.array([0.0, 1.0, 1.1, 0.6])  # a finger that takes no part in a precision grasp
+
+
+@dataclass
+class Context:
+    """Everything a program needs: the take, the grasp IK, the object, speeds, the seed."""
+
+    take: Take
+    ik: GraspIK
+    shape: str
+    extents: np.ndarray  # m
+    rest_rotation: np.ndarray  # world-from-object rotation of the resting object (yaw 0)
+    mass: float
+    rng: np.random.Generator
+    cfg: dict  # the synth section's 'motion' settings
+    log: list = field(default_factory=list)  # executed primitives for labels/synth.json
+
+    def note(self, name: str, **params) -> None:
+        self.log.append({"name": name, "t": round(self.take.t, 4), **_jsonable(params)})
+
+
+def _jsonable(d: dict) -> dict:
+    return {k: (np.round(v, 5).tolist() if isinstance(v, np.ndarray) else v) for k, v in d.items()}
+
+
+# --------------------------------------------------------------------------------- primitives
+def move(
+    ctx: Context,
+    pose: np.ndarray,
+    speed: float | None = None,
+    rate: float | None = None,
+    minimum: float = 0.35,
+):
+    """Minimum-jerk move of the target from where it is to ``pose``."""
+    c = ctx.cfg
+    start = ctx.take.target.copy()
+    pose = np.asarray(pose, float).copy()
+    pose[6:] = np.clip(pose[6:], _RANGES[6:, 0], _RANGES[6:, 1])
+    dur = duration_for(
+        float(np.linalg.norm(pose[:3] - start[:3])),
+        rotation_angle(start, pose),
+        speed or c["reach_speed"],
+        rate or c["turn_rate"],
+        minimum,
+    )
+    dur = max(dur, 1.875 * float(np.abs(pose[6:] - start[6:]).max()) / c["finger_rate"])
+    mv = Move(ctx.take.t, dur, start, pose)
+    while ctx.take.t < mv.t1 - 1e-9:
+        yield mv
+
+
+def hold(ctx: Context, seconds: float):
+    h = Hold(ctx.take.target.copy())
+    for _ in range(max(1, int(round(seconds * ctx.take.fps)))):
+        yield h
+
+
+def _world_pose(T_obj: np.ndarray, pose_obj: np.ndarray) -> np.ndarray:
+    """Hand pose in the object frame -> world."""
+    out = pose_obj.copy()
+    out[:3] = T_obj[:3, :3] @ pose_obj[:3] + T_obj[:3, 3]
+    out[3:6] = mat_to_rotvec(T_obj[:3, :3] @ rotvec_to_mat(pose_obj[3:6]))
+    return out
+
+
+def _about(pose: np.ndarray, R: np.ndarray, centre: np.ndarray, shift: np.ndarray) -> np.ndarray:
+    """Hand pose turned by R about ``centre`` and then shifted (world)."""
+    out = pose.copy()
+    out[:3] = centre + R @ (pose[:3] - centre) + shift
+    out[3:6] = mat_to_rotvec(R @ rotvec_to_mat(pose[3:6]))
+    return out
+
+
+def plan(ctx: Context, kind: str) -> tuple[grasp_mod.Grasp, np.ndarray]:
+    """A grasp of ``kind`` for the object as it lies now; returns it and the object's pose matrix."""
+    take = ctx.take
+    T = take.object_matrix()
+    R = T[:3, :3]
+    table = np.concatenate([R.T @ np.array([0, 0, 1.0]), [T[2, 3]]])  # height above z = 0, object frame
+    ctx.ik.table = table
+    lo, hi = ctx.cfg["forward_yaw"]
+    yaw = ctx.rng.uniform(lo, hi)
+    fwd_world = np.array([-np.sin(yaw), np.cos(yaw), 0.0])  # the person reaches along +y
+    g = grasp_mod.plan_grasp(ctx.ik, ctx.shape, kind, ctx.extents, R.T @ fwd_world, ctx.rng)
+    if g.error > ctx.cfg["max_ik_error"]:
+        raise Rejected("grasp_failed", f"{g.name}: IK left a pad {g.error * 1e3:.0f} mm off")
+    return g, T
+
+
+def approach(ctx: Context, g: grasp_mod.Grasp, T: np.ndarray):
+    """Reach to a pre-grasp ``approach_mm`` out along the approach direction, then move in."""
+    pre = _world_pose(T, g.preshape)
+    out = T[:3, :3] @ g.approach * ctx.cfg["approach_mm"] * 1e-3
+    far = pre.copy()
+    far[:3] += out + np.array([0, 0, 0.02])
+    ctx.note("approach", grasp=g.name, kind=g.kind)
+    yield from move(ctx, far)
+    yield from move(ctx, pre, speed=ctx.cfg["fine_speed"], minimum=0.5)
+
+
+def close(ctx: Context, g: grasp_mod.Grasp, T: np.ndarray):
+    """Close the grasping fingers until each touches the object, then squeeze all together.
+
+    Each finger first goes to the IK's pre-contact angles, then moves its pad into the object
+    along ``g.press`` (joint direction of a pad motion along -normal) at ``close_speed``; a
+    finger that touches stops there (so the first does not push the object away). The squeeze
+    then holds each finger ``depth`` past its contact angle, where kp * depth * |press|^2 is its
+    share of a grip force of ``grip_safety`` x m (g + accel_max) / (2 mu) per side (virtual work).
+    """
+    take, c = ctx.take, ctx.cfg
+    target = take.target.copy()
+    goal = _world_pose(T, g.pose)
+    touched: dict[int, np.ndarray] = {}
+    n_side = c["grip_safety"] * ctx.mass * (9.81 + c["accel_max"]) / 2.0  # N per side, mu = 1
+    ctx.note("close", grasp=g.name)
+    t_end = take.t + c["close_timeout"]
+    rate_to_goal = c["finger_rate"] / take.fps
+    step = c["close_speed"] / take.fps  # m of pad travel per frame
+    reached = {k: False for k in g.fingers}
+    while take.t < t_end and len(touched) < len(g.fingers):
+        contacts = take.finger_contacts()
+        cur = take.hand_pose()
+        for k in g.fingers:
+            j = slice(6 + 4 * k, 10 + 4 * k)
+            if k in touched:
+                continue
+            if contacts[k]:
+                touched[k] = cur[j].copy()
+                target[j] = cur[j] + 0.0005 * g.press[k]  # rest on the surface
+                continue
+            if not reached[k]:
+                target[j] += np.clip(goal[j] - target[j], -rate_to_goal, rate_to_goal)
+                reached[k] = bool(np.allclose(target[j], goal[j], atol=1e-4))
+            else:
+                target[j] += step * g.press[k]
+        for k in range(4):
+            if k not in g.fingers:
+                j = slice(6 + 4 * k, 10 + 4 * k)
+                target[j] += np.clip(CURLED - target[j], -rate_to_goal, rate_to_goal)
+        target[6:] = np.clip(target[6:], _RANGES[6:, 0], _RANGES[6:, 1])
+        yield Hold(target.copy())
+    if 4 not in touched or len(touched) < 2:
+        raise Rejected("grasp_failed", f"{g.name}: fingers found no grip (touching: {sorted(touched)})")
+    n_fingers = max(1, sum(1 for k in touched if k != 4))
+    squeezed = target.copy()
+    for k, q_contact in touched.items():
+        j = slice(6 + 4 * k, 10 + 4 * k)
+        force = n_side if k == 4 else n_side / n_fingers
+        depth = force / (c["finger_kp"] * float(g.press[k] @ g.press[k]))
+        squeezed[j] = q_contact + min(depth, 0.02) * g.press[k]
+    squeezed[6:] = np.clip(squeezed[6:], _RANGES[6:, 0], _RANGES[6:, 1])
+    ctx.note("squeeze", fingers=sorted(int(k) for k in touched))
+    yield from move(ctx, squeezed, minimum=0.25)
+    yield from hold(ctx, 0.1)
+
+
+def lift(ctx: Context, height: float):
+    take = ctx.take
+    z0 = take.object_com()[2]
+    take.start_holding()
+    ctx.note("lift", height=height)
+    pose = take.target.copy()
+    pose[2] += height
+    yield from move(ctx, pose, speed=ctx.cfg["lift_speed"])
+    if take.object_com()[2] - z0 < 0.5 * height:
+        raise Rejected("drop", f"object stayed on the table when lifted (frame {take.frame})")
+
+
+def _clamp_workspace(ctx: Context, centre: np.ndarray) -> np.ndarray:
+    lo, hi = np.array(ctx.cfg["workspace_lo"]), np.array(ctx.cfg["workspace_hi"])
+    return np.clip(centre, lo, hi)
+
+
+def rotate(ctx: Context):
+    """Turn the held object about its centre: mostly about the vertical and the view axis."""
+    take, rng = ctx.take, ctx.rng
+    axis = rng.normal(size=3) * [0.6, 0.8, 1.0]
+    axis /= np.linalg.norm(axis)
+    angle = rng.uniform(0.4, 1.1) * rng.choice([-1, 1])
+    R = rotvec_to_mat(axis * angle)
+    ctx.note("rotate", axis=axis, angle=angle)
+    yield from move(ctx, _about(take.target, R, take.object_com(), np.zeros(3)))
+
+
+def translate(ctx: Context):
+    take, rng = ctx.take, ctx.rng
+    c = take.object_com()
+    goal = _clamp_workspace(ctx, c + rng.uniform([-0.12, -0.06, -0.05], [0.12, 0.06, 0.06]))
+    ctx.note("translate", delta=goal - c)
+    pose = take.target.copy()
+    pose[:3] += goal - c
+    yield from move(ctx, pose)
+
+
+def shake(ctx: Context):
+    take, rng = ctx.take, ctx.rng
+    amp = np.zeros(6)
+    if rng.random() < 0.6:
+        d = rng.normal(size=3)
+        amp[:3] = d / np.linalg.norm(d) * rng.uniform(0.012, 0.025)
+    else:
+        d = rng.normal(size=3)
+        amp[3:] = d / np.linalg.norm(d) * rng.uniform(0.15, 0.3)
+    hz, dur = rng.uniform(1.5, 3.0), rng.uniform(1.0, 2.0)
+    ctx.note("shake", amplitude=amp, hz=hz, seconds=dur)
+    mv = Move(take.t, dur, take.target.copy(), take.target.copy(), shake_amp=amp, shake_hz=hz)
+    while take.t < mv.t1 - 1e-9:
+        yield mv
+
+
+def place(ctx: Context):
+    """Turn the object back upright (its resting orientation, keeping its heading), carry it
+    over a free spot of the table and lower it until it touches."""
+    take, rng = ctx.take, ctx.rng
+    T = take.object_matrix()
+    M = T[:3, :3] @ ctx.rest_rotation.T
+    yaw = np.arctan2(M[1, 0] - M[0, 1], M[0, 0] + M[1, 1])
+    R_goal = rotvec_to_mat(np.array([0, 0, yaw])) @ ctx.rest_rotation
+    R_delta = R_goal @ T[:3, :3].T
+    com = take.object_com()
+    spot = np.array([rng.uniform(-0.08, 0.08), rng.uniform(-0.04, 0.04)])
+    # height of the centre of mass above the lowest point, once upright
+    v = take._vertices @ R_goal.T
+    com_goal_rel = R_goal @ (take.m.body_ipos[ctx.take.scene.object_body])
+    com_height = com_goal_rel[2] - v[:, 2].min()
+    goal_com = np.array([*spot, com_height + 0.015])
+    ctx.note("place", spot=spot)
+    yield from move(ctx, _about(take.target, R_delta, com, goal_com - com))
+    down = take.target.copy()
+    down[2] -= take.object_lowest_z() + 0.002
+    yield from move(ctx, down, speed=ctx.cfg["fine_speed"], minimum=0.4)
+    take.stop_holding()
+    yield from hold(ctx, 0.15)
+
+
+def release(ctx: Context, g: grasp_mod.Grasp, T_grasp: np.ndarray):
+    """Open the fingers and withdraw along the grasp's approach direction."""
+    take = ctx.take
+    ctx.note("release")
+    opened = take.target.copy()
+    opened[6:] = g.preshape[6:]
+    yield from move(ctx, opened, minimum=0.4)
+    back = opened.copy()
+    back[:3] += T_grasp[:3, :3] @ g.approach * ctx.cfg["approach_mm"] * 1e-3 + np.array([0, 0, 0.03])
+    yield from move(ctx, back)
+    yield from hold(ctx, 0.3)
+    up = take.object_matrix()[:3, :3] @ ctx.rest_rotation.T @ np.array([0, 0, 1.0])
+    if up[2] < np.cos(np.radians(20)):
+        raise Rejected("drop", f"object toppled after placing (frame {take.frame})")
+
+
+# ---------------------------------------------------------------------------------- programs
+def start_pose(ctx: Context) -> np.ndarray:
+    """The protocol's first pose: open hand, palm facing the camera (+y), fingers up,
+    on the person's right of the object (+x), at least 10 cm from it."""
+    q = np.zeros(26)
+    q[:3] = [ctx.rng.uniform(0.15, 0.19), ctx.rng.uniform(-0.06, 0.02), ctx.rng.uniform(0.07, 0.10)]
+    q[3:6] = [np.pi / 2 + ctx.rng.uniform(-0.1, 0.1), 0.0, ctx.rng.uniform(-0.15, 0.15)]
+    q[6:] = OPEN_HAND
+    return q
+
+
+def capture_program(ctx: Context, seconds: float):
+    """The whole take (generator); see the module docstring."""
+    rng = ctx.rng
+    ctx.note("hold_open")
+    yield from hold(ctx, rng.uniform(0.9, 1.2))
+    kinds = ["power", "precision"]
+    first = rng.integers(2)
+    cycle = 0
+    while ctx.take.t < seconds - 4.0:
+        kind = kinds[(first + cycle) % 2]
+        g, T = plan(ctx, kind)
+        yield from approach(ctx, g, T)
+        yield from close(ctx, g, T)
+        yield from lift(ctx, rng.uniform(0.07, 0.13))
+        for _ in range(rng.integers(2, 5)):
+            if ctx.take.t > seconds - 3.0:
+                break
+            act = rng.choice(["rotate", "translate", "shake", "pause"], p=[0.35, 0.3, 0.2, 0.15])
+            if act == "pause":
+                ctx.note("pause")
+                yield from hold(ctx, rng.uniform(0.2, 0.6))
+            else:
+                yield from {"rotate": rotate, "translate": translate, "shake": shake}[act](ctx)
+        yield from place(ctx)
+        yield from release(ctx, g, T)
+        cycle += 1
+    ctx.note("rest")
+    rest = ctx.take.target.copy()
+    rest[6:] = OPEN_HAND
+    yield from move(ctx, rest)
+    while True:
+        yield Hold(ctx.take.target.copy())
+
+
+_RANGES = joint_ranges()
+
+
+def object_rest_pose(
+    ctx_rest_rotation: np.ndarray, vertices: np.ndarray, xy: np.ndarray, yaw: float
+) -> np.ndarray:
+    """(7,) object pose resting on the table (lowest point at z = 0) at ``xy`` with ``yaw``."""
+    R = rotvec_to_mat(np.array([0, 0, yaw])) @ ctx_rest_rotation
+    z = -(vertices @ R.T)[:, 2].min()
+    from hoic.geometry import mat_to_quat
+
+    return np.concatenate([[xy[0], xy[1], z], mat_to_quat(R)])
+
+
+def object_up(pose: np.ndarray, rest_rotation: np.ndarray) -> np.ndarray:
+    return quat_to_mat(pose[3:]) @ rest_rotation.T @ np.array([0, 0, 1.0])
