@@ -45,6 +45,8 @@ class RewardWiring:
         # PPO iteration for the reward curriculum (set by the learner's adapter)
         self.iteration = 0
         self.residual = np.zeros((0, 6))
+        # the last step's contact-model solution (forces per extended point), for read-back
+        self.contact_model_result: cm.BatchContactModelResult | None = None
 
     def physics_inputs(
         self, fr: SimFrame, lin_acc: np.ndarray, ang_acc: np.ndarray, wrench: np.ndarray, valid: np.ndarray
@@ -114,6 +116,7 @@ class RewardWiring:
         terms["num_contacts"] = fr.contact_valid.sum(axis=1).astype(float)
         # the residual wrench itself (E, 6) for read-back (refinement, metrics)
         self.residual = np.concatenate([phys.f_res, phys.tau_res], axis=1)
+        self.contact_model_result = phys
         return terms["reward"], terms
 
 
