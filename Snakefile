@@ -56,6 +56,25 @@ rule demo_mesh:
     script:
         "stages/demo_mesh.py"
 
+# Demo objects only: a simulated, rendered and labelled capture (hoic/synth). The whole folder is
+# written next to its place and renamed in at the end; intrinsics.json is its last file.
+rule synth:
+    input:
+        mesh="raw/{demo}/mesh.obj",
+        yaml="raw/{demo}/object.yaml",
+    output:
+        "raw/{demo}/{cap}/intrinsics.json",
+    params:
+        seconds=lambda w: config["synth"]["captures"][w.cap],
+        seed=config["seed"],
+        synth=config["synth"],
+    log:
+        "logs/synth/{demo}/{cap}.log",
+    benchmark:
+        "logs/synth/{demo}/{cap}.benchmark.tsv"
+    script:
+        "stages/synth.py"
+
 
 rule validate_raw:
     input:

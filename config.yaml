@@ -19,6 +19,80 @@ synth:
     train_004: 30
     train_005: 30
     test_000: 25
+  # Generator settings (hoic/synth; README "Synthetic demo captures").
+  camera:                 # fixed RGBD camera facing the person across the table (+y looks to -y)
+    width: 640
+    height: 480
+    fx: 613.3
+    fy: 613.3
+    cx: 314.2
+    cy: 234.4
+    depth_scale: 1000.0   # depth png units per metre (uint16 millimetres)
+    eye: [0.0, 0.50, 0.36]     # m, world (table top z = 0)
+    target: [0.0, -0.02, 0.09]
+  fps: 30
+  substeps: 15            # physics steps per frame: 450 Hz simulation
+  color_format: jpg       # jpg or png
+  jpeg_quality: 92
+  max_attempts: 30        # rejected takes are regenerated with the next sub-seed up to this many times
+  max_penetration_mm: 2.0 # hand-object / hand-table contact deeper than this rejects the take
+  view_margin_px: 4       # hand and object must stay this far inside the image
+  coacd_threshold: 0.02   # finer than the object stage: the simulated object is the true mesh
+  gains:                  # the synthetic human's PD gains (stiffer root than hand.xml's imitation gains)
+    root_kp: 2000.0       # N/m
+    root_kv: 60.0         # N s/m
+    root_force: 200.0     # N
+    rot_kp: 30.0          # N m/rad
+    rot_kv: 0.6
+    rot_force: 20.0
+    finger_kp: 1.0        # N m/rad (as hand.xml)
+    finger_kv: 0.05
+    finger_force: 1.0
+  contact:                # MuJoCo contact softness of every geom in the synthetic scene
+    solref: [0.005, 1.0]
+    solimp: [0.95, 0.99, 0.001]
+    condim: 4             # object contacts: soft-finger (normal, 2 tangential, torsional)
+    torsion: 0.0025       # m: torsional friction ~ the 2.5 mm contact patch of the surface contact model
+  skin:                   # render-only skin vs the physical hand (mm)
+    radius_mm: 0.8
+    tip_mm: 1.5
+    knuckle_mm: 2.0
+    forearm_mm: 70.0
+    wrist_deg: 25.0
+  motion:
+    reach_speed: 0.45     # m/s peak speed of reaching / transport moves
+    fine_speed: 0.15      # m/s peak speed of the last centimetres before a grasp and of placing
+    lift_speed: 0.3       # m/s
+    turn_rate: 3.0        # rad/s peak rotation rate
+    finger_rate: 3.0      # rad/s peak finger joint rate
+    close_speed: 0.03     # m/s of pad travel into the object while closing until contact
+    close_timeout: 1.0    # s
+    grip_safety: 2.5      # grip force = safety x m (g + accel_max) / (2 mu)
+    accel_max: 6.0        # m/s^2 expected peak acceleration of the object
+    approach_mm: 50.0     # pre-grasp stand-off along the approach direction
+    forward_yaw: [-0.5, 0.8]  # rad: heading of the reach (0 = straight from the person, +y)
+    max_ik_error: 0.03    # m: a grasp whose pads the IK leaves farther off is rejected
+    workspace_lo: [-0.14, -0.10, 0.06]  # m: the held object's centre stays in this box
+    workspace_hi: [0.14, 0.08, 0.22]
+  sensor:
+    depth:
+      sigma_a: 0.0012     # m   axial noise sigma_z = a + b (z - z0)^2 (Nguyen et al. 2012)
+      sigma_b: 0.0019     # m/m^2
+      sigma_z0: 0.4       # m
+      lateral_px: 0.8
+      edge_jump: 0.02     # m: a discontinuity larger than this is an edge
+      edge_dropout: 0.5   # probability an edge pixel loses depth
+      mean_holes: 3.0     # random holes per frame (Poisson mean)
+      hole_radius_px: [2.0, 7.0]
+      pixel_dropout: 0.002
+      dark_dropout: 0.7   # probability a dark (sleeve) pixel loses depth
+      min_range: 0.2
+      max_range: 1.5
+    color:
+      exposure_jitter: 0.04
+      blur_sigma: 0.6
+      shot_noise: 0.6
+      read_noise: 1.5
 
 # Object model (rule object): CoACD collision parts inside the visual mesh.
 object_model:

@@ -119,6 +119,20 @@ def cmd_train(args) -> int:
     return 0
 
 
+def cmd_synth(args) -> int:
+    """Generate one synthetic capture raw/<object>/<capture>/ (simulated, rendered, labelled)."""
+    from hoic.synth.generate import generate_capture
+
+    cfg = _config(args)
+    seed = cfg["seed"] if args.seed is None else args.seed
+    obj_dir = Path(args.raw) / args.object
+    stats = generate_capture(obj_dir, args.capture, args.seconds, seed, **cfg["synth"])
+    rej = sum(v for k, v in stats.items() if k.startswith("rejected_"))
+    print(f"{obj_dir / args.capture}: {stats['frames']} frames, {stats['attempts']} attempt(s) "
+          f"({rej} rejected), simulated in {stats['simulate_s']:.1f} s, rendered in {stats['render_s']:.1f} s")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="hoic", description=__doc__.splitlines()[0])
     p.add_argument("--config", default="config.yaml", help="pipeline configuration (default: config.yaml)")
@@ -160,6 +174,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--profile", help="train profile (default: train.profile of the config)")
     s.add_argument("--seed", type=int, help="override the config seed")
     s.set_defaults(func=cmd_train)
+
+    s = sub.add_parser("synth", help="simulate + render one synthetic capture of a demo object (with labels)")
+    s.add_argument("object", help="demo object name (config synth.objects)")
+    s.add_argument("capture", help="capture name (config synth.captures gives its duration)")
+    s.add_argument("--seconds", type=float, help="duration (default: from synth.captures)")
+    s.add_argument("--seed", type=int, help="seed (default: the config's seed)")
+    s.add_argument("--raw", default="raw", help="raw data folder (default: raw)")
+    s.set_defaults(func=cmd_synth)
 
     # Further stages register here (synth, track, package, train, refine, evaluate, live).
     return p

@@ -34,6 +34,119 @@ properties:
         description: capture name -> duration in seconds, made for every demo object
         default: {}
         additionalProperties: {type: number, exclusiveMinimum: 0}
+      camera:
+        type: object
+        description: "the synthetic captures' fixed RGBD camera"
+        additionalProperties: false
+        default: {}
+        properties:
+          width: {type: integer, minimum: 16, default: 640, description: "image width (px)"}
+          height: {type: integer, minimum: 16, default: 480, description: "image height (px)"}
+          fx: {type: number, exclusiveMinimum: 0, default: 613.3, description: "focal length x (px)"}
+          fy: {type: number, exclusiveMinimum: 0, default: 613.3, description: "focal length y (px)"}
+          cx: {type: number, default: 314.2, description: "principal point x (px)"}
+          cy: {type: number, default: 234.4, description: "principal point y (px)"}
+          depth_scale: {type: number, exclusiveMinimum: 0, default: 1000.0, description: "depth png units per metre"}
+          eye: {type: array, items: {type: number}, minItems: 3, maxItems: 3, default: [0.0, 0.50, 0.36], description: "camera position (m, world, table top z = 0)"}
+          target: {type: array, items: {type: number}, minItems: 3, maxItems: 3, default: [0.0, -0.02, 0.09], description: "point on the optical axis (m, world)"}
+      fps: {type: number, exclusiveMinimum: 0, default: 30, description: "video frame rate"}
+      substeps: {type: integer, minimum: 1, default: 15, description: "physics steps per video frame (450 Hz at 30 FPS)"}
+      color_format: {type: string, enum: [jpg, png], default: jpg, description: "colour frame file format"}
+      jpeg_quality: {type: integer, minimum: 1, maximum: 100, default: 92, description: "JPEG quality of colour frames"}
+      max_attempts: {type: integer, minimum: 1, default: 30, description: "rejected takes are regenerated with the next sub-seed up to this many times"}
+      max_penetration_mm: {type: number, exclusiveMinimum: 0, default: 2.0, description: "hand-object or hand-table contact deeper than this rejects a take (mm)"}
+      view_margin_px: {type: number, minimum: 0, default: 4, description: "hand and object must stay this far inside the image (px)"}
+      coacd_threshold: {type: number, exclusiveMinimum: 0, default: 0.02, description: "CoACD concavity threshold of the simulated object (no inward offset)"}
+      gains:
+        type: object
+        description: "PD gains of the synthetic human's position actuators"
+        additionalProperties: false
+        default: {}
+        properties:
+          root_kp: {type: number, exclusiveMinimum: 0, default: 2000.0, description: "root slide stiffness (N/m)"}
+          root_kv: {type: number, exclusiveMinimum: 0, default: 60.0, description: "root slide damping (N s/m)"}
+          root_force: {type: number, exclusiveMinimum: 0, default: 200.0, description: "root slide force limit (N)"}
+          rot_kp: {type: number, exclusiveMinimum: 0, default: 30.0, description: "root rotation stiffness (N m/rad)"}
+          rot_kv: {type: number, exclusiveMinimum: 0, default: 0.6, description: "root rotation damping (N m s/rad)"}
+          rot_force: {type: number, exclusiveMinimum: 0, default: 20.0, description: "root rotation torque limit (N m)"}
+          finger_kp: {type: number, exclusiveMinimum: 0, default: 1.0, description: "finger joint stiffness (N m/rad)"}
+          finger_kv: {type: number, exclusiveMinimum: 0, default: 0.05, description: "finger joint damping (N m s/rad)"}
+          finger_force: {type: number, exclusiveMinimum: 0, default: 1.0, description: "finger torque limit (N m)"}
+      contact:
+        type: object
+        description: "contact softness of the synthetic scene"
+        additionalProperties: false
+        default: {}
+        properties:
+          solref: {type: array, items: {type: number}, minItems: 2, maxItems: 2, default: [0.005, 1.0], description: "MuJoCo solref (time constant s, damping ratio) of every geom"}
+          solimp: {type: array, items: {type: number}, minItems: 3, maxItems: 3, default: [0.95, 0.99, 0.001], description: "MuJoCo solimp (dmin, dmax, width m) of every geom"}
+          condim: {type: integer, enum: [3, 4, 6], default: 4, description: "contact dimensionality of the object's geoms (4 = with torsional friction)"}
+          torsion: {type: number, minimum: 0, default: 0.0025, description: "torsional friction of the object's geoms (m)"}
+      skin:
+        type: object
+        description: "render-only hand skin (hoic/synth/skin.py)"
+        additionalProperties: false
+        default: {}
+        properties:
+          radius_mm: {type: number, minimum: 0, default: 0.8, description: "skin capsules thicker than the physical ones (mm)"}
+          tip_mm: {type: number, minimum: 0, default: 1.5, description: "distal skin longer (finger pulp, mm)"}
+          knuckle_mm: {type: number, minimum: 0, default: 2.0, description: "proximal skin reaching into the palm (mm)"}
+          forearm_mm: {type: number, minimum: 0, default: 70.0, description: "length of the rendered dark sleeve behind the wrist (mm, 0 = none)"}
+          wrist_deg: {type: number, minimum: 0, default: 25.0, description: "forearm bent towards the back of the hand (deg)"}
+      motion:
+        type: object
+        description: "manipulation programs (hoic/synth/programs.py)"
+        additionalProperties: false
+        default: {}
+        properties:
+          reach_speed: {type: number, exclusiveMinimum: 0, default: 0.45, description: "peak speed of reaching and transport moves (m/s)"}
+          fine_speed: {type: number, exclusiveMinimum: 0, default: 0.15, description: "peak speed of the final approach and of placing (m/s)"}
+          lift_speed: {type: number, exclusiveMinimum: 0, default: 0.3, description: "peak lift speed (m/s)"}
+          turn_rate: {type: number, exclusiveMinimum: 0, default: 3.0, description: "peak hand rotation rate (rad/s)"}
+          finger_rate: {type: number, exclusiveMinimum: 0, default: 3.0, description: "peak finger joint rate (rad/s)"}
+          close_speed: {type: number, exclusiveMinimum: 0, default: 0.03, description: "pad speed into the object while closing until contact (m/s)"}
+          close_timeout: {type: number, exclusiveMinimum: 0, default: 1.0, description: "closing gives up after this (s)"}
+          grip_safety: {type: number, exclusiveMinimum: 0, default: 2.5, description: "grip force = safety x m (g + accel_max) / (2 mu)"}
+          accel_max: {type: number, exclusiveMinimum: 0, default: 6.0, description: "expected peak object acceleration (m/s^2)"}
+          approach_mm: {type: number, exclusiveMinimum: 0, default: 50.0, description: "pre-grasp stand-off along the approach direction (mm)"}
+          max_ik_error: {type: number, exclusiveMinimum: 0, default: 0.03, description: "a grasp the IK leaves farther off is rejected (m)"}
+          forward_yaw: {type: array, items: {type: number}, minItems: 2, maxItems: 2, default: [-0.5, 0.8], description: "range of the reach heading (rad, 0 = along +y from the person)"}
+          workspace_lo: {type: array, items: {type: number}, minItems: 3, maxItems: 3, default: [-0.14, -0.10, 0.06], description: "the held object's centre stays above this corner (m)"}
+          workspace_hi: {type: array, items: {type: number}, minItems: 3, maxItems: 3, default: [0.14, 0.08, 0.22], description: "and below this corner (m)"}
+      sensor:
+        type: object
+        description: "RGBD sensor model"
+        additionalProperties: false
+        default: {}
+        properties:
+          depth:
+            type: object
+            description: "depth sensor model (hoic/synth/sensor.py depth_image)"
+            additionalProperties: false
+            default: {}
+            properties:
+              sigma_a: {type: number, minimum: 0, default: 0.0012, description: "axial noise a of sigma_z = a + b (z - z0)^2 (m)"}
+              sigma_b: {type: number, minimum: 0, default: 0.0019, description: "axial noise b (m/m^2)"}
+              sigma_z0: {type: number, minimum: 0, default: 0.4, description: "axial noise z0 (m)"}
+              lateral_px: {type: number, minimum: 0, default: 0.8, description: "lateral jitter sigma (px)"}
+              edge_jump: {type: number, minimum: 0, default: 0.02, description: "depth discontinuity that counts as an edge (m)"}
+              edge_dropout: {type: number, minimum: 0, default: 0.5, description: "probability an edge pixel loses depth"}
+              mean_holes: {type: number, minimum: 0, default: 3.0, description: "random holes per frame (Poisson mean)"}
+              pixel_dropout: {type: number, minimum: 0, default: 0.002, description: "probability of an isolated missing pixel"}
+              dark_dropout: {type: number, minimum: 0, default: 0.7, description: "probability a dark (sleeve) pixel loses depth"}
+              min_range: {type: number, minimum: 0, default: 0.2, description: "nearest measurable depth (m)"}
+              max_range: {type: number, minimum: 0, default: 1.5, description: "farthest measurable depth (m)"}
+              hole_radius_px: {type: array, items: {type: number}, minItems: 2, maxItems: 2, default: [2.0, 7.0], description: "radius range of the random holes (px)"}
+          color:
+            type: object
+            description: "colour sensor model (hoic/synth/sensor.py color_image)"
+            additionalProperties: false
+            default: {}
+            properties:
+              exposure_jitter: {type: number, minimum: 0, default: 0.04, description: "per-frame gain jitter (fraction)"}
+              blur_sigma: {type: number, minimum: 0, default: 0.6, description: "optical blur (px)"}
+              shot_noise: {type: number, minimum: 0, default: 0.6, description: "shot noise variance per 8-bit unit of signal"}
+              read_noise: {type: number, minimum: 0, default: 1.5, description: "read noise sigma (8-bit units)"}
   object_model:
     type: object
     description: object model stage (CoACD collision parts)
