@@ -94,12 +94,61 @@ synth:
       shot_noise: 0.6
       read_noise: 1.5
 
-# Object model (rule object): CoACD collision parts inside the visual mesh.
+# Kinematic estimator (rule track, Sec. 4.1): segmentation, capsule-hand fit, object ICP + TSDF.
+tracking:
+  process_width: 320      # px: frames are processed at this width (640x480 -> 320x240)
+  init_frames: 45         # the capture-protocol start pose is tried in these first frames
+  fusion_every: 3         # every n-th well-tracked frame is kept for the object's canonical fusion
+  log_every: 150          # frames between progress lines
+  max_frames: 0           # > 0: track only the first n frames (quick runs)
+  segmentation:
+    color_tol: 0.06       # max normalised-rg distance of a pixel to its colour hint
+    table_margin_m: 0.008 # pixels lower than this above the table are table
+    min_blob_px: 20       # smaller connected components are noise
+    adapt_rate: 0.05      # per-frame update of the colour models towards confident pixels
+  hand:
+    num_points: 256       # observed hand points per frame (random subset)
+    iterations: 4         # LM iterations per frame (warm start from the previous frame)
+    init_iterations: 40   # LM iterations of a (re-)initialisation hypothesis
+    huber_m: 0.005
+    outlier_m: 0.03       # observed points farther than this from the model are ignored
+    w_data: 1.0
+    w_free: 0.5
+    free_margin_m: 0.01
+    w_penetration: 2.0
+    w_limit: 1.0
+    w_temporal_trans: 0.04
+    w_temporal_rot: 1.0e-4
+    w_temporal_finger: 3.0e-6
+    w_prior: 1.0e-8
+    lost_residual_m: 0.008
+    lost_inlier_frac: 0.7
+    lost_min_points: 60
+  object:
+    voxel_m: 0.002
+    sdf_trunc_m: 0.008
+    num_points: 500
+    icp_max_dist_m: 0.01
+    icp_iterations: 10
+    tukey_m: 0.005
+    model_refresh: 10
+    model_voxel_m: 0.004
+    min_points: 40
+    min_fitness: 0.6
+    max_rmse_m: 0.005
+
+# Object model (rule object): one canonical mesh per object from all captures' tracking (TSDF
+# fusion, clean-up, decimation), CoACD collision parts inside the visual mesh, object MJCF.
 object_model:
   coacd_threshold: 0.02
   max_convex_hull: 16
   max_ch_vertex: 48
   shrink_mm: 1.5
+  voxel_m: 0.002                  # canonical TSDF voxel
+  sdf_trunc_m: 0.008
+  max_faces: 4000                 # decimation budget of the visual mesh
+  registration_voxel_m: 0.004     # capture-to-reference surface registration
+  min_registration_fitness: 0.5   # captures registering worse are left out of the fusion
 
 # Surface contact model (Sec. 3.2) behind the physics reward; mu is the simulator's (one mu
 # everywhere), so it is not set here.
@@ -129,6 +178,7 @@ env:
   max_episode_steps: 300      # time-out (policy steps, 10 s at 30 Hz); clip ends also time out
   max_contacts: 32            # object contacts kept per env and step
   num_threads: 0              # stepping threads, 0 = one per CPU core
+  stepper: rollout            # rollout (mujoco.rollout, C++ threads) | threads (Python thread pool)
   max_qvel: 200.0             # |qvel| beyond this counts as a diverging simulation (m/s, rad/s)
   action:                     # scales of the [-1, 1] action (METHOD.md)
     root_position: 0.1        # m, residual around the reference root position (root axes)

@@ -6,11 +6,15 @@ Keys written to benchmarks/out/env.json:
                                  contacts, surface contact model QP, rewards, termination,
                                  resets, observation), all threads
     env_samples_per_s_per_core   the same divided by the stepping threads (= cores)
-    raw_policy_steps_per_s       bare mj_step x 15 on the same model and states, same threads
+    raw_policy_steps_per_s       bare mj_step x 15 on the same model, same threads: the env
+                                 block's start states and PD targets / wrenches replayed (so the
+                                 same contacts), by the faster of the two bare steppers below
     env_vs_raw_ratio             env_samples_per_s / raw_policy_steps_per_s
+    raw_thread_pool_policy_steps_per_s   Python thread pool of mj_step(m, d, 15)
     rollout_policy_steps_per_s   mujoco.rollout (ctrl + xfrc_applied, persistent MjData per
-                                 thread) doing the same 15 substeps: the alternative stepper
-    thread_pool_vs_rollout       raw thread pool / rollout (> 1: the thread pool is faster)
+                                 thread) doing the same 15 substeps
+    thread_pool_vs_rollout       thread pool / rollout speed (> 1: the thread pool is faster);
+                                 the env's ``stepper`` config picks the faster (rollout here)
     qp_median_us_100vars         contact-model QP (hoic.sim.qp.solve) at 100 variables
     osqp_median_us_100vars       OSQP on the same problems (from benchmarks/qp.py when present)
     qp_share_of_step             time in the contact model / time of the env step
@@ -56,6 +60,12 @@ def rss_mb() -> float:
     return float("nan")
 
 
+def _state(m: mujoco.MjModel, d: mujoco.MjData, spec) -> np.ndarray:
+    x = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, x, spec)
+    return x
+
+
 def qp_medians(repeats: int) -> tuple[float, float]:
     """Median solve times (us) at 100 variables: benchmarks/qp.py's when it offers them."""
     try:
@@ -88,7 +98,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=0, help="0 = one per core")
     ap.add_argument("--profile", action="store_true", help="cProfile the env step, print the top")
     args = ap.parse_args()
-    steps = 30 if args.quick else 200
+    steps = 20 if args.quick else 60
     threads = args.threads or os.cpu_count() or 1
     cfg = config_mod.load(Path(__file__).resolve().parent.parent / "config.yaml")
     box = Path("work/box/dataset.npz")
@@ -124,80 +134,106 @@ def main() -> None:
         qp_time[0] += time.perf_counter() - t
         return r
 
-    for a in acts[:5]:
-        vec.step(a)
-    contacts = []
-    cm.surface_contact_model_batch = timed
-    t0 = time.perf_counter()
-    for a in acts:
-        vec.step(a)
-        contacts.append(env.frame.contact_valid.sum(axis=1).mean())
-    t_env = time.perf_counter() - t0
-    cm.surface_contact_model_batch = orig
-    env_sps = steps * args.envs / t_env
-
-    # raw: bare mj_step x n_substeps on copies of the same states, same thread layout
-    m = env.model
-    n_sub = env.index.n_substeps
-    datas = [mujoco.MjData(m) for _ in range(args.envs)]
-    for d, src in zip(datas, env.sim.datas, strict=True):
-        d.qpos[:], d.qvel[:], d.ctrl[:] = src.qpos, src.qvel, src.ctrl
-        mujoco.mj_forward(m, d)
-    bounds = np.linspace(0, args.envs, threads + 1).astype(int)
-    chunks = [datas[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
-
-    def run(ch):
-        for d in ch:
-            mujoco.mj_step(m, d, n_sub)
-
-    with ThreadPoolExecutor(threads) as pool:
-        list(pool.map(run, chunks))
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            list(pool.map(run, chunks))
-        t_raw = time.perf_counter() - t0
-    raw_sps = steps * args.envs / t_raw
-
-    # mujoco.rollout: the same steps from the same states, ctrl + xfrc_applied as controls
     from mujoco import rollout
 
+    m = env.model
+    n_sub = env.index.n_substeps
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     cspec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
-    state = np.empty((args.envs, mujoco.mj_stateSize(m, spec)))
-    ctrl = np.empty((args.envs, 1, mujoco.mj_stateSize(m, cspec)))
-    for i, d in enumerate(env.sim.datas):
-        mujoco.mj_getState(m, d, state[i], spec)
-        mujoco.mj_getState(m, d, ctrl[i, 0], cspec)
-    ctrl = np.repeat(ctrl, n_sub, axis=1)
-    with rollout.Rollout(nthread=threads) as ro:
-        rd = [mujoco.MjData(m) for _ in range(threads)]
+    datas = [mujoco.MjData(m) for _ in range(args.envs)]
+    bounds = np.linspace(0, args.envs, threads + 1).astype(int)
+    chunks = [datas[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+    contacts = []
+
+    start_states: list[np.ndarray] = []
+    controls: list[np.ndarray] = []  # (E, ncontrol) of every env step of the last env block
+
+    def env_block() -> float:
+        start_states.clear()
+        controls.clear()
+        start_states.extend(_state(m, d, spec) for d in env.sim.datas)
+        cm.surface_contact_model_batch = timed
+        dt = 0.0
+        for a in acts:
+            t0 = time.perf_counter()
+            vec.step(a)
+            dt += time.perf_counter() - t0
+            contacts.append(env.frame.contact_valid.sum(axis=1).mean())
+            controls.append(np.stack([_state(m, d, cspec) for d in env.sim.datas]))
+        cm.surface_contact_model_batch = orig
+        return dt
+
+    def run(job):
+        ch, ctrl = job
+        for d, c in zip(ch, ctrl, strict=True):
+            mujoco.mj_setState(m, d, c, cspec)
+            mujoco.mj_step(m, d, n_sub)
+
+    def raw_block(pool) -> float:
+        """Bare mj_step x n_substeps: the env block's start states and controls replayed."""
+        for d, x in zip(datas, start_states, strict=True):
+            mujoco.mj_setState(m, d, x, spec)
+        dt = 0.0
+        for c in controls:
+            jobs = [(ch, c[a:b]) for ch, a, b in zip(chunks, bounds[:-1], bounds[1:], strict=True)]
+            t0 = time.perf_counter()
+            list(pool.map(run, jobs))
+            dt += time.perf_counter() - t0
+        return dt
+
+    def rollout_block(ro, rd) -> float:
+        """The same with mujoco.rollout (ctrl + xfrc_applied as the control vector)."""
+        state = np.stack(start_states)
         out = None
-        out, _ = ro.rollout(m, rd, state, ctrl, control_spec=cspec, state=out)
-        t0 = time.perf_counter()
-        s = state
-        for _ in range(steps):
-            out, _ = ro.rollout(m, rd, s, ctrl, control_spec=cspec, state=out)
-            s = out[:, -1]
-        t_roll = time.perf_counter() - t0
-    roll_sps = steps * args.envs / t_roll
+        dt = 0.0
+        for c in controls:
+            ctrl = np.repeat(c[:, None], n_sub, axis=1)
+            t0 = time.perf_counter()
+            out, _ = ro.rollout(m, rd, state, ctrl, control_spec=cspec, state=out)
+            dt += time.perf_counter() - t0
+            state = out[:, -1].copy()
+        return dt
+
+    # interleaved rounds: the machine is shared, so every ratio comes from neighbouring blocks
+    for a in acts[:5]:
+        vec.step(a)
+    rounds = 2 if args.quick else 5
+    t_env, t_raw, t_roll = [], [], []
+    with ThreadPoolExecutor(threads) as pool, rollout.Rollout(nthread=threads) as ro:
+        rd = [mujoco.MjData(m) for _ in range(threads)]
+        for _ in range(rounds):
+            t_env.append(env_block())
+            t_raw.append(raw_block(pool))
+            t_roll.append(rollout_block(ro, rd))
+    t_env, t_raw, t_roll = map(np.asarray, (t_env, t_raw, t_roll))
+    n = steps * args.envs
+    env_sps = float(np.median(n / t_env))
+    pool_sps = float(np.median(n / t_raw))
+    roll_sps = float(np.median(n / t_roll))
+    # raw = the faster bare stepper, round by round (the env must be compared with the best)
+    t_best = np.minimum(t_raw, t_roll)
+    raw_sps = float(np.median(n / t_best))
+    ratio = float(np.median(t_best / t_env))
+    pool_vs_roll = float(np.median(t_roll / t_raw))
 
     qp_us, osqp_us = qp_medians(200 if args.quick else 2000)
     res = {
         "env_samples_per_s": env_sps,
         "env_samples_per_s_per_core": env_sps / threads,
         "raw_policy_steps_per_s": raw_sps,
-        "env_vs_raw_ratio": env_sps / raw_sps,
+        "env_vs_raw_ratio": ratio,
+        "raw_thread_pool_policy_steps_per_s": pool_sps,
         "rollout_policy_steps_per_s": roll_sps,
-        "thread_pool_vs_rollout": raw_sps / roll_sps,
+        "thread_pool_vs_rollout": pool_vs_roll,
         "qp_median_us_100vars": qp_us,
         "osqp_median_us_100vars": osqp_us,
-        "qp_share_of_step": qp_time[0] / t_env,
+        "qp_share_of_step": qp_time[0] / float(t_env.sum()),
         "mem_mb_per_env": mem_per_env,
         "num_envs": float(args.envs),
         "threads": float(threads),
         "contacts_per_env": float(np.mean(contacts)),
     }
-    print(f"reference: {source}; {args.envs} envs, {threads} threads, {steps} policy steps")
+    print(f"reference: {source}; {args.envs} envs, {threads} threads, {rounds} x {steps} policy steps")
     print(f"{'key':32s} {'value':>12s}")
     for k, v in res.items():
         print(f"{k:32s} {v:12.3f}")

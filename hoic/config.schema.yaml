@@ -157,6 +157,72 @@ properties:
       max_convex_hull: {type: integer, minimum: 1, default: 16, description: cap on the number of convex parts}
       max_ch_vertex: {type: integer, minimum: 8, default: 48, description: cap on vertices per convex part}
       shrink_mm: {type: number, minimum: 0, default: 1.5, description: inward offset of every part (mm)}
+      voxel_m: {type: number, exclusiveMinimum: 0, default: 0.002, description: "canonical TSDF voxel edge (m)"}
+      sdf_trunc_m: {type: number, exclusiveMinimum: 0, default: 0.008, description: "canonical TSDF truncation (m)"}
+      max_faces: {type: integer, minimum: 100, default: 4000, description: "decimation budget of the visual mesh (faces)"}
+      registration_voxel_m: {type: number, exclusiveMinimum: 0, default: 0.004, description: "voxel of the capture-to-reference registration (m)"}
+      min_registration_fitness: {type: number, minimum: 0, maximum: 1, default: 0.5, description: "captures registering worse are left out of the fusion"}
+  tracking:
+    type: object
+    description: kinematic estimator (rule track, hoic/tracking/track.py)
+    additionalProperties: false
+    default: {}
+    properties:
+      process_width: {type: integer, minimum: 16, default: 320, description: "processing width in pixels (640x480 input -> 320x240)"}
+      init_frames: {type: integer, minimum: 1, default: 45, description: "frames in which the capture-protocol start pose is tried"}
+      fusion_every: {type: integer, minimum: 1, default: 3, description: "every n-th well-tracked frame is kept for the canonical fusion"}
+      log_every: {type: integer, minimum: 1, default: 150, description: "frames between progress lines"}
+      max_frames: {type: integer, minimum: 0, default: 0, description: "> 0: track only the first n frames"}
+      segmentation:
+        type: object
+        description: colour + depth segmentation (hoic/tracking/segmentation.py)
+        additionalProperties: false
+        default: {}
+        properties:
+          color_tol: {type: number, exclusiveMinimum: 0, default: 0.06, description: "max normalised-rg distance of a pixel to its colour hint"}
+          table_margin_m: {type: number, minimum: 0, default: 0.008, description: "pixels lower than this above the table are table (m)"}
+          min_blob_px: {type: integer, minimum: 1, default: 20, description: "connected components smaller than this are dropped"}
+          adapt_rate: {type: number, minimum: 0, default: 0.05, description: "per-frame update of the colour models (0 = fixed hints)"}
+      hand:
+        type: object
+        description: capsule-hand LM fit (hoic/tracking/hand_tracker.py)
+        additionalProperties: false
+        default: {}
+        properties:
+          num_points: {type: integer, minimum: 16, default: 256, description: "observed hand points per frame (random subset)"}
+          iterations: {type: integer, minimum: 1, default: 4, description: "LM iterations per frame, warm-started from the previous frame"}
+          init_iterations: {type: integer, minimum: 1, default: 40, description: "LM iterations of each (re-)initialisation hypothesis"}
+          huber_m: {type: number, exclusiveMinimum: 0, default: 0.005, description: "Huber threshold of the data and free-space residuals (m)"}
+          outlier_m: {type: number, exclusiveMinimum: 0, default: 0.03, description: "observed points farther from the model are ignored (m)"}
+          w_data: {type: number, minimum: 0, default: 1.0, description: "weight of the data term (observed points to model surface)"}
+          w_free: {type: number, minimum: 0, default: 0.5, description: "weight of the free-space term"}
+          free_margin_m: {type: number, minimum: 0, default: 0.01, description: "depth tolerance of the free-space term (m)"}
+          w_penetration: {type: number, minimum: 0, default: 2.0, description: "weight of hand-object non-penetration"}
+          w_limit: {type: number, minimum: 0, default: 1.0, description: "weight of joint-limit violations"}
+          w_temporal_trans: {type: number, minimum: 0, default: 0.04, description: "temporal prior on the root translation (per m^2)"}
+          w_temporal_rot: {type: number, minimum: 0, default: 0.0001, description: "temporal prior on the root rotation (per rad^2)"}
+          w_temporal_finger: {type: number, minimum: 0, default: 3e-06, description: "temporal prior on finger angles (per rad^2)"}
+          w_prior: {type: number, minimum: 0, default: 1e-08, description: "weak open-hand prior on finger angles (per rad^2)"}
+          lost_residual_m: {type: number, exclusiveMinimum: 0, default: 0.008, description: "median point-to-model distance above which the fit is lost (m)"}
+          lost_inlier_frac: {type: number, minimum: 0, default: 0.7, description: "share of observed points within outlier_m below which the fit is lost"}
+          lost_min_points: {type: integer, minimum: 1, default: 60, description: "fewer observed hand points than this: lost"}
+      object:
+        type: object
+        description: object ICP + TSDF (hoic/tracking/object_tracker.py)
+        additionalProperties: false
+        default: {}
+        properties:
+          voxel_m: {type: number, exclusiveMinimum: 0, default: 0.002, description: "TSDF voxel edge (m)"}
+          sdf_trunc_m: {type: number, exclusiveMinimum: 0, default: 0.008, description: "TSDF truncation distance (m)"}
+          num_points: {type: integer, minimum: 16, default: 500, description: "observed object points per frame for ICP"}
+          icp_max_dist_m: {type: number, exclusiveMinimum: 0, default: 0.01, description: "ICP correspondence distance (m)"}
+          icp_iterations: {type: integer, minimum: 1, default: 10, description: "ICP iterations per frame"}
+          tukey_m: {type: number, exclusiveMinimum: 0, default: 0.005, description: "Tukey robust-kernel width of ICP (m)"}
+          model_refresh: {type: integer, minimum: 1, default: 10, description: "frames between refreshes of the ICP model from the TSDF"}
+          model_voxel_m: {type: number, exclusiveMinimum: 0, default: 0.004, description: "voxel of the ICP model points (m)"}
+          min_points: {type: integer, minimum: 1, default: 40, description: "fewer object points than this: object lost in the frame"}
+          min_fitness: {type: number, minimum: 0, default: 0.6, description: "ICP fitness below which the frame is lost (not fused)"}
+          max_rmse_m: {type: number, exclusiveMinimum: 0, default: 0.005, description: "ICP inlier RMSE above which the frame is lost (m)"}
   contact_model:
     type: object
     description: surface contact model behind the physics reward (hoic/sim/contact_model.py)
@@ -244,6 +310,7 @@ properties:
       max_episode_steps: {type: integer, minimum: 1, default: 300, description: time-out length in policy steps}
       max_contacts: {type: integer, minimum: 1, default: 32, description: object contacts kept per env and step}
       num_threads: {type: integer, minimum: 0, default: 0, description: "stepping threads (0 = one per CPU core)"}
+      stepper: {type: string, enum: [rollout, threads], default: rollout, description: "batched stepping: mujoco.rollout or a Python thread pool of mj_step (benchmarks/env.py compares)"}
       max_qvel: {type: number, exclusiveMinimum: 0, default: 200.0, description: "|qvel| (m/s, rad/s) beyond which the simulation counts as diverged"}
       action:
         type: object

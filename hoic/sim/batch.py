@@ -2,12 +2,12 @@
 
 One policy step = ``n_substeps`` physics steps (15 at 450 Hz / 30 Hz) with the PD targets in
 ``ctrl`` and the compensation wrench in ``xfrc_applied`` of the object (world frame, at the
-centre of mass) held constant across them. Per env that is three C calls:
-``mj_step2`` (finish the step whose kinematics are already computed), ``mj_step(n - 1)`` and
-``mj_step1`` (kinematics, contacts and velocities of the new state), so after a step every
-position, contact and ``cvel`` in ``MjData`` belongs to the returned ``qpos``/``qvel`` (no extra
-``mj_forward``). MuJoCo releases the GIL inside its calls, so a thread pool with one thread per
-core runs the envs in parallel (``benchmarks/env.py`` measures it against ``mujoco.rollout``).
+centre of mass) held constant across them, all inside MuJoCo: either ``mujoco.rollout`` (one
+call for every env, ctrl + xfrc_applied as its control vector, MuJoCo's C++ threads) or a Python
+thread pool calling ``mj_step2`` / ``mj_step(n - 1)`` per env (MuJoCo releases the GIL inside).
+Either way each env's own MjData then holds the new state after ``mj_step1`` (kinematics,
+contacts, ``cvel``), so every position, contact and velocity read belongs to the returned
+``qpos``/``qvel``. ``benchmarks/env.py`` measures the two.
 
 After every step the per-env results are gathered into batched arrays (``SimFrame``) that the
 observation and rewards read with array math.
@@ -25,6 +25,8 @@ import numpy as np
 from hoic.sim.scene import OBJECT, SceneIndex
 
 _BAD = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
+_STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
+_CONTROL = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
 
 
 @dataclass
@@ -138,14 +140,19 @@ class _RawBuffers:
 
 
 class BatchSim:
-    """``num_envs`` MjData of one model, stepped by a pool of ``num_threads`` threads.
+    """``num_envs`` MjData of one model, stepped in parallel by ``num_threads`` threads.
 
     Args:
         model: the scene (``hoic.sim.scene.build_scene``).
         index: its ids (``SceneIndex.from_model``).
         num_envs: number of parallel instances.
-        max_contacts: hand-object contacts kept per env (K).
+        max_contacts: object contacts kept per env (K).
         num_threads: worker threads; 0 = one per CPU core.
+        stepper: "rollout" (``mujoco.rollout``: the substeps of all envs in MuJoCo's own C++
+            thread pool, then per env one ``mj_step1`` for the new state's kinematics and
+            contacts) or "threads" (a Python thread pool running ``mj_step2``, ``mj_step(n-1)``,
+            ``mj_step1`` per env). benchmarks/env.py measures both; rollout wins on the shared
+            2-core machine because its threads never wait for Python's GIL.
     """
 
     def __init__(
@@ -155,18 +162,36 @@ class BatchSim:
         num_envs: int,
         max_contacts: int = 32,
         num_threads: int = 0,
+        stepper: str = "rollout",
     ):
+        if stepper not in ("rollout", "threads"):
+            raise ValueError(f"stepper must be 'rollout' or 'threads', got {stepper!r}")
         self.model = model
         self.index = index
         self.num_envs = num_envs
         self.max_contacts = max_contacts
-        self.datas = [mujoco.MjData(model) for _ in range(num_envs)]
+        self.stepper = stepper
+        # threads: one persistent MjData per env; rollout: the state vectors are the envs and
+        # one scratch MjData computes each new state's kinematics in turn (cache-friendly)
+        self._datas = [mujoco.MjData(model) for _ in range(num_envs if stepper == "threads" else 1)]
         self.frame = SimFrame.empty(num_envs, max_contacts)
         n = num_threads or os.cpu_count() or 1
         self.num_threads = max(1, min(n, num_envs))
         bounds = np.linspace(0, num_envs, self.num_threads + 1).astype(int)
         self._chunks = [range(a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
-        self._pool = ThreadPoolExecutor(self.num_threads) if self.num_threads > 1 else None
+        self._pool = None
+        self._rollout = None
+        if stepper == "threads" and self.num_threads > 1:
+            self._pool = ThreadPoolExecutor(self.num_threads)
+        if stepper == "rollout":
+            from mujoco import rollout
+
+            self._rollout = rollout.Rollout(nthread=self.num_threads if self.num_threads > 1 else 0)
+            self._rollout_datas = [mujoco.MjData(model) for _ in range(self.num_threads)]
+            self._state = np.zeros((num_envs, mujoco.mj_stateSize(model, _STATE)))
+            self._control = np.zeros((num_envs, 1, mujoco.mj_stateSize(model, _CONTROL)))
+            self._trajectory = None
+            self._rejected = np.zeros(num_envs, bool)
         self._ctrl = np.zeros((num_envs, model.nu))
         self._wrench = np.zeros((num_envs, 6))
         self._hand_bodies = index.hand_bodies
@@ -182,6 +207,9 @@ class BatchSim:
         if self._pool is not None:
             self._pool.shutdown(wait=True)
             self._pool = None
+        if self._rollout is not None:
+            self._rollout.close()
+            self._rollout = None
 
     def __del__(self):  # a pool left open keeps its threads alive
         try:
@@ -189,27 +217,60 @@ class BatchSim:
         except Exception:  # noqa: BLE001 - interpreter shutdown
             pass
 
+    def env_data(self, e: int) -> mujoco.MjData:
+        """An MjData holding env ``e``'s current state with kinematics and contacts computed
+        (threads: the env's own; rollout: the shared scratch data, valid until the next call)."""
+        if self.stepper == "threads":
+            return self._datas[e]
+        d = self._datas[0]
+        self._load(e, d)
+        mujoco.mj_step1(self.model, d)
+        return d
+
+    @property
+    def ctrl(self) -> np.ndarray:
+        """(E, nu) PD targets of the last step."""
+        return self._ctrl
+
+    @property
+    def wrench(self) -> np.ndarray:
+        """(E, 6) compensation wrench of the last step (world, at the centre of mass)."""
+        return self._wrench
+
+    def _load(self, e: int, d: mujoco.MjData) -> None:
+        mujoco.mj_setState(self.model, d, self._state[e], _STATE)
+        d.ctrl[:] = self._ctrl[e]
+        d.xfrc_applied[self._obj] = self._wrench[e]
+
     # ------------------------------------------------------------------------------------------
     def set_state(self, env_ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
         """Put envs ``env_ids`` into the given state (rows of qpos (n, 34), qvel (n, 32)), with
         no applied wrench and cleared warnings, and compute their kinematics and contacts."""
         m = self.model
-        for row, e in enumerate(np.asarray(env_ids, int)):
-            d = self.datas[e]
+        ids = np.asarray(env_ids, int)
+        self._ctrl[ids] = 0.0
+        self._wrench[ids] = 0.0
+        for row, e in enumerate(ids):
+            d = self._datas[e if self.stepper == "threads" else 0]
             mujoco.mj_resetData(m, d)
             d.qpos[:] = qpos[row]
             d.qvel[:] = qvel[row]
-            d.ctrl[:] = self._ctrl[e]
             mujoco.mj_step1(m, d)
-            self._gather(e)
-        self._assemble(np.asarray(env_ids, int))
+            self._gather(e, d)
+            if self._rollout is not None:
+                mujoco.mj_getState(m, d, self._state[e], _STATE)
+                # a state MuJoCo rejected (NaN, huge) stays flagged until the next set_state
+                self._rejected[e] = self._raw.unstable[e]
+        self._assemble(ids)
 
     def step(self, ctrl: np.ndarray, wrench: np.ndarray) -> SimFrame:
         """One policy step of every env: PD targets ``ctrl`` (E, nu) and the object wrench
         ``wrench`` (E, 6: force N, torque N m, world frame, at the centre of mass)."""
         self._ctrl[:] = ctrl
         self._wrench[:] = wrench
-        if self._pool is None:
+        if self._rollout is not None:
+            self._step_rollout()
+        elif self._pool is None:
             self._run(self._chunks[0])
         else:
             for f in [self._pool.submit(self._run, c) for c in self._chunks]:
@@ -217,22 +278,44 @@ class BatchSim:
         self._assemble(slice(None))
         return self.frame
 
+    def _step_rollout(self) -> None:
+        m, n, nu = self.model, self.index.n_substeps, self.model.nu
+        c = self._control
+        c[:, 0, :nu] = self._ctrl
+        w0 = nu + 6 * self._obj  # xfrc_applied rows follow ctrl in the control vector
+        c[:, 0, w0 : w0 + 6] = self._wrench
+        t0 = self._state[:, 0].copy()
+        self._trajectory, _ = self._rollout.rollout(
+            m, self._rollout_datas, self._state, c, control_spec=_CONTROL, nstep=n, state=self._trajectory
+        )
+        self._state[:] = self._trajectory[:, -1]
+        # MuJoCo resets a diverging simulation (bad qacc) to qpos0 and time 0 and goes on
+        dt = m.opt.timestep
+        reset = ~(self._state[:, 0] > t0 + (n - 0.5) * dt) | ~np.isfinite(self._state).all(axis=1)
+        d = self._datas[0]
+        for e in range(self.num_envs):
+            self._load(e, d)
+            d.warning[_BAD[1]].number = d.warning[_BAD[2]].number = 0
+            mujoco.mj_step1(m, d)
+            self._gather(e, d)
+        self._raw.unstable |= reset | self._rejected
+
     def _run(self, envs: range) -> None:
         m, n, obj = self.model, self.index.n_substeps, self._obj
         for e in envs:
-            d = self.datas[e]
+            d = self._datas[e]
             d.ctrl[:] = self._ctrl[e]
             d.xfrc_applied[obj] = self._wrench[e]
             mujoco.mj_step2(m, d)
             if n > 1:
                 mujoco.mj_step(m, d, n - 1)
             mujoco.mj_step1(m, d)
-            self._gather(e)
+            self._gather(e, d)
 
-    def _gather(self, e: int) -> None:
+    def _gather(self, e: int, d: mujoco.MjData) -> None:
         """Copy env e's raw arrays into the batch buffers (in the worker thread, while the other
         threads step: whole-array copies only, the selection happens batched in ``_assemble``)."""
-        d, r = self.datas[e], self._raw
+        r = self._raw
         r.qpos[e] = d.qpos
         r.qvel[e] = d.qvel
         r.xpos[e] = d.xpos
@@ -269,24 +352,30 @@ class BatchSim:
         f.object_cvel[ids] = r.cvel[ids][:, obj]
         f.unstable[ids] = r.unstable[ids]
         # object contacts (with the hand or the table), deepest K first
-        C = self._raw_capacity
-        ncon = np.minimum(r.ncon[ids], C)
-        g = r.geom[ids]
+        ncon_all = r.ncon[ids]
+        ncon = np.minimum(ncon_all, self._raw_capacity)
+        C = max(int(ncon.max(initial=0)), 1)  # only the columns some env uses
+        g = r.geom[ids, :C]
         c1, c2 = self._gclass[g[..., 0]], self._gclass[g[..., 1]]
         used = np.arange(C)[None] < ncon[:, None]
         fwd = (c2 == OBJECT) & (c1 != OBJECT)  # MuJoCo's normal points from geom1 to geom2
         sel = used & (fwd | ((c1 == OBJECT) & (c2 != OBJECT)))
-        key = np.where(sel, r.dist[ids], np.inf)
-        order = np.argsort(key, axis=1, kind="stable")[:, :K]
-        take = lambda a: np.take_along_axis(a, order.reshape(order.shape + (1,) * (a.ndim - 2)), axis=1)  # noqa: E731
+        key = np.where(sel, r.dist[ids, :C], np.inf)
+        k = min(K, C)
+        order = np.argsort(key, axis=1, kind="stable")[:, :k]
+
+        def take(a):
+            return np.take_along_axis(a, order.reshape(order.shape + (1,) * (a.ndim - 2)), axis=1)
+
         valid = take(sel)
         fw = take(fwd)
         other = np.where(fw, take(g[..., 0]), take(g[..., 1]))
         hand_body = self._ghand[other]
-        f.contact_valid[ids] = valid
-        f.contact_pos[ids] = take(r.pos[ids])
-        f.contact_normal[ids] = take(r.normal[ids]) * np.where(fw, 1.0, -1.0)[..., None]
-        f.contact_dist[ids] = take(r.dist[ids])
-        f.contact_hand_body[ids] = np.maximum(hand_body, 0)
-        f.contact_support[ids] = valid & (hand_body < 0)
-        f.contact_overflow[ids] = np.maximum(sel.sum(axis=1) - K, 0) + (r.ncon[ids] - ncon)
+        f.contact_valid[ids] = False
+        f.contact_valid[ids, :k] = valid
+        f.contact_pos[ids, :k] = take(r.pos[ids, :C])
+        f.contact_normal[ids, :k] = take(r.normal[ids, :C]) * np.where(fw, 1.0, -1.0)[..., None]
+        f.contact_dist[ids, :k] = take(r.dist[ids, :C])
+        f.contact_hand_body[ids, :k] = np.maximum(hand_body, 0)
+        f.contact_support[ids, :k] = valid & (hand_body < 0)
+        f.contact_overflow[ids] = np.maximum(sel.sum(axis=1) - K, 0) + (ncon_all - ncon)

@@ -66,6 +66,7 @@ class ImitationEnv:
         max_episode_steps: time-out length in policy steps.
         max_contacts: object contacts kept per env.
         num_threads: stepping threads, 0 = one per core.
+        stepper: "rollout" | "threads" (``hoic.sim.batch.BatchSim``).
         max_qvel: |qvel| beyond this (m/s, rad/s) counts as a diverging simulation.
         action: residual / wrench scales (``ACTION_DEFAULTS``).
         termination: deviation thresholds (``TERMINATION_DEFAULTS``): object position (m),
@@ -87,6 +88,7 @@ class ImitationEnv:
         max_episode_steps: int = 300,
         max_contacts: int = 32,
         num_threads: int = 0,
+        stepper: str = "rollout",
         max_qvel: float = 200.0,
         action: dict | None = None,
         termination: dict | None = None,
@@ -113,7 +115,7 @@ class ImitationEnv:
 
         self.model = build_scene(reference.object_xml, reference.table_height)
         self.index = SceneIndex.from_model(self.model, reference.fps)
-        self.sim = BatchSim(self.model, self.index, num_envs, max_contacts, num_threads)
+        self.sim = BatchSim(self.model, self.index, num_envs, max_contacts, num_threads, stepper)
         self.dt = 1.0 / reference.fps
         self.gravity = self.model.opt.gravity.copy()
         # None: the configuration's defaults

@@ -67,7 +67,7 @@ def test_pd_target_is_the_rewarded_frame(ref):
     # zero action: the PD target is exactly the reference of the frame the reward compares with
     assert env.frame_idx.tolist() == [4, 26]
     for e, f in enumerate([4, 26]):
-        ctrl = env.sim.datas[e].ctrl
+        ctrl = env.sim.ctrl[e]
         np.testing.assert_allclose(ctrl[:3], ref.hand_pose[f, :3], atol=1e-12)
         np.testing.assert_allclose(ctrl[6:], ref.hand_pose[f, 6:], atol=1e-12)
         np.testing.assert_allclose(
@@ -83,7 +83,8 @@ def test_compensation_wrench_in_root_axes_at_com(ref):
     a[0, 31] = -0.5  # torque about the root z axis
     R = env.frame.body_rot[0, 0].copy()
     res = env.step(a)
-    x = env.sim.datas[0].xfrc_applied[env.index.object_body]
+    x = env.sim.env_data(0).xfrc_applied[env.index.object_body]
+    np.testing.assert_array_equal(env.sim.wrench[0], x)
     np.testing.assert_allclose(x[:3], 2.5 * R[:, 0], atol=1e-12)
     np.testing.assert_allclose(x[3:], -0.5 * 0.125 * R[:, 2], atol=1e-12)
     np.testing.assert_allclose(res.wrench[0], x)
@@ -92,13 +93,13 @@ def test_compensation_wrench_in_root_axes_at_com(ref):
     a[0, 26] = 5.0
     env.step(a)
     np.testing.assert_allclose(
-        env.sim.datas[0].xfrc_applied[env.index.object_body][:3], 2.5 * R[:, 0], atol=0.1
+        env.sim.env_data(0).xfrc_applied[env.index.object_body][:3], 2.5 * R[:, 0], atol=0.1
     )
     # the no-compensation ablation has a 26-D action and never pushes the object
     env2 = make(ref, 1, compensation=False)
     assert env2.num_actions == 26
     env2.step(np.ones((1, 26)))
-    assert not env2.sim.datas[0].xfrc_applied.any()
+    assert not env2.sim.env_data(0).xfrc_applied.any()
 
 
 def test_contact_normals_and_point_velocities(ref):
@@ -116,7 +117,7 @@ def test_contact_normals_and_point_velocities(ref):
     assert (fr.contact_normal[0][hand_c][:, 2] < -0.9).all()
     assert (fr.contact_normal[0][table_c][:, 2] > 0.9).all()
     # rigid point velocities agree with MuJoCo's own
-    m, d = env.model, env.sim.datas[0]
+    m, d = env.model, env.sim.env_data(0)
     v_other, _ = fr.contact_other_velocity()
     v_obj = fr.object_point_velocity(fr.contact_pos)
     for k in np.flatnonzero(hand_c):
@@ -171,17 +172,20 @@ def test_time_out_vs_failure(ref):
     assert dones.tolist() == [0, 1] and extras["time_outs"].tolist() == [False, False]
 
 
-def test_divergence_resets_instead_of_crashing(ref):
-    vec = HOIVecEnv(make(ref, 3), steps_per_iteration=4)
-    d = vec.env.sim.datas[1]
-    d.qvel[26:29] = [1e6, 0.0, 0.0]  # a blown-up object velocity
-    d.qvel[0] = np.nan
+@pytest.mark.parametrize("stepper", ["rollout", "threads"])
+def test_divergence_resets_instead_of_crashing(ref, stepper):
+    vec = HOIVecEnv(make(ref, 3, stepper=stepper), steps_per_iteration=4)
+    fr = vec.env.frame
+    qpos, qvel = fr.qpos.copy(), fr.qvel.copy()
+    qvel[1, 26:29] = [1e6, 0.0, 0.0]  # a blown-up object velocity
+    qvel[2, 0] = np.nan  # and a NaN
+    vec.env.sim.set_state([1, 2], qpos[1:], qvel[1:])
     obs, rew, dones, extras = vec.step(torch.zeros(3, 32))
-    assert dones[1] == 1 and not extras["time_outs"][1]
-    assert rew[1] == 0 and torch.isfinite(rew).all()
+    assert dones.tolist() == [0, 1, 1] and not extras["time_outs"].any()
+    assert rew[1] == 0 and rew[2] == 0 and torch.isfinite(rew).all()
     assert torch.isfinite(obs["policy"]).all()
-    assert extras["log"]["env/diverged"] == pytest.approx(1 / 3)
-    # the env was reset to a reference state and steps normally again
+    assert extras["log"]["env/diverged"] == pytest.approx(2 / 3)
+    # the envs were reset to reference states and step normally again
     _, rew2, _, extras2 = vec.step(torch.zeros(3, 32))
     assert extras2["log"]["env/diverged"] == 0 and torch.isfinite(rew2).all()
 
@@ -296,3 +300,22 @@ def test_gym_env(ref):
     obs, r, term, trunc, info = env.step(np.zeros(32, np.float32))
     assert info["frame"] == 3 and 0 <= r <= 1
     check_env(env, skip_render_check=True)
+
+
+def test_rollout_and_thread_steppers_agree(ref):
+    rng = np.random.default_rng(5)
+    a = rng.uniform(-0.3, 0.3, (3, 32))
+    envs = [make(ref, 3, stepper=s) for s in ("rollout", "threads")]
+    for env in envs:
+        env.reset_to([0, 1, 2], [0, 7, 30])
+        env.step(a)
+    # from a fresh state (no solver warm start yet) the two compute the same substeps
+    np.testing.assert_array_equal(envs[0].frame.qpos, envs[1].frame.qpos)
+    np.testing.assert_array_equal(envs[0].frame.contact_pos, envs[1].frame.contact_pos)
+    np.testing.assert_array_equal(envs[0].observe(), envs[1].observe())
+    # the compensation wrench reaches the object in both (control vector layout of rollout)
+    a[:, 26:] = 1.0
+    for env in envs:
+        env.reset_to([0, 1, 2], [0, 7, 30])
+        env.step(a)
+    np.testing.assert_array_equal(envs[0].frame.qvel, envs[1].frame.qvel)
