@@ -60,12 +60,6 @@ def rss_mb() -> float:
     return float("nan")
 
 
-def _state(m: mujoco.MjModel, d: mujoco.MjData, spec) -> np.ndarray:
-    x = np.empty(mujoco.mj_stateSize(m, spec))
-    mujoco.mj_getState(m, d, x, spec)
-    return x
-
-
 def qp_medians(repeats: int) -> tuple[float, float]:
     """Median solve times (us) at 100 variables: benchmarks/qp.py's when it offers them."""
     try:
@@ -151,7 +145,7 @@ def main() -> None:
     def env_block() -> float:
         start_states.clear()
         controls.clear()
-        start_states.extend(_state(m, d, spec) for d in env.sim.datas)
+        start_states.extend(env.sim.physics_state())
         cm.surface_contact_model_batch = timed
         dt = 0.0
         for a in acts:
@@ -159,7 +153,7 @@ def main() -> None:
             vec.step(a)
             dt += time.perf_counter() - t0
             contacts.append(env.frame.contact_valid.sum(axis=1).mean())
-            controls.append(np.stack([_state(m, d, cspec) for d in env.sim.datas]))
+            controls.append(env.sim.control_vector())
         cm.surface_contact_model_batch = orig
         return dt
 

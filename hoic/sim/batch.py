@@ -237,6 +237,25 @@ class BatchSim:
         """(E, 6) compensation wrench of the last step (world, at the centre of mass)."""
         return self._wrench
 
+    def physics_state(self) -> np.ndarray:
+        """(E, n) MuJoCo full physics state (mjSTATE_FULLPHYSICS) of every env."""
+        if self.stepper == "rollout":
+            return self._state.copy()
+        out = np.empty((self.num_envs, mujoco.mj_stateSize(self.model, _STATE)))
+        for e, d in enumerate(self._datas):
+            mujoco.mj_getState(self.model, d, out[e], _STATE)
+        return out
+
+    def control_vector(self) -> np.ndarray:
+        """(E, n) the last step's ctrl + xfrc_applied as one mjSTATE_CTRL | XFRC_APPLIED vector
+        (``mujoco.rollout``'s control layout)."""
+        nu = self.model.nu
+        c = np.zeros((self.num_envs, mujoco.mj_stateSize(self.model, _CONTROL)))
+        c[:, :nu] = self._ctrl
+        w0 = nu + 6 * self._obj
+        c[:, w0 : w0 + 6] = self._wrench
+        return c
+
     def _load(self, e: int, d: mujoco.MjData) -> None:
         mujoco.mj_setState(self.model, d, self._state[e], _STATE)
         d.ctrl[:] = self._ctrl[e]

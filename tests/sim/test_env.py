@@ -319,3 +319,9 @@ def test_rollout_and_thread_steppers_agree(ref):
         env.reset_to([0, 1, 2], [0, 7, 30])
         env.step(a)
     np.testing.assert_array_equal(envs[0].frame.qvel, envs[1].frame.qvel)
+    np.testing.assert_array_equal(envs[0].sim.physics_state(), envs[1].sim.physics_state())
+    spec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
+    d = envs[1].sim.env_data(2)
+    c = np.empty(mujoco.mj_stateSize(envs[1].model, spec))
+    mujoco.mj_getState(envs[1].model, d, c, spec)
+    np.testing.assert_array_equal(envs[0].sim.control_vector()[2], c)
