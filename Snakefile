@@ -121,7 +121,7 @@ rule ground_truth_object:
     output:
         "work/{obj}/object_gt/object.xml",
     params:
-        object_model=config["object_model"],
+        object_model={**config["object_model"], "shrink_mm": config["package"]["ground_truth_shrink_mm"]},
         object_dir=lambda w: str(RAW / w.obj),
         seed=config["seed"],
     log:

@@ -196,6 +196,7 @@ package:
   source: ground_truth        # ground_truth (synthetic labels) | kinematic (tracker output)
   table_height: 0.0           # world z of the table top (m); null = no table in the scene
   min_clip_frames: 30         # runs of tracked frames shorter than this are not used
+  ground_truth_shrink_mm: 0.0 # collision offset of the true object model (synth simulates the mesh itself)
 
 # PPO training (rule train, hoic/train.py) with rsl-rl's OnPolicyRunner.
 train:
