@@ -4,7 +4,8 @@ Our exact solver (hoic.sim.qp.solve: the 6-row QP as a 7-row least-distance NNLS
 compiled Lawson-Hanson) against OSQP (setup + solve per problem, as every policy step has new
 contacts) on the same random contact scenes: K contacts on a 4 x 6 x 10 cm box, surface contact
 model (5 extended points, 4 pyramid edges: 20 variables per contact), random motion and sliding.
-Problems are interleaved (ours, OSQP, ours, ...) so machine noise hits both alike.
+Problems are interleaved (ours, OSQP, ours, ...) so machine noise hits both alike; each problem
+is timed twice per solver and its best time kept, then the median over problems is reported.
 
 Keys written to benchmarks/out/qp.json (times in microseconds, medians over problems):
 
@@ -101,18 +102,29 @@ def _us(fn) -> tuple[float, object]:
     return (time.perf_counter() - t) * 1e6, out
 
 
-def compare_solvers(n_vars: int, count: int, seed: int = 0) -> dict:
-    """Median times of ours and OSQP (accurate and default settings) on the same problems."""
+def compare_solvers(n_vars: int, count: int, seed: int = 0, repeats: int = 2) -> dict:
+    """Median times of ours and OSQP (accurate and default settings) on the same problems.
+
+    Each problem is solved ``repeats`` times by each solver in turn and its best time kept (the
+    machine is shared: the best of a few is the solver's own cost, the median over problems the
+    typical one)."""
     rng = np.random.default_rng(seed + n_vars)
     t_ours, t_osqp, t_default, gaps, dual, comp = [], [], [], [], [], []
     for _ in range(count):
         J, b, q = qp_data(scene(rng, n_vars // 20))
-        t, ours = _us(lambda J=J, b=b, q=q: qp.solve(J, b, q))
-        t_ours.append(t)
-        t, ref = _us(lambda J=J, b=b, q=q: qp.solve_osqp(J, b, q, check=False, eps_abs=1e-6, eps_rel=1e-6))
-        t_osqp.append(t)
-        t, _ = _us(lambda J=J, b=b, q=q: _osqp_default(J, b, q))
-        t_default.append(t)
+        best = [np.inf, np.inf, np.inf]
+        for _ in range(repeats):
+            t, ours = _us(lambda J=J, b=b, q=q: qp.solve(J, b, q))
+            best[0] = min(best[0], t)
+            t, ref = _us(
+                lambda J=J, b=b, q=q: qp.solve_osqp(J, b, q, check=False, eps_abs=1e-6, eps_rel=1e-6)
+            )
+            best[1] = min(best[1], t)
+            t, _ = _us(lambda J=J, b=b, q=q: _osqp_default(J, b, q))
+            best[2] = min(best[2], t)
+        t_ours.append(best[0])
+        t_osqp.append(best[1])
+        t_default.append(best[2])
         gaps.append((ref.energy - ours.energy) / (1.0 + b @ b))  # NaN where OSQP did not finish
         kkt = qp.kkt_violation(J, b, q, ours.lambdas)
         dual.append(kkt["dual"])
@@ -254,7 +266,7 @@ def compare_lockstep(B: int, repeats: int, seed: int = 0) -> dict:
 
 def run(quick: bool = False, seed: int = 0) -> dict:
     """All keys of benchmarks/out/qp.json (see the module docstring)."""
-    count = 60 if quick else 400
+    count = 60 if quick else 300
     out: dict = {}
     gaps, min_gaps, dual, comp = [], [], [], []
     for n_vars in (20, 100, 200, 400):
