@@ -157,6 +157,7 @@ contact_model:
   point_offset: 0.0025    # m: distance of the 4 extra points per contact along +-t1, +-t2
   support_contacts: true  # object-table contacts help explain the wrench (an object at rest)
   rel_weight: 1.0         # weight of E_rel in the QP (the paper's E has 1)
+  sliding_speed: 0.001    # m/s: a contact sliding faster has its friction pyramid turned to the sliding
 
 # Mimic and physics rewards (Eq. 4-9, 14); every term is logged as reward/<name>.
 rewards:

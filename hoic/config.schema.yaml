@@ -233,6 +233,7 @@ properties:
       point_offset: {type: number, exclusiveMinimum: 0, default: 0.0025, description: "distance (m) of the 4 extra extended points from each contact, along +-t1 and +-t2"}
       support_contacts: {type: boolean, default: true, description: "let object-environment (table) contacts explain the object's wrench too"}
       rel_weight: {type: number, minimum: 0, default: 1.0, description: "weight of E_rel (friction along the sliding costs) in the QP"}
+      sliding_speed: {type: number, minimum: 0, default: 0.001, description: "tangential relative speed (m/s) above which a contact's friction pyramid is turned to its sliding, so that mu N against the sliding is exact"}
   rewards:
     type: object
     description: mimic and physics reward weights, k's and curriculum (hoic/sim/rewards.py)

@@ -157,6 +157,30 @@ def relative_velocity(
     return v_obj - other_point_vel, ang_vel - other_ang_vel
 
 
+def pyramid_tangents(
+    normals: np.ndarray,
+    lever: np.ndarray,
+    gravity: np.ndarray,
+    rel_vel: np.ndarray | None = None,
+    sliding_speed: float = 1e-3,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The tangent frame (t1, t2) of each contact's pyramid and extended points.
+
+    A sliding contact (tangential relative speed > ``sliding_speed``, m/s) gets t1 along its
+    sliding, so that Coulomb friction mu N straight against the sliding is one pyramid edge: the
+    4-edge pyramid is inscribed in the cone and would otherwise cut it by up to 1/sqrt(2) in that
+    direction, penalising physically right sliding. Otherwise t1 follows "up" (-g), then the lever
+    arm ``lever`` = p - c, then a coordinate axis (``tangent_basis``). All but the last turn with the
+    scene, so a rigidly moved scene gives the same residual.
+    """
+    refs = [-np.asarray(gravity, float), lever]
+    if rel_vel is not None:
+        vt = rel_vel - _dot(rel_vel, normals)[:, None] * normals
+        sliding = _dot(vt, vt) > sliding_speed * sliding_speed
+        refs.insert(0, vt * sliding[:, None])  # zero rows: not sliding, use the next reference
+    return tangent_basis(normals, *refs)
+
+
 @lru_cache(maxsize=32)
 def _coefficients(mode: str, mu: float, offset: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Constant tables that build every extended point's pyramid-edge wrench from 6 per-contact
@@ -206,13 +230,14 @@ def qp_terms(
     mode: str,
     point_offset: float,
     rel_weight: float,
+    sliding_speed: float = 1e-3,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """The QP's data (Eq. 10-13) for K contacts: extended points (P, 3), J (6, 4 P), q (4 P,) | None.
 
     Column 4 e + k of J is the wrench (force; torque about the COM) of the unit pyramid edge k at
     extended point e, i.e. [A_e; [p_e - c]x A_e]; q is E_rel's linear term
     rel_weight (beta_e + A_e^T v_t,e) with v_t,e the tangential relative velocity at p_e.
-    The same as composing ``tangent_basis``, ``extended_contacts`` and ``friction_pyramid`` (tested),
+    The same as composing ``pyramid_tangents``, ``extended_contacts`` and ``friction_pyramid`` (tested),
     written with a few whole-array operations because it runs every policy step.
 
     Args: points, normals (unit) (K, 3); com and gravity (3,) or one row per contact (K, 3)
@@ -222,7 +247,7 @@ def qp_terms(
     E = 5 if mode == "scm" else 1
     wrench, off, spin = _coefficients(mode, float(mu), float(point_offset))
     r = points - com
-    t1, t2 = tangent_basis(normals, -gravity, r)  # scene-fixed references: pyramids turn with it
+    t1, t2 = pyramid_tangents(normals, r, gravity, rel_vel, sliding_speed)
     basis = np.empty((K, 6, 3))
     basis[:, 0], basis[:, 1], basis[:, 2] = normals, t1, t2
     basis[:, 3:] = _cross(r[:, None, :], basis[:, :3])

@@ -35,6 +35,8 @@ Configuration (config.yaml ``contact_model``, passed as keyword arguments)::
     point_offset: 0.0025            m, distance of the 4 extra points along +-t1, +-t2
     support_contacts: true          use is_support contacts (table) to explain the wrench too
     rel_weight: 1.0                 weight of E_rel (the paper's E has 1)
+    sliding_speed: 0.001            m/s; a contact sliding faster gets its pyramid turned to the
+                                    sliding (see contact_geometry.pyramid_tangents)
 
 Calls::
 
@@ -76,6 +78,7 @@ from hoic.sim.contact_geometry import (  # noqa: F401  (re-exported: the contact
     extended_contacts,
     friction_pyramid,
     inertia_world,
+    pyramid_tangents,
     qp_terms,
     relative_velocity,
     tangent_basis,
@@ -151,6 +154,7 @@ def surface_contact_model(
     point_offset: float = 0.0025,
     support_contacts: bool = True,
     rel_weight: float = 1.0,
+    sliding_speed: float = 1e-3,
 ) -> ContactModelResult:
     """Net contact forces that best explain the object's motion, and the residual (Sec. 3.2).
 
@@ -187,7 +191,9 @@ def surface_contact_model(
         rv = None if rv is None else rv[keep]
         rw = None if rw is None else rw[keep]
     g = np.asarray(gravity, float)
-    ext, J, q = qp_terms(points, normals, com, g, float(mu), rv, rw, mode, point_offset, rel_weight)
+    ext, J, q = qp_terms(
+        points, normals, com, g, float(mu), rv, rw, mode, point_offset, rel_weight, sliding_speed
+    )
     ext_n = np.repeat(normals, 5 if mode == "scm" else 1, axis=0)
     b = np.concatenate([f_t, tau_t])
     sol = qp.solve(J, b, q)
@@ -220,6 +226,7 @@ def surface_contact_model_batch(
     point_offset: float = 0.0025,
     support_contacts: bool = True,
     rel_weight: float = 1.0,
+    sliding_speed: float = 1e-3,
 ) -> BatchContactModelResult:
     """``surface_contact_model`` for B independent objects (one per environment) in one call.
 
@@ -273,7 +280,17 @@ def surface_contact_model_batch(
     rv = None if rv is None else rv[order]
     rw = None if rw is None else rw[order]
     ext, J, q = qp_terms(
-        points, normals, com[env], gravity[env], float(mu), rv, rw, mode, point_offset, rel_weight
+        points,
+        normals,
+        com[env],
+        gravity[env],
+        float(mu),
+        rv,
+        rw,
+        mode,
+        point_offset,
+        rel_weight,
+        sliding_speed,
     )
     per = 5 if mode == "scm" else 1
     counts = np.bincount(env, minlength=B) * per  # extended points per env

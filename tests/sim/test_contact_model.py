@@ -169,6 +169,23 @@ def test_rel_velocity_friction_opposing_sliding_is_free_along_it_costs():
     assert off.energy < 1e-12
 
 
+def test_sliding_friction_in_any_direction_is_explained():
+    """Coulomb friction mu N straight against the sliding, in a direction between the pyramid's
+    default edges: explained at no cost because sliding contacts turn their pyramid to the sliding;
+    with that switched off (sliding_speed huge) the inscribed pyramid cannot reach it."""
+    mu = 0.6
+    d = np.array([np.cos(0.5), np.sin(0.5), 0.0])  # sliding direction on the table
+    kw = dict(mu=mu, is_support=[True] * 4, rel_vel=np.tile(0.2 * d, (4, 1)), rel_ang_vel=np.zeros((4, 3)))
+    slide = model(TABLE_P, TABLE_N, lin_acc=-mu * 9.81 * d, **kw)
+    assert residual(slide) < 1e-9 and slide.e_rel < 1e-12
+    t1, _ = cm.pyramid_tangents(
+        cm.unit_normals(np.array(TABLE_N, float)), np.array(TABLE_P), G, kw["rel_vel"]
+    )
+    np.testing.assert_allclose(t1, np.tile(d, (4, 1)), atol=1e-12)
+    fixed = model(TABLE_P, TABLE_N, lin_acc=-mu * 9.81 * d, sliding_speed=1e9, **kw)
+    assert fixed.energy > 1e-4
+
+
 def test_rel_velocity_is_carried_to_the_extended_points():
     """A contact spinning about its normal slides at the 4 extra points although the contact
     point itself is still: only then does E_rel see the relative rotation."""
@@ -249,7 +266,7 @@ def test_qp_terms_match_the_definition():
         ext, J, q = cm.qp_terms(
             s["points"], n, s["com"], G, 0.8, s["rel_vel"], s["rel_ang_vel"], mode, 0.0025, 1.0
         )
-        t1, t2 = cm.tangent_basis(n, -G, s["points"] - s["com"])
+        t1, t2 = cm.pyramid_tangents(n, s["points"] - s["com"], G, s["rel_vel"], 1e-3)
         e, en, et1, et2 = cm.extended_contacts(s["points"], n, t1, t2, mode, 0.0025)
         A = cm.friction_pyramid(en, et1, et2, 0.8)
         np.testing.assert_allclose(np.linalg.norm(A, axis=1), 1.0)  # unit edges
