@@ -202,6 +202,65 @@ def test_rel_velocity_is_carried_to_the_extended_points():
     np.testing.assert_allclose(w_rel, 0.0, atol=1e-15)
 
 
+BOX_ON_TABLE = """
+<mujoco>
+  <option timestep="0.002" cone="pyramidal" gravity="0 0 -9.81"/>
+  <worldbody>
+    <geom name="table" type="plane" size="1 1 0.1" friction="0.8 0.005 0.0001"/>
+    <body name="box" pos="0 0 0.0101">
+      <freejoint/>
+      <geom name="box" type="box" size="0.03 0.02 0.01" mass="0.05" friction="0.8 0.005 0.0001"/>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def _mujoco_scene(m, d, flip_velocity: bool = False) -> dict:
+    """The contact model's inputs read from MuJoCo (world frame, normals into the box)."""
+    import mujoco
+
+    mujoco.mj_forward(m, d)
+    box, gbox = m.body("box").id, m.geom("box").id
+    P = np.array([c.pos for c in d.contact[: d.ncon]])
+    N = np.array([c.frame[:3] * (1.0 if c.geom2 == gbox else -1.0) for c in d.contact[: d.ncon]])
+    R = d.xmat[box].reshape(3, 3)  # free joint: angular qvel / qacc are in the body frame
+    w = R @ d.qvel[3:6]
+    rv, rw = cm.relative_velocity(P, d.xipos[box], d.qvel[:3], w, np.zeros_like(P), np.zeros_like(P))
+    sign = -1.0 if flip_velocity else 1.0
+    inertia = cm.inertia_world(d.ximat[box].reshape(3, 3), m.body_inertia[box])
+    return dict(
+        points=P, normals=N, com=d.xipos[box].copy(), inertia=inertia,
+        lin_acc=d.qacc[:3].copy(), ang_vel=w, ang_acc=R @ d.qacc[3:6], gravity=m.opt.gravity.copy(),
+        rel_vel=sign * rv, rel_ang_vel=sign * rw, is_support=np.ones(len(P), bool),
+    )  # fmt: skip
+
+
+def test_mujoco_box_resting_and_sliding_is_explained():
+    """MuJoCo's own physics (pyramidal cone, mu 0.8) is explained by the model: a box at rest on
+    the table, and the same box sliding and braking by friction (its contacts read as the env
+    reads them: normals into the object, velocity of the object relative to the table). Reading
+    the relative velocity the other way round (table relative to object) makes E_rel charge it."""
+    import mujoco
+
+    m = mujoco.MjModel.from_xml_string(BOX_ON_TABLE)
+    d = mujoco.MjData(m)
+    for _ in range(200):
+        mujoco.mj_step(m, d)
+    assert m.body_mass[m.body("box").id] == pytest.approx(MASS)
+    rest = model(**_mujoco_scene(m, d), mu=0.8)
+    assert d.ncon == 4 and residual(rest) < 1e-9
+    d.qvel[0] = 0.5
+    for _ in range(5):
+        mujoco.mj_step(m, d)
+    s = _mujoco_scene(m, d)
+    assert s["lin_acc"][0] < -5.0  # braking by friction
+    slide = model(**s, mu=0.8)
+    assert residual(slide) < 1e-9 and slide.e_rel < 1e-12
+    wrong = model(**_mujoco_scene(m, d, flip_velocity=True), mu=0.8)
+    assert wrong.energy > 1e-3
+
+
 def test_mode_none_residual_is_the_compensation_wrench():
     fc, tc = np.array([0.3, -0.1, 0.2]), np.array([0.01, 0.0, -0.02])
     res = model(PINCH_P, PINCH_N, mode="none", compensation_force=fc, compensation_torque=tc)
