@@ -2,6 +2,7 @@
 # -> refinement -> metrics and rerun recordings. Rules declare files; stages/ scripts call hoic/.
 from pathlib import Path
 
+from hoic.ablation import is_main, variant_config
 from hoic.capture import list_captures, load_object_yaml
 from hoic.config import validate
 
@@ -40,9 +41,11 @@ wildcard_constraints:
     demo="|".join(DEMO_OBJECTS) or "^$",
 
 
+# Every object in raw/ (the demo objects box, bottle, banana and any object dropped in) to its
+# metrics table and recordings. Ablations are their own target: results/<obj>/ablation.csv.
 rule all:
     input:
-        expand("work/{obj}/validated.txt", obj=objects()),
+        expand("results/{obj}/metrics.csv", obj=objects()),
 
 
 # Demo objects only: the procedural true mesh (ground truth for synth and the benchmarks).
@@ -53,6 +56,8 @@ rule demo_mesh:
         shape=lambda w: config["synth"]["objects"][w.demo],
     log:
         "logs/demo_mesh/{demo}.log",
+    conda:
+        "envs/hoic.yaml"
     script:
         "stages/demo_mesh.py"
 
@@ -72,6 +77,8 @@ rule synth:
         "logs/synth/{demo}/{cap}.log",
     benchmark:
         "logs/synth/{demo}/{cap}.benchmark.tsv"
+    conda:
+        "envs/hoic.yaml"
     script:
         "stages/synth.py"
 
@@ -83,6 +90,8 @@ rule validate_raw:
         "work/{obj}/validated.txt",
     log:
         "logs/validate/{obj}.log",
+    conda:
+        "envs/hoic.yaml"
     script:
         "stages/validate.py"
 
@@ -126,6 +135,8 @@ rule ground_truth_object:
         seed=config["seed"],
     log:
         "logs/ground_truth_object/{obj}.log",
+    conda:
+        "envs/hoic.yaml"
     script:
         "stages/ground_truth_object.py"
 
@@ -141,6 +152,8 @@ rule package:
         test=lambda w: {c: reference_file(w.obj, c) for c in test_captures(w.obj)},
     log:
         "logs/package/{obj}.log",
+    conda:
+        "envs/hoic.yaml"
     script:
         "stages/package.py"
 
@@ -159,16 +172,144 @@ rule train:
         "logs/train/{obj}.log",
     benchmark:
         "logs/train/{obj}.benchmark.tsv"
+    conda:
+        "envs/hoic.yaml"
     script:
         "stages/train.py"
 
 
+# ---------------------------------------------------------------- refinement
+# The policy rolled deterministically over a test capture's kinematic sequence (hoic/refine.py),
+# in the reconstructed object model the kinematic object poses refer to.
+def refine_params(cfg):
+    return dict(
+        table_height=cfg["package"]["table_height"],
+        env=cfg["env"],
+        rewards=cfg["rewards"],
+        contact_model=cfg["contact_model"],
+        refine=cfg["refine"],
+    )
+
+
+rule refine:
+    input:
+        kinematic="work/{obj}/{cap}/kinematic.npz",
+        policy="work/{obj}/policy/exported/policy.pt",
+        object_xml="work/{obj}/object/object.xml",
+    output:
+        "results/{obj}/{cap}/refined.npz",
+    params:
+        **refine_params(config),
+    threads: 1
+    log:
+        "logs/refine/{obj}/{cap}.log",
+    benchmark:
+        "logs/refine/{obj}/{cap}.benchmark.tsv"
+    conda:
+        "envs/hoic.yaml"
+    script:
+        "stages/refine.py"
+
+
+# ---------------------------------------------------------------- ablations (own target)
+# results/<obj>/ablation.csv: one policy per variant of config ablation.variants, trained with the
+# main policy's budget; a variant equal to the main configuration is the main policy (hoic/ablation.py).
+ABLATION = config["ablation"]["variants"]
+ABLATION_CONFIG = {v: variant_config(config, v) for v in ABLATION}
+ABLATION_TRAINED = [v for v in ABLATION if not is_main(config, v)]
+
+
+def variant_policy(obj, v):
+    if v in ABLATION_TRAINED:
+        return f"work/{obj}/ablation/{v}/policy/exported/policy.pt"
+    return f"work/{obj}/policy/exported/policy.pt"
+
+
+def variant_method(v):
+    return f"ablation_{v}" if v in ABLATION_TRAINED else "hoic"
+
+
+rule train_ablation:
+    input:
+        dataset="work/{obj}/dataset.npz",
+    output:
+        policy="work/{obj}/ablation/{variant}/policy/exported/policy.pt",
+        curve="work/{obj}/ablation/{variant}/policy/curve.png",
+    wildcard_constraints:
+        variant="|".join(ABLATION_TRAINED) or "^$",
+    params:
+        config=lambda w: ABLATION_CONFIG[w.variant],
+    threads: workflow.cores
+    log:
+        "logs/train_ablation/{obj}/{variant}.log",
+    benchmark:
+        "logs/train_ablation/{obj}/{variant}.benchmark.tsv"
+    conda:
+        "envs/hoic.yaml"
+    script:
+        "stages/train.py"
+
+
+rule refine_ablation:
+    input:
+        kinematic="work/{obj}/{cap}/kinematic.npz",
+        policy="work/{obj}/ablation/{variant}/policy/exported/policy.pt",
+        object_xml="work/{obj}/object/object.xml",
+    output:
+        "results/{obj}/ablation/{variant}/{cap}/refined.npz",
+    wildcard_constraints:
+        variant="|".join(ABLATION_TRAINED) or "^$",
+    params:
+        **{k: (lambda w, k=k: refine_params(ABLATION_CONFIG[w.variant])[k]) for k in refine_params(config)},
+    threads: 1
+    log:
+        "logs/refine_ablation/{obj}/{variant}/{cap}.log",
+    conda:
+        "envs/hoic.yaml"
+    script:
+        "stages/refine.py"
+
+
+rule ablation:
+    input:
+        evaluations=lambda w: [
+            f"results/{w.obj}/{c}/eval_{variant_method(v)}.npz" for v in ABLATION for c in test_captures(w.obj)
+        ],
+        refined=lambda w: [
+            (
+                f"results/{w.obj}/ablation/{v}/{c}/refined.npz"
+                if v in ABLATION_TRAINED
+                else f"results/{w.obj}/{c}/refined.npz"
+            )
+            for v in ABLATION
+            for c in test_captures(w.obj)
+        ],
+        policies=lambda w: [variant_policy(w.obj, v) for v in ABLATION],
+    output:
+        "results/{obj}/ablation.csv",
+        "results/{obj}/ablation.md",
+        "results/{obj}/ablation.png",
+    params:
+        variants={v: ABLATION[v]["label"] for v in ABLATION},
+        captures=lambda w: test_captures(w.obj),
+    log:
+        "logs/ablation/{obj}.log",
+    conda:
+        "envs/hoic.yaml"
+    script:
+        "stages/ablation.py"
+
+
 # ---------------------------------------------------------------- evaluation and recordings
 # Methods compared in results/<obj>/metrics.csv: name -> trajectory file of a test capture.
-# Ablations evaluate through the same rule with their own method names (ablation.csv).
-EVAL_METHODS = {
+# Ablation variants evaluate through the same rule as methods ablation_<variant> (ablation.csv).
+MAIN_METHODS = {
     "kinematic": "work/{obj}/{cap}/kinematic.npz",
     "hoic": "results/{obj}/{cap}/refined.npz",
+}
+EVAL_METHODS = {
+    **MAIN_METHODS,
+    **{f"ablation_{v}": f"results/{{obj}}/ablation/{v}/{{cap}}/refined.npz" for v in ABLATION_TRAINED},
 }
 
 
@@ -230,7 +371,7 @@ rule record:
 rule metrics:
     input:
         evaluations=lambda w: expand(
-            "results/{obj}/{cap}/eval_{method}.npz", obj=w.obj, cap=test_captures(w.obj), method=list(EVAL_METHODS)
+            "results/{obj}/{cap}/eval_{method}.npz", obj=w.obj, cap=test_captures(w.obj), method=list(MAIN_METHODS)
         ),
         # not read: listed so that the README's one command also writes the recordings
         recordings=lambda w: expand("results/{obj}/{cap}.rrd", obj=w.obj, cap=test_captures(w.obj)),

@@ -227,6 +227,17 @@ train:
     entropy_coef: 0.0
     max_grad_norm: 1.0
 
+# Refinement (rule refine, hoic/refine.py; `hoic refine`, `hoic live`): the trained policy run
+# deterministically over each test capture's kinematic sequence -> results/<obj>/<cap>/refined.npz.
+refine:
+  reset_on_deviation: true    # re-initialise from the kinematic pose past env.termination (false: only on divergence)
+  num_threads: 1              # stepping threads of the one simulated hand
+  torch_threads: 1            # policy inference threads
+  log_every: 300              # frames between progress lines
+  live:                       # `hoic live raw/<obj>/<cap>`: tracker + policy, one frame at a time
+    realtime: true            # deliver frames at the capture's frame rate (false: as fast as possible)
+    max_frames: 0             # > 0: play only the first n frames
+
 # Evaluation (rules evaluate, metrics; hoic/evaluate.py, hoic/metrics.py): the paper's metrics (Sec. 4.2).
 metrics:
   phys_threshold: 0.01        # (||f_res|| + ||tau_res||) / m below this: physically plausible (paper)
@@ -246,3 +257,17 @@ record:
   frame_stride: 1             # images and point clouds every n-th frame (poses every frame)
   force_scale: 0.1            # arrow length per newton (m/N)
   torque_scale: 2.0           # arrow length per newton metre (m/(N m))
+
+# Ablations (target results/<obj>/ablation.csv, not part of the default targets; paper Tables 1
+# and 3): one policy per variant, config overrides of env / contact_model / rewards on top of this
+# file, trained with the same train profile (budget) as the main policy. A variant whose merged
+# configuration equals this file is the main policy itself (no second training).
+ablation:
+  variants:
+    no_compensation: {label: "w/o compensation", overrides: {env: {compensation: false}}}
+    no_cm:  {label: "w/o CM", overrides: {contact_model: {mode: none}}}
+    pcm:    {label: "PCM", overrides: {contact_model: {mode: pcm}}}
+    scm:    {label: "SCM", overrides: {contact_model: {mode: scm}}}
+    n1:     {label: "N = 1", overrides: {env: {future_frames: 1}}}
+    n5:     {label: "N = 5", overrides: {env: {future_frames: 5}}}
+    n10:    {label: "N = 10", overrides: {env: {future_frames: 10}}}

@@ -395,6 +395,24 @@ properties:
           value_loss_coef: {type: number, minimum: 0, default: 1.0, description: value loss weight}
           entropy_coef: {type: number, minimum: 0, default: 0.0, description: entropy bonus weight}
           max_grad_norm: {type: number, exclusiveMinimum: 0, default: 1.0, description: gradient clipping}
+  refine:
+    type: object
+    description: refinement stage (rule refine, hoic refine, hoic live); hoic.refine.refine_file keywords
+    additionalProperties: false
+    default: {}
+    properties:
+      reset_on_deviation: {type: boolean, default: true, description: "re-initialise from the kinematic pose when the simulation drifts past env.termination (false: only when it diverges)"}
+      num_threads: {type: integer, minimum: 1, default: 1, description: "stepping threads of the one simulated hand"}
+      torch_threads: {type: integer, minimum: 1, default: 1, description: "policy inference threads"}
+      log_every: {type: integer, minimum: 0, default: 300, description: "frames between progress lines (0 = none)"}
+      live:
+        type: object
+        description: "hoic live: a raw capture through tracker + policy, one frame at a time"
+        additionalProperties: false
+        default: {}
+        properties:
+          realtime: {type: boolean, default: true, description: "deliver frames at the capture's frame rate (false: as fast as possible)"}
+          max_frames: {type: integer, minimum: 0, default: 0, description: "> 0: play only the first n frames"}
   metrics:
     type: object
     description: evaluation stage, the paper's metrics (Sec. 4.2); hoic.evaluate.evaluate_trajectory keywords
@@ -421,3 +439,28 @@ properties:
       frame_stride: {type: integer, minimum: 1, default: 1, description: "log images and point clouds every n-th frame"}
       force_scale: {type: number, exclusiveMinimum: 0, default: 0.1, description: "arrow length per newton (m/N)"}
       torque_scale: {type: number, exclusiveMinimum: 0, default: 2.0, description: "arrow length per newton metre (m/(N m))"}
+  ablation:
+    type: object
+    description: "ablation variants (target results/<obj>/ablation.csv): config overrides of one policy each, same train budget"
+    additionalProperties: false
+    default: {}
+    properties:
+      variants:
+        type: object
+        description: "variant name (file-name safe) -> label and overrides; merged onto the configuration and validated"
+        default: {}
+        propertyNames: {pattern: "^[A-Za-z0-9_]+$"}
+        additionalProperties:
+          type: object
+          additionalProperties: false
+          required: [label, overrides]
+          properties:
+            label: {type: string, description: "row name in ablation.csv (the paper's: w/o compensation, w/o CM, PCM, SCM, N = 1 ...)"}
+            overrides:
+              type: object
+              description: "partial sections merged onto the configuration (env, contact_model, rewards only: the budget stays the main one's)"
+              additionalProperties: false
+              properties:
+                env: {type: object, description: "env keys to override"}
+                contact_model: {type: object, description: "contact_model keys to override"}
+                rewards: {type: object, description: "rewards keys to override"}

@@ -1,0 +1,190 @@
+"""Ablations (paper Tables 1 and 3, Fig. "w/ and w/o compensation"): one policy per variant of the
+configuration, trained with the main policy's budget, refined and evaluated like the main one.
+
+``config.yaml`` ``ablation.variants``: name -> {label, overrides}; the overrides (sections env,
+contact_model, rewards) are merged onto the configuration (``variant_config``, validated against
+the schema). A variant whose merged configuration is the main one (SCM and N = 5 by default) *is*
+the main policy: it is not trained twice (``is_main``).
+
+``results/<obj>/ablation.csv``: one row per (variant, test capture), columns ``COLUMNS``: the
+metrics of ``hoic.evaluate`` plus ``refine_reward`` (mean r_t of the refinement of the test
+capture with the final reward definition, the paper's Table 1 quantity on held-out data),
+``resets`` (re-initialisations) and ``train_reward`` (mean per-step reward of the last training
+iteration). ``ablation.md``: the means per variant; ``ablation.png``: training reward curves.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import io
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from hoic import config as config_mod
+from hoic.evaluate import COLUMNS as METRIC_COLUMNS
+
+SECTIONS = ("env", "contact_model", "rewards")
+COLUMNS = ("variant", "label", *METRIC_COLUMNS[1:], "refine_reward", "resets", "train_reward")
+# the paper's numbers on its own recordings (Table 3: box; Table 1: average reward), for reference
+PAPER = {
+    "no_cm": {"ape_px": 13.57, "obj_iou": 75.85, "phys_pct": 73.37},
+    "pcm": {"ape_px": 13.38, "obj_iou": 77.80, "phys_pct": 90.16},
+    "scm": {"ape_px": 13.09, "obj_iou": 78.14, "phys_pct": 91.06},
+    "n1": {"train_reward": 0.910},
+    "n5": {"train_reward": 0.924},
+    "n10": {"train_reward": 0.920},
+}
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        out[k] = (
+            _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else copy.deepcopy(v)
+        )
+    return out
+
+
+def variant_config(config: dict, name: str) -> dict:
+    """The whole configuration of variant ``name`` (a new dict), validated; errors name the key."""
+    variants = config["ablation"]["variants"]
+    if name not in variants:
+        raise config_mod.ConfigError(f"ablation.variants: no variant {name!r} (known: {', '.join(variants)})")
+    merged = _merge(config, variants[name]["overrides"])
+    try:
+        return config_mod.validate(merged)
+    except config_mod.ConfigError as e:
+        raise config_mod.ConfigError(f"ablation.variants.{name}.overrides: {e}") from None
+
+
+def is_main(config: dict, name: str) -> bool:
+    """True when variant ``name`` trains exactly the main policy (same env, contact model, rewards)."""
+    v = variant_config(config, name)
+    return all(v[s] == config[s] for s in SECTIONS)
+
+
+def _finite(x) -> bool:
+    return isinstance(x, (int, float)) and math.isfinite(x)
+
+
+def _fmt(x, digits: int = 3) -> str:
+    return f"{x:.{digits}f}" if _finite(x) else ""
+
+
+def ablation_row(
+    variant: str,
+    label: str,
+    evaluation_row: dict,
+    refined: str | os.PathLike,
+    policy_summary: str | os.PathLike,
+) -> dict:
+    """One ablation.csv row from the variant's evaluation row (``hoic.evaluate.read_row``), its
+    refined.npz and its policy's summary.json."""
+    with np.load(refined) as z:
+        reward = z["reward"] if "reward" in z.files else np.full(1, np.nan)
+        resets = int(z["num_resets"]) if "num_resets" in z.files else 0
+    last = json.loads(Path(policy_summary).read_text()).get("last", {})
+    row = {"variant": variant, "label": label, **{k: evaluation_row[k] for k in METRIC_COLUMNS[1:]}}
+    row["refine_reward"] = float(np.nanmean(reward)) if np.isfinite(reward).any() else float("nan")
+    row["resets"] = float(resets)
+    row["train_reward"] = float(last.get("reward/reward", float("nan")))
+    return row
+
+
+def variant_means(rows: list[dict]) -> dict[str, dict]:
+    out: dict[str, dict] = {}
+    for v in dict.fromkeys(r["variant"] for r in rows):
+        mine = [r for r in rows if r["variant"] == v]
+        out[v] = {"label": mine[0]["label"]}
+        for k in COLUMNS[3:]:
+            vals = [r[k] for r in mine if _finite(r.get(k))]
+            out[v][k] = float(np.mean(vals)) if vals else float("nan")
+    return out
+
+
+def csv_text(rows: list[dict]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(COLUMNS)
+    for r in rows:
+        w.writerow([r[c] if c in ("variant", "label", "capture") else _fmt(r.get(c), 4) for c in COLUMNS])
+    return buf.getvalue()
+
+
+def markdown_text(obj: str, rows: list[dict]) -> str:
+    means = variant_means(rows)
+    shown = (
+        "ape_px",
+        "obj_iou",
+        "phys_pct",
+        "pen_mm",
+        "hand_smo",
+        "obj_smo",
+        "refine_reward",
+        "resets",
+        "train_reward",
+    )
+    lines = [
+        f"# Ablations: {obj}",
+        "",
+        f"Test captures: {', '.join(sorted({r['capture'] for r in rows}))} (means). Every variant is trained "
+        "with the main policy's budget. In brackets: the paper's numbers (box, Tables 1 and 3; their "
+        "recordings, for reference only).",
+        "",
+        "| variant | " + " | ".join(shown) + " |",
+        "|" + "---|" * (len(shown) + 1),
+    ]
+    for v, m in means.items():
+        paper = PAPER.get(v, {}) if obj == "box" or v.startswith("n") else {}
+        cells = [f"{_fmt(m[k])}" + (f" ({paper[k]})" if k in paper else "") for k in shown]
+        lines.append(f"| {m['label']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def curves_png(obj: str, curves: dict[str, list[tuple[int, float]]]) -> bytes:
+    """Training curves (mean per-step reward per iteration), one line per variant label."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for label, pts in curves.items():
+        if pts:
+            it, val = zip(*pts, strict=True)
+            ax.plot(it, val, label=label)
+    ax.set_xlabel("PPO iteration")
+    ax.set_ylabel("mean reward per step")
+    ax.set_title(f"{obj}: training curves of the ablation variants")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+
+
+def write_ablation(obj: str, rows: list[dict], curves: dict, out_csv, out_md, out_png) -> None:
+    """ablation.csv, ablation.md and ablation.png, each atomically."""
+    _atomic_write(Path(out_csv), csv_text(rows).encode())
+    _atomic_write(Path(out_md), markdown_text(obj, rows).encode())
+    _atomic_write(Path(out_png), curves_png(obj, curves))
+
+
+def read_ablation_csv(path: str | os.PathLike) -> list[dict]:
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    text = ("variant", "label", "capture")
+    return [{k: (v if k in text else (float(v) if v else float("nan"))) for k, v in r.items()} for r in rows]

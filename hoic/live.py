@@ -1,0 +1,270 @@
+"""Real-time refinement (Sec. 4.3): a raw capture played at its frame rate through the kinematic
+estimator and the policy, one frame at a time (``hoic live raw/<obj>/<cap>``).
+
+Two threads, one per core: the *tracker* thread reads each frame when the camera would deliver
+it (capture time t0 + i / fps), segments it and tracks hand and object (``LiveTracker``: the
+tracking stage's per-frame steps, object poses put into the canonical mesh frame of the object
+model); the *refiner* thread pushes every tracked frame into a ``hoic.refine.StreamingRefiner``
+and takes the refined frames out. Per refined frame the delay is its emission time minus its
+capture time: the N-frame lookahead (N / fps) plus tracking and refinement of the newest frame.
+Frames before the tracker has found both hand and object are not refined (counted as ``waiting``).
+
+``LiveStats``: fps (refined frames per second of wall time from the first capture to the last
+emission; at most the capture's rate in real-time mode), delay statistics (ms), per-stage
+milliseconds per frame, resets.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import queue
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+import hoic.tracking  # noqa: F401  (first: one OpenMP thread for open3d, before torch loads OpenMP)
+from hoic import geometry
+from hoic.capture import Capture, CaptureError, load_object_yaml
+from hoic.refine import RefinedFrame, StreamingRefiner
+
+log = logging.getLogger(__name__)
+
+
+class LiveTracker:
+    """Per-frame kinematic estimator over one capture: the steps of
+    ``hoic.tracking.track.track_capture`` for a single frame (processing resolution, segmentation,
+    object ICP + TSDF, hand fit), object poses in the canonical mesh frame.
+
+    Args:
+        capture: the raw capture (its intrinsics and world frame).
+        object_meta: object.yaml (colour hints, depth range).
+        canonical_from_local: (4, 4) this capture's object frame in the canonical mesh frame
+            (``work/<obj>/object/frames.json``); None = identity.
+        seed / tracking: the top-level seed and the ``tracking`` config section.
+    """
+
+    def __init__(
+        self, capture: Capture, object_meta: dict, canonical_from_local=None, *, seed: int = 0, **tracking
+    ):
+        from hoic.tracking import track as tr
+        from hoic.tracking.hand_tracker import HandTracker
+        from hoic.tracking.object_tracker import ObjectTracker
+        from hoic.tracking.segmentation import Segmenter, table_plane_from_world
+
+        intr = capture.intrinsics
+        self.capture = capture
+        self.stride = max(1, int(round(intr.width / tracking.get("process_width", 320))))
+        Kp = tr._proc_intrinsics(intr.K, self.stride)
+        depth_range = object_meta["depth_range"]
+        hints = object_meta["color_hints"]
+        world_from_camera, _, _ = tr._world_frame(capture, self.stride, Kp, depth_range, seed)
+        self.world_from_camera = world_from_camera
+        plane = table_plane_from_world(world_from_camera)
+        self.seg = Segmenter(
+            hints["object_rgb"], hints["hand_rgb"], depth_range, plane, Kp, **tracking.get("segmentation", {})
+        )
+        h, w = (intr.height + self.stride - 1) // self.stride, (intr.width + self.stride - 1) // self.stride
+        self.size = (w, h)
+        self.obj = ObjectTracker(Kp, w, h, world_from_camera, seed=seed + 1, **tracking.get("object", {}))
+        self.hand = HandTracker(Kp, world_from_camera, seed=seed + 2, **tracking.get("hand", {}))
+        self.init_frames = int(tracking.get("init_frames", 45))
+        self.local_from_canon = np.linalg.inv(
+            np.eye(4) if canonical_from_local is None else np.asarray(canonical_from_local, float)
+        )
+        self.frame = 0
+        self._obj_pose: np.ndarray | None = None
+
+    def downsample(self, img: np.ndarray) -> np.ndarray:
+        s = self.stride
+        return np.ascontiguousarray(img[::s, ::s]) if s > 1 else img
+
+    def step(self, color: np.ndarray, depth: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None, bool]:
+        """Track one frame (processing resolution): hand pose (26,) and object pose (7,) in the
+        canonical frame, each None until first found; lost = either is lost in this frame."""
+        i = self.frame
+        self.frame += 1
+        if not depth.any():
+            return self.hand.pose, self._obj_pose, True
+        s = self.seg(color, depth)
+        of = self.obj.step(depth, s.object)
+        obj_lost = True
+        if self.obj.started:
+            self._obj_pose = geometry.mat_to_pose(of.world_from_object @ self.local_from_canon)
+            obj_lost = of.lost
+        obs = self.hand.observe(depth, s.hand, s.object, self.obj.model_points_world())
+        pose, _, hand_lost = self.hand.step(obs, allow_protocol=i < self.init_frames)
+        return pose, self._obj_pose, bool(hand_lost or obj_lost)
+
+
+@dataclass
+class LiveStats:
+    frames: int  # captured frames played
+    refined: int  # refined frames emitted
+    waiting: int  # frames before hand and object were found
+    fps: float
+    delay_ms_mean: float
+    delay_ms_p95: float
+    delay_ms_max: float
+    track_ms: float  # per frame, tracker thread (decode + track)
+    refine_ms: float  # per frame, refiner thread (push)
+    resets: int
+    lookahead_ms: float  # N / fps, the part of the delay that waiting for future frames costs
+
+    def line(self) -> str:
+        return (
+            f"{self.refined} refined frames at {self.fps:.1f} FPS; delay mean {self.delay_ms_mean:.0f} ms, "
+            f"p95 {self.delay_ms_p95:.0f} ms, max {self.delay_ms_max:.0f} ms "
+            f"(lookahead {self.lookahead_ms:.0f} ms); tracking {self.track_ms:.1f} ms/frame, "
+            f"refinement {self.refine_ms:.1f} ms/frame; "
+            f"{self.resets} resets; {self.waiting} frames before the hand and object were found"
+        )
+
+
+def run_live(
+    capture_dir: str | os.PathLike,
+    object_dir: str | os.PathLike,
+    policy: str | os.PathLike,
+    *,
+    config: dict,
+    realtime: bool = True,
+    max_frames: int = 0,
+    log_every: float = 2.0,
+    on_frame=None,
+) -> LiveStats:
+    """Play ``capture_dir`` through tracker + policy; returns the statistics.
+
+    Args:
+        object_dir: work/<obj>/object (object.xml; frames.json for the capture's canonical frame).
+        policy: the exported policy; ``config``: the configuration it was trained with (sections
+            seed, tracking, env, rewards, contact_model, package, refine).
+        realtime: deliver frames at the capture's rate (False: as fast as the tracker goes).
+        max_frames: > 0 plays only the first frames.
+        log_every: seconds between status lines.
+        on_frame: optional callback(RefinedFrame, delay_s) in the refiner thread.
+    """
+    import torch
+
+    cap = Capture.open(capture_dir)
+    object_dir = Path(object_dir)
+    meta = load_object_yaml(cap.path.parent)
+    frames_json = object_dir / "frames.json"
+    canon = None
+    if frames_json.is_file():
+        from hoic.tracking.canonical import read_frames
+
+        canon = read_frames(object_dir)["canonical_from_local"].get(cap.name)
+        if canon is None:
+            raise CaptureError(
+                [
+                    f"{frames_json}: no canonical frame for capture {cap.name!r} (the object stage "
+                    "registers every capture of the object; re-run it with this capture)"
+                ]
+            )
+    rcfg = config["refine"]
+    torch.set_num_threads(max(1, int(rcfg["torch_threads"])))
+    fps = float(cap.intrinsics.fps)
+    T = len(cap) if max_frames <= 0 else min(len(cap), max_frames)
+    tracker = LiveTracker(cap, meta, canon, seed=config["seed"], **config["tracking"])
+    refiner = StreamingRefiner(
+        object_dir / "object.xml",
+        policy,
+        fps,
+        table_height=config["package"]["table_height"],
+        env=config["env"],
+        rewards=config["rewards"],
+        contact_model=config["contact_model"],
+        reset_on_deviation=rcfg["reset_on_deviation"],
+        num_threads=rcfg["num_threads"],
+        name=f"live {cap.path}",
+    )
+    q: queue.Queue = queue.Queue()
+    capture_time = np.full(T, np.nan)
+    first_tracked: list[int] = []
+    track_s = [0.0]
+    errors: list[BaseException] = []
+
+    def produce():
+        try:
+            t0 = time.perf_counter()
+            for i in range(T):
+                due = t0 + i / fps
+                if realtime and (wait := due - time.perf_counter()) > 0:
+                    time.sleep(wait)
+                capture_time[i] = due if realtime else time.perf_counter()
+                ts = time.perf_counter()
+                hp, op, _ = tracker.step(tracker.downsample(cap.color(i)), tracker.downsample(cap.depth(i)))
+                track_s[0] += time.perf_counter() - ts
+                if hp is not None and op is not None:
+                    if not first_tracked:
+                        first_tracked.append(i)
+                    q.put((hp, op))
+        except BaseException as e:  # noqa: BLE001 - handed to the main thread
+            errors.append(e)
+        finally:
+            q.put(None)
+
+    emitted: list[tuple[int, float]] = []
+    refine_s = 0.0
+    last_log = time.perf_counter()
+    thread = threading.Thread(target=produce, name="hoic-live-tracker", daemon=True)
+    thread.start()
+
+    def take(out: list[RefinedFrame]) -> None:
+        now = time.perf_counter()
+        for f in out:
+            k = first_tracked[0] + f.index  # capture frame of this refined frame
+            emitted.append((k, now))
+            if on_frame is not None:
+                on_frame(f, now - capture_time[k])
+
+    try:
+        while (item := q.get()) is not None:
+            ts = time.perf_counter()
+            out = refiner.push(*item)
+            refine_s += time.perf_counter() - ts
+            take(out)
+            if time.perf_counter() - last_log > log_every and emitted:
+                last_log = time.perf_counter()
+                d = [1e3 * (t - capture_time[k]) for k, t in emitted[-30:]]
+                log.info(
+                    "live %s: frame %d/%d, delay %.0f ms (last 30 mean), %d resets",
+                    cap.name,
+                    emitted[-1][0],
+                    T,
+                    float(np.mean(d)),
+                    refiner.num_resets,
+                )
+        thread.join()
+        if errors:
+            raise errors[0]
+        if refiner.received >= 2:
+            ts = time.perf_counter()
+            take(refiner.finish())
+            refine_s += time.perf_counter() - ts
+    finally:
+        refiner.close()
+    if not emitted:
+        raise CaptureError([f"{cap.path}: the tracker never found both hand and object in {T} frames"])
+    ks = np.array([k for k, _ in emitted])
+    delays = 1e3 * (np.array([t for _, t in emitted]) - capture_time[ks])
+    # the frames after the stream ended wait for no future frame: leave them out of the delay
+    live = ks <= ks.max() - refiner.N
+    d = delays[live] if live.any() else delays
+    wall = max(t for _, t in emitted) - np.nanmin(capture_time)
+    return LiveStats(
+        frames=T,
+        refined=len(emitted),
+        waiting=first_tracked[0],
+        fps=len(emitted) / max(wall, 1e-9),
+        delay_ms_mean=float(d.mean()),
+        delay_ms_p95=float(np.percentile(d, 95)),
+        delay_ms_max=float(d.max()),
+        track_ms=1e3 * track_s[0] / T,
+        refine_ms=1e3 * refine_s / max(len(emitted), 1),
+        resets=refiner.num_resets,
+        lookahead_ms=1e3 * refiner.N / fps,
+    )
