@@ -133,6 +133,50 @@ def cmd_synth(args) -> int:
     return 0
 
 
+def _policy_sections(policy: Path, cfg: dict) -> dict:
+    """``cfg`` with the env / rewards / contact_model sections the policy was trained with (its
+    folder's config.yaml, written by the train stage), so that the simulation matches the policy."""
+    trained = policy.parent.parent / "config.yaml"
+    if trained.is_file():
+        import yaml
+
+        saved = yaml.safe_load(trained.read_text())
+        cfg = {**cfg, **{k: saved[k] for k in ("env", "rewards", "contact_model") if k in saved}}
+    return cfg
+
+
+def cmd_refine(args) -> int:
+    """Offline refinement of one kinematic sequence with a trained policy -> refined.npz."""
+    from hoic.refine import refine_file
+
+    policy = Path(args.policy)
+    cfg = _policy_sections(policy, _config(args))
+    s = refine_file(args.kinematic, policy, Path(args.object) / "object.xml", args.out,
+                    table_height=cfg["package"]["table_height"], env=cfg["env"], rewards=cfg["rewards"],
+                    contact_model=cfg["contact_model"], **cfg["refine"])
+    print(f"{args.out}: {s['frames']} frames, {s['resets']} resets {s['reset_frames'][:10]}, "
+          f"{s['refine_fps']:.0f} frames/s")
+    return 0
+
+
+def cmd_live(args) -> int:
+    """Play a raw capture at its frame rate through tracker + policy; print FPS and delay."""
+    from hoic.capture import write_json
+    from hoic.live import run_live
+
+    cap = Path(args.capture)
+    work = Path(args.work) if args.work else Path("work") / cap.resolve().parent.name
+    policy = Path(args.policy) if args.policy else work / "policy" / "exported" / "policy.pt"
+    cfg = _policy_sections(policy, _config(args))
+    live = cfg["refine"]["live"]
+    stats = run_live(cap, work / "object", policy, config=cfg, realtime=live["realtime"] and not args.fast,
+                     max_frames=args.max_frames if args.max_frames is not None else live["max_frames"])
+    print(stats.line())
+    if args.out:
+        write_json(Path(args.out), stats.__dict__)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="hoic", description=__doc__.splitlines()[0])
     p.add_argument("--config", default="config.yaml", help="pipeline configuration (default: config.yaml)")
@@ -182,6 +226,22 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, help="seed (default: the config's seed)")
     s.add_argument("--raw", default="raw", help="raw data folder (default: raw)")
     s.set_defaults(func=cmd_synth)
+
+    s = sub.add_parser("refine", help="trained policy over a kinematic sequence -> refined.npz")
+    s.add_argument("kinematic", help="work/<object>/<capture>/kinematic.npz")
+    s.add_argument("out", help="refined.npz to write")
+    s.add_argument("--policy", required=True, help="work/<object>/policy/exported/policy.pt")
+    s.add_argument("--object", required=True, help="object model folder (work/<object>/object)")
+    s.set_defaults(func=cmd_refine)
+
+    s = sub.add_parser("live", help="real-time: a raw capture through tracker + policy, FPS and delay")
+    s.add_argument("capture", help="raw/<object>/<capture>")
+    s.add_argument("--work", help="work/<object> (object/ and policy/; default from the capture's object)")
+    s.add_argument("--policy", help="exported policy (default <work>/policy/exported/policy.pt)")
+    s.add_argument("--fast", action="store_true", help="as fast as possible, not at the frame rate")
+    s.add_argument("--max-frames", type=int, default=None, help="play only the first n frames")
+    s.add_argument("--out", help="write the statistics as JSON")
+    s.set_defaults(func=cmd_live)
 
     # Further stages register here (synth, track, package, train, refine, evaluate, live).
     return p
