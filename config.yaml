@@ -208,11 +208,12 @@ train:
   save_interval: 50           # iterations between checkpoints (resume point after a kill)
   torch_threads: 0            # 0 = one per CPU core
   network:
-    actor_hidden_dims: [512, 256, 128]
-    critic_hidden_dims: [512, 256, 128]
+    actor_hidden_dims: [256, 128]   # small enough that a PPO update costs less than a rollout on 2 cores
+    critic_hidden_dims: [256, 128]
     activation: elu
-    init_std: 0.3             # initial action noise of the hand dims (actions live in [-1, 1])
-    init_std_compensation: 0.05  # ... and of the compensation dims (2.5 N scale vs a 0.2 N box)
+    init_std: 0.1             # initial action noise of the hand dims (actions live in [-1, 1])
+    init_std_force: 0.02      # ... of the compensation force (x 2.5 N: a 21 g box weighs 0.2 N)
+    init_std_torque: 0.005    # ... of the compensation torque (x 0.125 N m spins a 21 g box fast)
     obs_normalization: true   # running mean/std, saved in checkpoints and the exported policy
   ppo:
     learning_rate: 0.0003

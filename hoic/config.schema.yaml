@@ -372,11 +372,12 @@ properties:
         additionalProperties: false
         default: {}
         properties:
-          actor_hidden_dims: {type: array, items: {type: integer, minimum: 1}, default: [512, 256, 128], description: actor hidden layers}
-          critic_hidden_dims: {type: array, items: {type: integer, minimum: 1}, default: [512, 256, 128], description: critic hidden layers}
+          actor_hidden_dims: {type: array, items: {type: integer, minimum: 1}, default: [256, 128], description: actor hidden layers}
+          critic_hidden_dims: {type: array, items: {type: integer, minimum: 1}, default: [256, 128], description: critic hidden layers}
           activation: {type: string, default: elu, description: activation (rsl-rl name)}
-          init_std: {type: number, exclusiveMinimum: 0, default: 0.3, description: initial Gaussian action std of the hand dims}
-          init_std_compensation: {type: number, exclusiveMinimum: 0, default: 0.05, description: initial action std of the compensation force/torque dims}
+          init_std: {type: number, exclusiveMinimum: 0, default: 0.1, description: initial Gaussian action std of the hand dims}
+          init_std_force: {type: number, exclusiveMinimum: 0, default: 0.02, description: initial action std of the compensation force dims}
+          init_std_torque: {type: number, exclusiveMinimum: 0, default: 0.005, description: initial action std of the compensation torque dims}
           obs_normalization: {type: boolean, default: true, description: running observation normalisation (kept in checkpoints and export)}
       ppo:
         type: object

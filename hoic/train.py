@@ -189,7 +189,7 @@ def train(
 
     # runner, resumed from the newest checkpoint when one exists
     runner = OnPolicyRunner(vec, rsl_rl_config(copy.deepcopy(tcfg), steps), log_dir=str(out), device="cpu")
-    _start_at_reference(runner, env, float(tcfg["network"]["init_std_compensation"]))
+    _start_at_reference(runner, env, tcfg["network"]["init_std_force"], tcfg["network"]["init_std_torque"])
     start = 0
     last = latest_checkpoint(out)
     if last is not None:
@@ -231,11 +231,12 @@ def train(
     return summary
 
 
-def _start_at_reference(runner, env: ImitationEnv, compensation_std: float) -> None:
+def _start_at_reference(runner, env: ImitationEnv, force_std: float, torque_std: float) -> None:
     """Initial policy = the reference: the actor's output layer is scaled down (x 0.01) so the
     first mean actions are ~0 (PD targets on the reference, no compensation) instead of an
-    untrained network's random residuals, and the compensation dims get their own exploration
-    noise (a 21 g box weighs 0.2 N, the force scale is 2.5 N). A resumed checkpoint overwrites
+    untrained network's random residuals, and the compensation force / torque dims get their own
+    exploration noise (a 21 g box weighs 0.2 N against the 2.5 N force scale, and 0.125 N m
+    spins it through the 1 rad termination in a few steps). A resumed checkpoint overwrites
     both."""
     policy = runner.alg.get_policy()
     last = [m for m in policy.mlp.modules() if isinstance(m, torch.nn.Linear)][-1]
@@ -243,7 +244,8 @@ def _start_at_reference(runner, env: ImitationEnv, compensation_std: float) -> N
         last.weight.mul_(0.01)
         last.bias.zero_()
         if env.compensation:
-            policy.distribution.log_std_param[26:] = math.log(compensation_std)
+            policy.distribution.log_std_param[26:29] = math.log(force_std)
+            policy.distribution.log_std_param[29:32] = math.log(torque_std)
 
 
 def load_policy(path: str | os.PathLike) -> torch.jit.ScriptModule:
