@@ -92,6 +92,10 @@ _SUM = np.add.reduce
 
 @dataclass(frozen=True)
 class ContactModelResult:
+    """One object's answer: extended points (P, 3) and their normals (P, 3), the net contact
+    force at each (P, 3, N) and its pyramid multipliers (P, 4); the Newton-Euler target and the
+    residual force / torque (3,) each (N, N m); the QP's optimum E and its E_rel part."""
+
     points: np.ndarray
     normals: np.ndarray
     forces: np.ndarray
@@ -106,6 +110,9 @@ class ContactModelResult:
 
 @dataclass(frozen=True)
 class BatchContactModelResult:
+    """``ContactModelResult`` for B environments: per-env arrays with a leading B, the extended
+    points and their forces as one flat list with the environment of each point."""
+
     f_target: np.ndarray  # (B, 3)
     tau_target: np.ndarray  # (B, 3)
     f_res: np.ndarray  # (B, 3)
@@ -127,6 +134,13 @@ def _check(name: str, x, shape: tuple) -> np.ndarray:
     if not math.isfinite(_SUM(a.reshape(-1))):  # any NaN or inf makes the sum non-finite
         raise ContactModelError(f"contact model: {name} contains NaN or inf")
     return a
+
+
+def _check_scalars(mu, mass) -> None:
+    if not (np.isfinite(mu) and mu >= 0.0):
+        raise ContactModelError(f"contact model: friction mu must be a finite number >= 0, not {mu}")
+    if not np.all(np.isfinite(mass) & (np.asarray(mass) > 0.0)):
+        raise ContactModelError(f"contact model: mass must be finite and > 0, not {mass}")
 
 
 def _zeros_if_none(name: str, x, shape: tuple) -> np.ndarray:
@@ -165,6 +179,7 @@ def surface_contact_model(
     """
     if mode not in MODES:
         raise ContactModelError(f"contact model: mode must be one of {MODES}, not {mode!r}")
+    _check_scalars(mu, mass)
     com = _check("com", com, (3,))
     f_t, tau_t = target_wrench(
         float(mass),
@@ -246,6 +261,7 @@ def surface_contact_model_batch(
     com = _check("com", com, (None, 3))
     B = len(com)
     mass = _check("mass", np.broadcast_to(np.asarray(mass, float), (B,)), (B,))
+    _check_scalars(mu, mass)
     gravity = np.asarray(gravity, float)
     gravity = _check("gravity", np.broadcast_to(gravity, (B, 3)), (B, 3))
     f_t, tau_t = target_wrench(

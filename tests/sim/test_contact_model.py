@@ -502,6 +502,8 @@ def test_bad_input_gives_one_clear_error():
         model(PINCH_P, PINCH_N, lin_acc=[np.nan, 0, 0])
     with pytest.raises(cm.ContactModelError, match=r"points has shape \(2, 2\)"):
         model(np.zeros((2, 2)), PINCH_N)
+    with pytest.raises(cm.ContactModelError, match="friction mu"):
+        model(PINCH_P, PINCH_N, mu=-1.0)
     with pytest.raises(cm.ContactModelError, match="mode must be one of"):
         model(PINCH_P, PINCH_N, mode="surface")
     with pytest.raises(cm.ContactModelError, match="contact_env"):
