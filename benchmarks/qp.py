@@ -102,7 +102,9 @@ def _us(fn) -> tuple[float, object]:
     return (time.perf_counter() - t) * 1e6, out
 
 
-def compare_solvers(n_vars: int, count: int, seed: int = 0, repeats: int = 2) -> dict:
+def compare_solvers(
+    n_vars: int, count: int, seed: int = 0, repeats: int = 2, default_osqp: bool = True
+) -> dict:
     """Median times of ours and OSQP (accurate and default settings) on the same problems.
 
     Each problem is solved ``repeats`` times by each solver in turn and its best time kept (the
@@ -120,8 +122,9 @@ def compare_solvers(n_vars: int, count: int, seed: int = 0, repeats: int = 2) ->
                 lambda J=J, b=b, q=q: qp.solve_osqp(J, b, q, check=False, eps_abs=1e-6, eps_rel=1e-6)
             )
             best[1] = min(best[1], t)
-            t, _ = _us(lambda J=J, b=b, q=q: _osqp_default(J, b, q))
-            best[2] = min(best[2], t)
+            if default_osqp:
+                t, _ = _us(lambda J=J, b=b, q=q: _osqp_default(J, b, q))
+                best[2] = min(best[2], t)
         t_ours.append(best[0])
         t_osqp.append(best[1])
         t_default.append(best[2])
@@ -152,8 +155,9 @@ def _osqp_default(J, b, q):
 
 
 def medians_100vars(repeats: int) -> tuple[float, float]:
-    """(ours, OSQP) median microseconds at 100 variables: the keys benchmarks/env.py reports."""
-    r = compare_solvers(100, repeats)
+    """(ours, OSQP) median microseconds at 100 variables over ``repeats`` problems: the keys
+    benchmarks/env.py reports (OSQP at eps 1e-6 with polishing, as in benchmarks/out/qp.json)."""
+    r = compare_solvers(100, repeats, default_osqp=False)
     return r["qp_median_us_100vars"], r["osqp_median_us_100vars"]
 
 
