@@ -206,7 +206,7 @@ train:
     demo:  {num_envs: 64,  num_steps_per_env: 24, samples: 1000000}
     paper: {num_envs: 512, num_steps_per_env: 32, samples: 200000000}
   save_interval: 50           # iterations between checkpoints (resume point after a kill)
-  torch_threads: 0            # 0 = one per CPU core
+  torch_threads: 1            # PPO update threads (0 = one per core); 2 threads on a busy 2-core machine ran 8x slower
   network:
     actor_hidden_dims: [256, 128]   # small enough that a PPO update costs less than a rollout on 2 cores
     critic_hidden_dims: [256, 128]

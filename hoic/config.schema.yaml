@@ -365,7 +365,7 @@ properties:
             num_steps_per_env: {type: integer, minimum: 1, description: rollout length per iteration}
             samples: {type: integer, minimum: 1, description: total environment steps}
       save_interval: {type: integer, minimum: 1, default: 50, description: iterations between checkpoints}
-      torch_threads: {type: integer, minimum: 0, default: 0, description: "torch threads (0 = one per core)"}
+      torch_threads: {type: integer, minimum: 0, default: 1, description: "torch threads for the PPO update (0 = one per core; OpenMP spin-waits badly when cores are shared)"}
       network:
         type: object
         description: actor and critic MLPs (rsl_rl.models.MLPModel)
