@@ -61,6 +61,7 @@ rule demo_mesh:
     script:
         "stages/demo_mesh.py"
 
+
 # Demo objects only: a simulated, rendered and labelled capture (hoic/synth). The whole folder is
 # written next to its place and renamed in at the end; intrinsics.json is its last file.
 rule synth:
@@ -94,6 +95,83 @@ rule validate_raw:
         "envs/hoic.yaml"
     script:
         "stages/validate.py"
+
+
+# ---------------------------------------------------------------- kinematic estimator and object model
+# DAG: track (per capture: hand + object in the capture's own object frame, key frames for fusion)
+# -> object (per object: captures registered to one canonical frame, fused mesh, CoACD, MJCF)
+# -> kinematic (per capture: object poses in the canonical mesh frame).
+rule track:
+    input:
+        intrinsics="raw/{obj}/{cap}/intrinsics.json",
+        meta="raw/{obj}/object.yaml",
+    output:
+        track="work/{obj}/{cap}/track.npz",
+        fusion="work/{obj}/{cap}/fusion.npz",
+    params:
+        tracking=config["tracking"],
+        seed=config["seed"],
+    log:
+        "logs/track/{obj}/{cap}.log",
+    benchmark:
+        "logs/track/{obj}/{cap}.benchmark.tsv"
+    conda:
+        "envs/hoic.yaml"
+    script:
+        "stages/track.py"
+
+
+rule object:
+    input:
+        fusion=lambda w: expand("work/{obj}/{cap}/fusion.npz", obj=w.obj, cap=captures(w.obj)),
+        meta="raw/{obj}/object.yaml",
+    output:
+        xml="work/{obj}/object/object.xml",
+        mesh="work/{obj}/object/mesh.obj",
+        frames="work/{obj}/object/frames.json",
+    params:
+        object_model=config["object_model"],
+        seed=config["seed"],
+    log:
+        "logs/object/{obj}.log",
+    benchmark:
+        "logs/object/{obj}.benchmark.tsv"
+    conda:
+        "envs/hoic.yaml"
+    script:
+        "stages/object.py"
+
+
+rule kinematic:
+    input:
+        track="work/{obj}/{cap}/track.npz",
+        frames="work/{obj}/object/frames.json",
+    output:
+        "work/{obj}/{cap}/kinematic.npz",
+    log:
+        "logs/kinematic/{obj}/{cap}.log",
+    conda:
+        "envs/hoic.yaml"
+    script:
+        "stages/kinematic.py"
+
+
+# Evaluation only: the reconstructed mesh registered to the object's true mesh (object_from_true),
+# for the object 3-D errors of rule evaluate and benchmarks/tracking.py. Not used by any tracking rule.
+rule align_true:
+    input:
+        mesh="work/{obj}/object/mesh.obj",
+        true_mesh=lambda w: object_mesh(w),
+    output:
+        "work/{obj}/object/object_from_true.json",
+    params:
+        seed=config["seed"],
+    log:
+        "logs/align_true/{obj}.log",
+    conda:
+        "envs/hoic.yaml"
+    script:
+        "stages/align_true.py"
 
 
 # ---------------------------------------------------------------- reference dataset and policy

@@ -126,7 +126,7 @@ tracking:
     lost_min_points: 60
   object:
     voxel_m: 0.002
-    sdf_trunc_m: 0.008
+    sdf_trunc_m: 0.005
     num_points: 500
     icp_max_dist_m: 0.01
     icp_iterations: 10
@@ -145,7 +145,7 @@ object_model:
   max_ch_vertex: 48
   shrink_mm: 1.5
   voxel_m: 0.002                  # canonical TSDF voxel
-  sdf_trunc_m: 0.008
+  sdf_trunc_m: 0.005
   max_faces: 4000                 # decimation budget of the visual mesh
   registration_voxel_m: 0.004     # capture-to-reference surface registration
   min_registration_fitness: 0.5   # captures registering worse are left out of the fusion

@@ -55,6 +55,50 @@ def cmd_object_model(args) -> int:
     return 0
 
 
+def cmd_track(args) -> int:
+    """Kinematic tracking of captures: raw/<obj>/<cap> -> <out>/<cap>/{track,fusion}.npz."""
+    import os
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from hoic.capture import load_object_yaml
+    from hoic.tracking.track import track_capture
+
+    cfg = _config(args)
+    tcfg = dict(cfg["tracking"])
+    if args.max_frames is not None:
+        tcfg["max_frames"] = args.max_frames
+    for c in args.captures:
+        c = Path(c)
+        out = Path(args.out) / c.name
+        s = track_capture(c, load_object_yaml(c.parent), out / "track.npz", out / "fusion.npz", seed=cfg["seed"],
+                          **tcfg)
+        print(f"{out}: {s['frames']} frames, lost {s['lost_pct']:.1f} %, {s['track_fps']:.1f} frames/s")
+    return 0
+
+
+def cmd_object(args) -> int:
+    """Object model from tracked captures (<work>/<cap>/fusion.npz) -> <work>/object/, then every
+    capture's kinematic.npz in the canonical object frame."""
+    import os
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from hoic.capture import load_object_yaml
+    from hoic.tracking.canonical import build_object, write_kinematic
+
+    cfg = _config(args)
+    work = Path(args.work)
+    fusion = {f.parent.name: f for f in sorted(work.glob("*/fusion.npz"))}
+    if not fusion:
+        raise FileNotFoundError(f"{work}: no */fusion.npz (run hoic track first)")
+    meta = load_object_yaml(args.object_dir)
+    s = build_object(fusion, meta, work / "object", seed=cfg["seed"], **cfg["object_model"])
+    print(f"{work / 'object'}: {s['parts']} parts, {s['faces']} faces, {s['reconstruct_s']:.1f} s")
+    for c in fusion:
+        write_kinematic(work / c / "track.npz", work / "object", c, work / c / "kinematic.npz")
+        print(f"{work / c / 'kinematic.npz'}")
+    return 0
+
+
 def cmd_evaluate(args) -> int:
     """The paper's metrics for trajectories of one capture (``method=path.npz`` each); prints the
     rows, optionally writes metrics.csv/md/png and the capture's rerun recording."""
@@ -218,6 +262,17 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--profile", help="train profile (default: train.profile of the config)")
     s.add_argument("--seed", type=int, help="override the config seed")
     s.set_defaults(func=cmd_train)
+
+    s = sub.add_parser("track", help="kinematic hand + object tracking of raw captures")
+    s.add_argument("captures", nargs="+", help="raw/<object>/<capture> folders (one object)")
+    s.add_argument("out", help="output folder (work/<object>): <out>/<capture>/{track,fusion}.npz")
+    s.add_argument("--max-frames", type=int, default=None, help="track only the first n frames")
+    s.set_defaults(func=cmd_track)
+
+    s = sub.add_parser("object", help="tracked captures -> canonical mesh, CoACD parts, MJCF, kinematic.npz")
+    s.add_argument("object_dir", help="raw/<object> (for object.yaml)")
+    s.add_argument("work", help="work/<object> holding <capture>/fusion.npz and track.npz")
+    s.set_defaults(func=cmd_object)
 
     s = sub.add_parser("synth", help="simulate + render one synthetic capture of a demo object (with labels)")
     s.add_argument("object", help="demo object name (config synth.objects)")

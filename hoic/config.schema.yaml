@@ -158,7 +158,7 @@ properties:
       max_ch_vertex: {type: integer, minimum: 8, default: 48, description: cap on vertices per convex part}
       shrink_mm: {type: number, minimum: 0, default: 1.5, description: inward offset of every part (mm)}
       voxel_m: {type: number, exclusiveMinimum: 0, default: 0.002, description: "canonical TSDF voxel edge (m)"}
-      sdf_trunc_m: {type: number, exclusiveMinimum: 0, default: 0.008, description: "canonical TSDF truncation (m)"}
+      sdf_trunc_m: {type: number, exclusiveMinimum: 0, default: 0.005, description: "canonical TSDF truncation (m)"}
       max_faces: {type: integer, minimum: 100, default: 4000, description: "decimation budget of the visual mesh (faces)"}
       registration_voxel_m: {type: number, exclusiveMinimum: 0, default: 0.004, description: "voxel of the capture-to-reference registration (m)"}
       min_registration_fitness: {type: number, minimum: 0, maximum: 1, default: 0.5, description: "captures registering worse are left out of the fusion"}
@@ -213,7 +213,7 @@ properties:
         default: {}
         properties:
           voxel_m: {type: number, exclusiveMinimum: 0, default: 0.002, description: "TSDF voxel edge (m)"}
-          sdf_trunc_m: {type: number, exclusiveMinimum: 0, default: 0.008, description: "TSDF truncation distance (m)"}
+          sdf_trunc_m: {type: number, exclusiveMinimum: 0, default: 0.005, description: "TSDF truncation distance (m)"}
           num_points: {type: integer, minimum: 16, default: 500, description: "observed object points per frame for ICP"}
           icp_max_dist_m: {type: number, exclusiveMinimum: 0, default: 0.01, description: "ICP correspondence distance (m)"}
           icp_iterations: {type: integer, minimum: 1, default: 10, description: "ICP iterations per frame"}

@@ -85,6 +85,24 @@ def shrink_convex(part: trimesh.Trimesh, offset: float) -> trimesh.Trimesh:
     return trimesh.convex.convex_hull(pts)
 
 
+def cap_vertices(part: trimesh.Trimesh, max_vertices: int) -> trimesh.Trimesh:
+    """Convex hull of at most ``max_vertices`` of the part's own vertices (farthest-point order,
+    starting from the vertex farthest from the centroid). A hull of a subset of a convex part's
+    vertices lies inside the part, so the cap never pushes the collision model outwards; the inward
+    offset of ``shrink_convex`` adds vertices where faces meet, hence the cap after it."""
+    v = np.asarray(part.vertices, float)
+    if len(v) <= max_vertices:
+        return part
+    c = v.mean(axis=0)
+    pick = [int(np.argmax(np.linalg.norm(v - c, axis=1)))]
+    dist = np.linalg.norm(v - v[pick[0]], axis=1)
+    while len(pick) < max_vertices:
+        k = int(np.argmax(dist))
+        pick.append(k)
+        dist = np.minimum(dist, np.linalg.norm(v - v[k], axis=1))
+    return trimesh.convex.convex_hull(v[pick])
+
+
 def convex_parts(
     mesh: trimesh.Trimesh,
     threshold: float = 0.02,
@@ -94,7 +112,8 @@ def convex_parts(
     seed: int = 0,
 ) -> list[trimesh.Trimesh]:
     """CoACD decomposition, capped in hull count and vertices per hull for MuJoCo speed,
-    each hull offset inwards by ``shrink_mm`` so the collision model sits inside the mesh."""
+    each hull offset inwards by ``shrink_mm`` so the collision model sits inside the mesh, then
+    capped again to ``max_ch_vertex`` vertices (``cap_vertices``: the offset adds vertices)."""
     import coacd
 
     coacd.set_log_level("error")
@@ -114,7 +133,7 @@ def convex_parts(
         hull = trimesh.Trimesh(np.asarray(v), np.asarray(f), process=True).convex_hull
         if hull.volume <= 1e-12:
             continue
-        parts.append(shrink_convex(hull, shrink_mm * 1e-3))
+        parts.append(cap_vertices(shrink_convex(hull, shrink_mm * 1e-3), max_ch_vertex))
     if not parts:
         raise ValueError("CoACD returned no convex part with volume")
     return parts
@@ -135,9 +154,11 @@ def write_object_model(
     density: float | None = None,
     friction: float = 1.0,
     rgba: tuple[float, float, float, float] = (0.8, 0.3, 0.2, 1.0),
+    extra_files: dict[str, str] | None = None,
 ) -> MassProperties:
     """Write mesh.obj, collision/part_*.obj and object.xml into ``out_dir`` atomically
-    (a temporary folder renamed into place, so a killed run leaves no half-written model)."""
+    (a temporary folder renamed into place, so a killed run leaves no half-written model).
+    ``extra_files`` (name -> text) are written into the same folder, inside the same rename."""
     out = Path(out_dir)
     props = mass_properties(mesh, parts, mass=mass, density=density)
     tmp = _atomic_dir(out)
@@ -147,6 +168,8 @@ def write_object_model(
         for i, p in enumerate(parts):
             p.export(tmp / "collision" / f"part_{i:03d}.obj")
         (tmp / "object.xml").write_text(object_mjcf(name, props, len(parts), friction, rgba))
+        for fname, text in (extra_files or {}).items():
+            (tmp / fname).write_text(text)
         if out.exists():
             shutil.rmtree(out)
         tmp.rename(out)

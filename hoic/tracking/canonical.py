@@ -1,0 +1,339 @@
+"""One canonical frame and mesh per object from all of its captures (Sec. 4.1, object model).
+
+Each capture was tracked in its own object frame (``object_tracker``: origin at the first visible
+points, world-aligned axes). ``build_object``:
+
+1. takes the capture whose own TSDF surface has the most points as the reference;
+2. registers every other capture's surface to it (``register_clouds``: FPFH + RANSAC and
+   principal-axis candidates, each refined by point-to-plane ICP; the best fit wins);
+3. fuses the key frames of all captures into one TSDF in the reference frame;
+4. extracts and cleans the mesh (``reconstruction.clean_mesh``), puts the canonical frame on the
+   mesh's principal axes with the origin at its bounding-box centre (``principal_frame``),
+   re-registers each capture's surface to the final mesh by ICP;
+5. builds the CoACD collision model inside the mesh and the object MJCF
+   (``hoic.object_model``), with ``frames.json`` (canonical_from_local per capture) beside it.
+
+``write_kinematic`` then expresses a capture's object trajectory in the canonical frame.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import open3d as o3d
+import trimesh
+
+from hoic import geometry, object_model
+from hoic.capture import CaptureError, save_npz
+from hoic.tracking.reconstruction import ObjectVolume, clean_mesh
+
+log = logging.getLogger(__name__)
+
+
+# ------------------------------------------------------------------------------------ registration
+def _cloud(points: np.ndarray, normals: np.ndarray | None, voxel: float) -> o3d.geometry.PointCloud:
+    pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, float)))
+    if normals is not None and len(normals) == len(points):
+        pc.normals = o3d.utility.Vector3dVector(np.asarray(normals, float))
+    pc = pc.voxel_down_sample(voxel)
+    if not pc.has_normals():
+        pc.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=3 * voxel, max_nn=30))
+    return pc
+
+
+def _pca_frames(pts: np.ndarray) -> list[np.ndarray]:
+    """Candidate frames (4, 4) from principal axes: the 4 proper sign choices of the eigenvectors."""
+    c = pts.mean(axis=0)
+    _, V = np.linalg.eigh(np.cov((pts - c).T))
+    out = []
+    for sx in (1, -1):
+        for sy in (1, -1):
+            R = V * np.array([sx, sy, 1.0])
+            if np.linalg.det(R) < 0:
+                R[:, 2] *= -1
+            T = np.eye(4)
+            T[:3, :3], T[:3, 3] = R, c
+            out.append(T)
+    return out
+
+
+def register_clouds(
+    src_pts: np.ndarray,
+    tgt_pts: np.ndarray,
+    *,
+    src_normals: np.ndarray | None = None,
+    tgt_normals: np.ndarray | None = None,
+    voxel_m: float = 0.004,
+    seed: int = 0,
+    ransac_trials: int = 4,
+) -> tuple[np.ndarray, float, float]:
+    """Rigid transform tgt_from_src (4, 4) aligning two surfaces of the same object, with the ICP
+    fitness (share of source points with a target point within 2 voxels) and inlier RMSE (m).
+
+    Candidates: FPFH feature matching with RANSAC (``ransac_trials`` seeds) and the 4 x 4 pairings
+    of principal-axis frames; every candidate is refined by point-to-plane ICP and the one with the
+    highest fitness (then lowest RMSE) is returned. Deterministic for a given seed."""
+    reg = o3d.pipelines.registration
+    src = _cloud(src_pts, src_normals, voxel_m)
+    tgt = _cloud(tgt_pts, tgt_normals, voxel_m)
+    if len(src.points) < 10 or len(tgt.points) < 10:
+        raise ValueError("too few points to register")
+    feat = o3d.geometry.KDTreeSearchParamHybrid(radius=5 * voxel_m, max_nn=100)
+    f_src = reg.compute_fpfh_feature(src, feat)
+    f_tgt = reg.compute_fpfh_feature(tgt, feat)
+    cands = []
+    for k in range(ransac_trials):
+        o3d.utility.random.seed(seed + k)
+        r = reg.registration_ransac_based_on_feature_matching(
+            src,
+            tgt,
+            f_src,
+            f_tgt,
+            True,
+            3 * voxel_m,
+            reg.TransformationEstimationPointToPoint(False),
+            3,
+            [
+                reg.CorrespondenceCheckerBasedOnEdgeLength(0.9),
+                reg.CorrespondenceCheckerBasedOnDistance(3 * voxel_m),
+            ],
+            reg.RANSACConvergenceCriteria(20000, 0.999),
+        )
+        cands.append(np.asarray(r.transformation))
+    s_pts, t_pts = np.asarray(src.points), np.asarray(tgt.points)
+    for Fs in _pca_frames(s_pts):
+        for Ft in _pca_frames(t_pts):
+            cands.append(Ft @ np.linalg.inv(Fs))
+    best = (np.eye(4), -1.0, np.inf)
+    for T0 in cands:
+        r = reg.registration_icp(
+            src,
+            tgt,
+            4 * voxel_m,
+            T0,
+            reg.TransformationEstimationPointToPlane(),
+            reg.ICPConvergenceCriteria(max_iteration=30),
+        )
+        r = reg.registration_icp(
+            src,
+            tgt,
+            2 * voxel_m,
+            r.transformation,
+            reg.TransformationEstimationPointToPlane(),
+            reg.ICPConvergenceCriteria(max_iteration=30),
+        )
+        key = (round(r.fitness, 3), -r.inlier_rmse)
+        if key > (round(best[1], 3), -best[2]):
+            best = (np.asarray(r.transformation), float(r.fitness), float(r.inlier_rmse))
+    return best
+
+
+# --------------------------------------------------------------------------------------- the object
+def principal_frame(mesh: trimesh.Trimesh) -> np.ndarray:
+    """canonical_from_mesh (4, 4): axes = the surface's principal axes (x smallest spread, z largest),
+    each signed so that the surface's third moment along it is >= 0 (deterministic), right-handed;
+    origin = the bounding-box centre in those axes."""
+    pts = surface_points_even(mesh)
+    c = pts.mean(axis=0)
+    _, V = np.linalg.eigh(np.cov((pts - c).T))  # ascending: x, y, z
+    for k in range(3):
+        if np.mean(((pts - c) @ V[:, k]) ** 3) < 0:
+            V[:, k] *= -1
+    if np.linalg.det(V) < 0:
+        V[:, 1] *= -1
+    R = V.T
+    local = (pts - c) @ R.T
+    centre = 0.5 * (local.min(axis=0) + local.max(axis=0))
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = -R @ c - centre
+    return T
+
+
+def surface_points_even(mesh: trimesh.Trimesh, n: int = 20000) -> np.ndarray:
+    pts, _ = trimesh.sample.sample_surface_even(mesh, n, seed=0)
+    return np.asarray(pts)
+
+
+def _load_fusion(path: Path) -> dict:
+    try:
+        with np.load(path) as z:
+            return {k: z[k] for k in z.files}
+    except (OSError, ValueError) as e:
+        raise CaptureError([f"{path}: unreadable fusion file ({e})"]) from None
+
+
+def build_object(
+    fusion_files: dict[str, str | os.PathLike],
+    meta: dict,
+    out_dir: str | os.PathLike,
+    *,
+    seed: int = 0,
+    voxel_m: float = 0.002,
+    sdf_trunc_m: float = 0.005,
+    max_faces: int = 4000,
+    registration_voxel_m: float = 0.004,
+    min_registration_fitness: float = 0.5,
+    coacd_threshold: float = 0.05,
+    max_convex_hull: int = 16,
+    max_ch_vertex: int = 48,
+    shrink_mm: float = 1.5,
+) -> dict:
+    """Canonical mesh + collision model + MJCF of one object (module docstring) into ``out_dir``.
+
+    Args:
+        fusion_files: capture name -> its fusion.npz (``track_capture``).
+        meta: the object's object.yaml (mass or density, name).
+        Remaining keyword arguments: the ``object_model`` config section.
+    Returns a summary with reconstruct_s and per-capture registration fitness."""
+    t0 = time.perf_counter()
+    fus = {c: _load_fusion(Path(p)) for c, p in sorted(fusion_files.items())}
+    usable = {c: f for c, f in fus.items() if len(f["cloud_points"]) >= 50 and len(f["frames"]) > 0}
+    if not usable:
+        raise CaptureError(
+            [
+                f"{out_dir}: no capture of {meta['name']} has a reconstructed object surface "
+                f"(all of {', '.join(fus)} lost the object)"
+            ]
+        )
+    ref = max(usable, key=lambda c: len(usable[c]["cloud_points"]))
+    ref_from_local: dict[str, np.ndarray] = {ref: np.eye(4)}
+    fitness: dict[str, float] = {ref: 1.0}
+    for c, f in usable.items():
+        if c == ref:
+            continue
+        T, fit, rmse = register_clouds(
+            f["cloud_points"],
+            usable[ref]["cloud_points"],
+            src_normals=f["cloud_normals"],
+            tgt_normals=usable[ref]["cloud_normals"],
+            voxel_m=registration_voxel_m,
+            seed=seed,
+        )
+        ref_from_local[c], fitness[c] = T, fit
+        log.info("%s: %s -> %s registered, fitness %.2f, rmse %.1f mm", meta["name"], c, ref, fit, rmse * 1e3)
+    # fuse the key frames of every well-registered capture in the reference frame
+    K = usable[ref]["K_proc"]
+    h, w = usable[ref]["depth"].shape[1:]
+    vol = ObjectVolume(K, w, h, voxel_m=voxel_m, sdf_trunc_m=sdf_trunc_m)
+    n_frames = 0
+    for c, f in usable.items():
+        if fitness[c] < min_registration_fitness:
+            log.warning(
+                "%s: capture %s left out of the fusion (registration fitness %.2f < %.2f)",
+                meta["name"],
+                c,
+                fitness[c],
+                min_registration_fitness,
+            )
+            continue
+        local_from_ref = np.linalg.inv(ref_from_local[c])
+        for d, cam_from_local in zip(f["depth"], f["camera_from_local"], strict=True):
+            vol.integrate(d.astype(np.float32) * 1e-3, cam_from_local @ local_from_ref)
+            n_frames += 1
+    raw = vol.mesh()
+    if len(raw.faces) == 0:
+        raise CaptureError([f"{out_dir}: the fused TSDF of {meta['name']} is empty"])
+    mesh = clean_mesh(raw, max_faces=max_faces)
+    canon_from_ref = principal_frame(mesh)
+    mesh.apply_transform(canon_from_ref)
+    # every capture (also those left out of the fusion) against the final mesh
+    surf = mesh.sample(20000, return_index=False) if len(mesh.faces) else mesh.vertices
+    canon_from_local, final_fit = {}, {}
+    for c, f in usable.items():
+        T0 = canon_from_ref @ ref_from_local[c]
+        src = _cloud(f["cloud_points"], f["cloud_normals"], registration_voxel_m)
+        tgt = _cloud(surf, None, registration_voxel_m)
+        r = o3d.pipelines.registration.registration_icp(
+            src,
+            tgt,
+            2 * registration_voxel_m,
+            T0,
+            o3d.pipelines.registration.TransformationEstimationPointToPlane(),
+            o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=30),
+        )
+        canon_from_local[c], final_fit[c] = np.asarray(r.transformation), float(r.fitness)
+    t_mesh = time.perf_counter() - t0
+    parts = object_model.convex_parts(
+        mesh,
+        threshold=coacd_threshold,
+        max_convex_hull=max_convex_hull,
+        max_ch_vertex=max_ch_vertex,
+        shrink_mm=shrink_mm,
+        seed=seed,
+    )
+    frames = {
+        "reference": ref,
+        "canonical_from_local": {c: T.tolist() for c, T in canon_from_local.items()},
+        "registration_fitness": final_fit,
+        "fused_frames": n_frames,
+        "lost_captures": sorted(set(fus) - set(usable)),
+    }
+    props = object_model.write_object_model(
+        out_dir,
+        meta["name"],
+        mesh,
+        parts,
+        mass=meta.get("mass"),
+        density=meta.get("density"),
+        extra_files={"frames.json": json.dumps(frames, indent=1)},
+    )
+    summary = {
+        "object": meta["name"],
+        "reference": ref,
+        "fused_frames": n_frames,
+        "faces": len(mesh.faces),
+        "watertight": bool(mesh.is_watertight),
+        "parts": len(parts),
+        "mass_g": props.mass * 1e3,
+        "extents_mm": np.round(mesh.extents * 1e3, 1).tolist(),
+        "mesh_s": t_mesh,
+        "reconstruct_s": time.perf_counter() - t0,
+        "registration_fitness": final_fit,
+    }
+    log.info("%s: object model: %s", meta["name"], summary)
+    return summary
+
+
+def read_frames(object_dir: str | os.PathLike) -> dict:
+    p = Path(object_dir) / "frames.json"
+    try:
+        return json.loads(p.read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise CaptureError([f"{p}: unreadable ({e})"]) from None
+
+
+def write_kinematic(
+    track_npz: str | os.PathLike, frames_json_dir: str | os.PathLike, capture: str, out: str | os.PathLike
+) -> dict:
+    """kinematic.npz of one capture: the track with object_pose in the canonical object frame.
+
+    Keys: hand_pose (T, 26), object_pose (T, 7) (canonical mesh frame in world), fit_residual (T,),
+    lost (T,) bool, timestamps (T,), fps, K (3, 3), width, height, world_from_camera (4, 4); also
+    hand_lost, object_lost, object_fitness, world_estimated, track_fps."""
+    with np.load(track_npz) as z:
+        tr = {k: z[k] for k in z.files}
+    frames = read_frames(frames_json_dir)
+    lost_obj = capture not in frames["canonical_from_local"]
+    if lost_obj:
+        raise CaptureError(
+            [
+                f"{frames_json_dir}/frames.json: capture {capture!r} has no canonical frame "
+                f"(its object surface could not be reconstructed)"
+            ]
+        )
+    local_from_canon = np.linalg.inv(np.asarray(frames["canonical_from_local"][capture], float))
+    world_from_canon = geometry.pose_to_mat(tr["object_pose_local"]) @ local_from_canon
+    out_arrays = {k: v for k, v in tr.items() if k != "object_pose_local"}
+    out_arrays["object_pose"] = geometry.mat_to_pose(world_from_canon)
+    save_npz(out, **out_arrays)
+    return {"capture": capture, "frames": len(tr["hand_pose"]), "lost_pct": 100 * float(tr["lost"].mean())}
+
+
+def mesh_from_dir(object_dir: str | os.PathLike) -> trimesh.Trimesh:
+    return trimesh.load(Path(object_dir) / "mesh.obj", force="mesh")

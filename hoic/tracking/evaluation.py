@@ -1,0 +1,62 @@
+"""Evaluation-only helpers of the tracking stage: alignment of the reconstructed object to the true
+mesh, and mesh distances. Ground truth enters here and nowhere in the tracker.
+
+``object_from_true`` (4, 4) maps true-mesh coordinates into the canonical (reconstructed) object
+frame, x_obj = object_from_true @ x_true, as ``hoic.metrics.object_pose_errors`` expects it; it is
+found by registering the true mesh's surface to the reconstructed one (``register_clouds``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import trimesh
+from scipy.spatial import cKDTree
+
+from hoic.capture import write_json
+from hoic.tracking.canonical import register_clouds
+
+
+def surface_points(mesh: trimesh.Trimesh, n: int, seed: int = 0) -> np.ndarray:
+    """n points sampled uniformly on the surface (reproducible)."""
+    pts, _ = trimesh.sample.sample_surface(mesh, n, seed=seed)
+    return np.asarray(pts)
+
+
+def align_to_true(
+    mesh: trimesh.Trimesh, true_mesh: trimesh.Trimesh, *, voxel_m: float = 0.003, seed: int = 0
+) -> tuple[np.ndarray, float]:
+    """object_from_true (4, 4) and the registration fitness."""
+    src = surface_points(true_mesh, 20000, seed)
+    tgt = surface_points(mesh, 20000, seed + 1)
+    T, fit, _ = register_clouds(src, tgt, voxel_m=voxel_m, seed=seed)
+    return T, fit
+
+
+def chamfer_mm(a: trimesh.Trimesh, b: trimesh.Trimesh, n: int = 20000, seed: int = 0) -> float:
+    """Symmetric Chamfer distance (mean of both directions' mean nearest-surface-point distance), mm."""
+    pa, pb = surface_points(a, n, seed), surface_points(b, n, seed + 1)
+    da = cKDTree(pb).query(pa)[0]
+    db = cKDTree(pa).query(pb)[0]
+    return 1e3 * 0.5 * (float(da.mean()) + float(db.mean()))
+
+
+def write_alignment(
+    object_dir: str | os.PathLike, true_mesh_path: str | os.PathLike, out: str | os.PathLike, seed: int = 0
+) -> dict:
+    """object_from_true.json for the evaluation (with fitness and the aligned Chamfer distance)."""
+    mesh = trimesh.load(Path(object_dir) / "mesh.obj", force="mesh")
+    true = trimesh.load(true_mesh_path, force="mesh")
+    T, fit = align_to_true(mesh, true, seed=seed)
+    aligned = true.copy()
+    aligned.apply_transform(T)
+    res = {"object_from_true": T.tolist(), "fitness": fit, "chamfer_mm": chamfer_mm(mesh, aligned, seed=seed)}
+    write_json(Path(out), res)
+    return res
+
+
+def read_alignment(path: str | os.PathLike) -> np.ndarray:
+    return np.asarray(json.loads(Path(path).read_text())["object_from_true"], float)

@@ -1,0 +1,56 @@
+"""Object ICP against the TSDF model recovers a known rigid motion."""
+
+from __future__ import annotations
+
+import numpy as np
+from clips import BOX_RGB, camera
+
+from hoic import geometry
+from hoic.synth.objects import make_mesh
+from hoic.tracking.object_tracker import ObjectTracker
+from hoic.tracking.render import SceneRenderer, add_sensor_noise
+
+
+def test_icp_recovers_known_rigid_motion():
+    intr = camera()
+    r = SceneRenderer(intr, make_mesh("box", (39, 61, 106)), object_rgb=BOX_RGB)
+    K = intr.K.copy()
+    K[:2] /= 2
+    tr = ObjectTracker(K, 320, 240, intr.world_from_camera)
+    rng = np.random.default_rng(0)
+    n = 16
+    gt, est = [], []
+    for i in range(n):
+        s = i / (n - 1)
+        # slide 3 cm, lift 2 cm, turn 25 deg about z and 10 deg about x
+        R = geometry.rotvec_to_mat(np.array([0.17 * s, 0.0, 0.44 * s]))
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = R, [0.03 * s, 0.0, 0.06 + 0.02 * s]
+        f = r.render(None, geometry.mat_to_pose(T))
+        d = add_sensor_noise(f.depth, rng)[::2, ::2]
+        fit = tr.step(d, f.object[::2, ::2])
+        assert not fit.lost, f"frame {i}: fitness {fit.fitness:.2f}"
+        gt.append(T)
+        est.append(fit.world_from_object)
+    r.close()
+    errs, angs = [], []
+    for i in range(1, n):
+        rel_gt = gt[i] @ np.linalg.inv(gt[0])
+        rel_est = est[i] @ np.linalg.inv(est[0])
+        c = gt[0][:3, 3]  # compare where the motion takes the box centre
+        errs.append(
+            np.linalg.norm(geometry.transform_points(rel_gt, c) - geometry.transform_points(rel_est, c))
+        )
+        angs.append(np.degrees(geometry.rot_angle_between(rel_gt[:3, :3], rel_est[:3, :3])))
+    # sensor noise makes a real tracker jitter (about 0.5 deg here): bound each frame and the median
+    assert max(errs) < 0.003 and np.median(errs) < 0.0015, np.round(np.array(errs) * 1e3, 2)
+    assert max(angs) < 3.0 and np.median(angs) < 1.0, np.round(angs, 2)
+
+
+def test_too_few_points_is_lost_and_holds_the_pose():
+    intr = camera()
+    K = intr.K.copy()
+    K[:2] /= 2
+    tr = ObjectTracker(K, 320, 240, intr.world_from_camera)
+    fit = tr.step(np.zeros((240, 320), np.float32), np.zeros((240, 320), bool))
+    assert fit.lost and not tr.started

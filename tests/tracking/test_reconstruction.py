@@ -1,0 +1,77 @@
+"""TSDF fusion in the object frame reproduces a known shape; mesh clean-up closes and decimates."""
+
+from __future__ import annotations
+
+import numpy as np
+import trimesh
+from clips import BOX_RGB, camera
+
+from hoic import geometry
+from hoic.synth.objects import make_mesh
+from hoic.tracking.reconstruction import ObjectVolume, boundary_loops, clean_mesh, close_holes, decimate
+from hoic.tracking.render import SceneRenderer, add_sensor_noise
+
+
+def signed_distance(mesh, points):
+    import open3d as o3d
+
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(
+        o3d.t.geometry.TriangleMesh.from_legacy(
+            o3d.geometry.TriangleMesh(
+                o3d.utility.Vector3dVector(mesh.vertices), o3d.utility.Vector3iVector(mesh.faces)
+            )
+        )
+    )
+    return scene.compute_signed_distance(o3d.core.Tensor(np.asarray(points, np.float32))).numpy()
+
+
+def test_tsdf_of_turning_box_reproduces_its_dimensions():
+    ext = np.array([39.0, 61.0, 106.0])
+    intr = camera()
+    r = SceneRenderer(intr, make_mesh("box", ext), object_rgb=BOX_RGB)
+    K = intr.K.copy()
+    K[:2] /= 2
+    vol = ObjectVolume(K, 320, 240)
+    rng = np.random.default_rng(0)
+    cam_from_world = np.linalg.inv(intr.world_from_camera)
+    for i in range(24):  # a full turn on the table, 15 degrees a frame
+        T = np.eye(4)
+        T[:3, :3] = geometry.rotvec_to_mat(np.array([0.0, 0.0, np.radians(15 * i)]))
+        T[:3, 3] = [0.0, 0.0, ext[2] / 2e3]
+        f = r.render(None, geometry.mat_to_pose(T))
+        d = np.where(f.object, add_sensor_noise(f.depth, rng), 0.0)[::2, ::2]
+        vol.integrate(d, cam_from_world @ T)
+    r.close()
+    raw = vol.mesh()
+    # the fused surface lies on the true one (object frame = the box's own frame here)
+    d = np.abs(signed_distance(make_mesh("box", ext), raw.sample(5000, seed=0)))
+    assert np.median(d) < 0.0005 and np.percentile(d, 95) < 0.002
+    # robust extents (the TSDF leaves thin flares at box edges): x, y within 3 mm, top within 3 mm
+    v = raw.vertices
+    robust = np.percentile(v, 99.5, axis=0) - np.percentile(v, 0.5, axis=0)
+    np.testing.assert_allclose(robust[:2] * 1e3, ext[:2], atol=3.0)
+    assert abs(np.percentile(v[:, 2], 99.5) * 1e3 - ext[2] / 2) < 3.0
+    mesh = clean_mesh(raw, max_faces=3000)
+    assert mesh.is_watertight and len(mesh.faces) <= 3100
+    assert abs(mesh.volume * 1e9 / np.prod(ext) - 1) < 0.1
+
+
+def test_close_holes_makes_an_open_box_watertight():
+    box = trimesh.creation.box(extents=(0.04, 0.06, 0.1)).subdivide().subdivide()
+    top = box.triangles_center[:, 2] > 0.0499
+    open_box = trimesh.Trimesh(box.vertices, box.faces[~top], process=True)
+    assert not open_box.is_watertight and len(boundary_loops(open_box.faces)) == 1
+    closed = close_holes(open_box)
+    assert closed.is_watertight
+    assert abs(closed.volume - 0.04 * 0.06 * 0.1) < 1e-9
+
+
+def test_clean_mesh_keeps_largest_component_and_decimates():
+    big = trimesh.creation.icosphere(subdivisions=4, radius=0.05)
+    speck = trimesh.creation.icosphere(subdivisions=1, radius=0.003)
+    speck.apply_translation([0.2, 0, 0])
+    m = clean_mesh(trimesh.util.concatenate([big, speck]), max_faces=1000)
+    assert len(m.faces) <= 1000 and m.is_watertight
+    assert np.linalg.norm(m.bounds.mean(axis=0)) < 1e-3
+    assert len(decimate(big, 50000).faces) == len(big.faces)
