@@ -203,7 +203,7 @@ package:
 train:
   profile: demo               # demo (about 15 min on 2 cores) | paper (200 M samples)
   profiles:
-    demo:  {num_envs: 64,  num_steps_per_env: 24, samples: 1000000}
+    demo:  {num_envs: 64,  num_steps_per_env: 24, samples: 750000, curriculum_iterations: 300}
     paper: {num_envs: 512, num_steps_per_env: 32, samples: 200000000}
   save_interval: 50           # iterations between checkpoints (resume point after a kill)
   torch_threads: 1            # PPO update threads (0 = one per core); 2 threads on a busy 2-core machine ran 8x slower

@@ -354,7 +354,7 @@ properties:
         type: object
         description: "sample budgets: name -> num_envs, num_steps_per_env, samples"
         default:
-          demo: {num_envs: 64, num_steps_per_env: 24, samples: 1000000}
+          demo: {num_envs: 64, num_steps_per_env: 24, samples: 750000, curriculum_iterations: 300}
           paper: {num_envs: 512, num_steps_per_env: 32, samples: 200000000}
         additionalProperties:
           type: object
@@ -364,6 +364,7 @@ properties:
             num_envs: {type: integer, minimum: 1, description: parallel simulations}
             num_steps_per_env: {type: integer, minimum: 1, description: rollout length per iteration}
             samples: {type: integer, minimum: 1, description: total environment steps}
+            curriculum_iterations: {type: integer, minimum: 0, description: "optional: the reward curriculum's length for this profile (overrides rewards.curriculum.iterations; a short run compresses it)"}
       save_interval: {type: integer, minimum: 1, default: 50, description: iterations between checkpoints}
       torch_threads: {type: integer, minimum: 0, default: 1, description: "torch threads for the PPO update (0 = one per core; OpenMP spin-waits badly when cores are shared)"}
       network:

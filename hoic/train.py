@@ -170,7 +170,11 @@ def train(
     name = profile or tcfg["profile"]
     if name not in tcfg["profiles"]:
         raise ValueError(f"train profile {name!r} is not defined (known: {sorted(tcfg['profiles'])})")
-    num_envs, steps, iterations = budget(tcfg["profiles"][name])
+    prof = tcfg["profiles"][name]
+    num_envs, steps, iterations = budget(prof)
+    rewards_cfg = copy.deepcopy(config.get("rewards"))
+    if rewards_cfg is not None and "curriculum_iterations" in prof:  # the profile's own schedule
+        rewards_cfg.setdefault("curriculum", {})["iterations"] = int(prof["curriculum_iterations"])
     seed = int(config.get("seed", 0) if seed is None else seed)
 
     # seed every random stream; threads = cores for torch, as for the simulation
@@ -182,9 +186,9 @@ def train(
 
     # environment
     ref = dataset.load(dataset_path)
-    env = make_env(ref, num_envs, seed, env_cfg, config.get("rewards"), config.get("contact_model"))
+    env = make_env(ref, num_envs, seed, env_cfg, rewards_cfg, config.get("contact_model"))
     vec = HOIVecEnv(env, cfg=copy.deepcopy(config["env"]), steps_per_iteration=steps)
-    write_json(out / "env_spec.json", env_spec(env, ref, config["env"]))
+    write_json(out / "env_spec.json", {**env_spec(env, ref, config["env"]), "rewards": rewards_cfg})
     _write_yaml(out / "config.yaml", config)
 
     # runner, resumed from the newest checkpoint when one exists
