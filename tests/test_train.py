@@ -4,6 +4,7 @@ exported policy (with its observation normaliser), config kept unchanged."""
 from __future__ import annotations
 
 import copy
+import json
 
 import numpy as np
 import pytest
@@ -25,7 +26,12 @@ def tiny(tmp_path_factory):
         "seed": 0,
         **{k: config_mod.section_defaults(k) for k in ("env", "rewards", "contact_model", "train")},
     }
-    cfg["train"]["profiles"]["tiny"] = {"num_envs": 4, "num_steps_per_env": 8, "samples": 4 * 8 * 2}
+    cfg["train"]["profiles"]["tiny"] = {
+        "num_envs": 4,
+        "num_steps_per_env": 8,
+        "samples": 4 * 8 * 2,
+        "curriculum_iterations": 7,
+    }
     cfg["train"]["profile"] = "tiny"
     cfg["train"]["save_interval"] = 1
     cfg["train"]["network"]["actor_hidden_dims"] = [32]
@@ -43,6 +49,9 @@ def test_train_resume_export_round_trip(tiny):
     assert yaml.safe_load((out / "config.yaml").read_text()) == before
     assert s1["iterations"] == 2 and s1["resumed_from"] == 0 and s1["samples"] == 64
     assert latest_checkpoint(out)[1] == 1
+    spec = json.loads((out / "env_spec.json").read_text())
+    assert spec["rewards"]["curriculum"]["iterations"] == 7  # the profile's compressed schedule
+    assert spec["obs_dim"] == 614 and spec["num_actions"] == 32
     assert (out / "curve.png").stat().st_size > 1000
     assert (out / "exported" / "policy.pt").is_file()
     ck1 = torch.load(out / "model_1.pt", weights_only=False)
