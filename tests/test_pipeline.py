@@ -1,0 +1,184 @@
+"""The whole pipeline through the real Snakefile: lint, config validation naming the key, and the
+tiny profile (tests/data/tiny_config.yaml) from nothing to metrics and recordings, for a demo
+object and for a new object dropped into raw/, killed half-way and resumed with
+--rerun-incomplete; then `hoic live` on the result."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from hoic.metrics_table import read_metrics_csv
+
+REPO = Path(__file__).resolve().parents[1]
+TINY = REPO / "tests" / "data" / "tiny_config.yaml"
+ENV = {**os.environ, "PYTHONPATH": str(REPO)}
+
+
+def _workdir(root: Path) -> Path:
+    """A fresh checkout-like folder: Snakefile, stages, envs, config.yaml, the demo object.yaml files."""
+    for name in ("Snakefile", "config.yaml"):
+        shutil.copy(REPO / name, root / name)
+    for name in ("stages", "envs"):
+        shutil.copytree(REPO / name, root / name)
+    for obj in yaml.safe_load((REPO / "config.yaml").read_text())["synth"]["objects"]:
+        (root / "raw" / obj).mkdir(parents=True)
+        shutil.copy(REPO / "raw" / obj / "object.yaml", root / "raw" / obj / "object.yaml")
+    return root
+
+
+def _cmd(wd: Path, *args: str) -> list[str]:
+    return [
+        sys.executable,
+        "-m",
+        "snakemake",
+        *args,
+        "-d",
+        str(wd),
+        "-s",
+        str(wd / "Snakefile"),
+        "-c2",
+        "--configfile",
+        str(TINY),
+    ]
+
+
+def _run(wd: Path, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    r = subprocess.run(_cmd(wd, *args), cwd=wd, env=ENV, capture_output=True, text=True, timeout=timeout)
+    assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-4000:]
+    return r
+
+
+def test_snakefile_lint_is_clean():
+    r = subprocess.run(
+        [sys.executable, "-m", "snakemake", "--lint"],
+        cwd=REPO,
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 0 and "Lints for" not in r.stdout + r.stderr, r.stdout[-3000:] + r.stderr[-3000:]
+
+
+def test_bad_config_names_the_key(tmp_path):
+    wd = _workdir(tmp_path)
+    r = subprocess.run(
+        _cmd(wd, "-n", "results/box/metrics.csv", "--config", "refine={'num_threads': 0}"),
+        cwd=wd,
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode != 0
+    assert "config key refine.num_threads" in r.stdout + r.stderr, r.stdout[-2000:] + r.stderr[-2000:]
+
+
+def _mtimes(wd: Path, pattern: str) -> dict[str, float]:
+    return {str(p): p.stat().st_mtime for p in sorted(wd.glob(pattern))}
+
+
+def _jobs(r: subprocess.CompletedProcess) -> dict[str, int]:
+    """Rule -> job count of a dry run's "Job stats" table."""
+    out, on = {}, False
+    for line in (r.stdout + r.stderr).splitlines():
+        if line.startswith("Job stats"):
+            on = True
+        elif on and line.startswith("total"):
+            break
+        elif on and len(f := line.split()) == 2 and f[1].isdigit():
+            out[f[0]] = int(f[1])
+    return out
+
+
+@pytest.mark.slow
+def test_tiny_pipeline_demo_and_new_object_killed_and_resumed(tmp_path):
+    wd = _workdir(tmp_path)
+    # two synthetic box captures first, to make a new, non-demo object out of them
+    _run(wd, "raw/box/train_000/intrinsics.json", "raw/box/test_000/intrinsics.json")
+    crate = wd / "raw" / "crate"
+    for cap in ("train_000", "test_000"):
+        shutil.copytree(wd / "raw" / "box" / cap, crate / cap)
+    shutil.copy(wd / "raw" / "box" / "mesh.obj", crate / "mesh.obj")
+    meta = yaml.safe_load((wd / "raw" / "box" / "object.yaml").read_text())
+    meta.update(name="crate", mass=0.03, test_captures=["test_000"])
+    (crate / "object.yaml").write_text(yaml.safe_dump(meta))
+
+    # the whole DAG for both objects, killed once training has started ...
+    targets = ("results/box/metrics.csv", "results/crate/metrics.csv")
+    cold = _jobs(_run(wd, *targets, "-n"))
+    made_first = _mtimes(wd, "raw/box/*/intrinsics.json")
+    p = subprocess.Popen(
+        _cmd(wd, *targets),
+        cwd=wd,
+        env=ENV,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    t0 = time.time()
+    while p.poll() is None and not list(wd.glob("logs/train/*.log")) and time.time() - t0 < 500:
+        time.sleep(0.5)
+    if p.poll() is None:
+        os.killpg(p.pid, signal.SIGKILL)
+    p.wait()
+    # ... and resumed with --rerun-incomplete: what finished before the kill is not redone
+    left = _jobs(_run(wd, *targets, "-n", "--rerun-incomplete"))
+    assert sum(left.values()) < sum(cold.values()) and left.get("synth", 0) < cold["synth"], (cold, left)
+    _run(wd, *targets, "--rerun-incomplete")
+    assert _mtimes(wd, "raw/box/*/intrinsics.json") == made_first
+
+    for obj in ("box", "crate"):
+        rows = read_metrics_csv(wd / "results" / obj / "metrics.csv")
+        assert [(r["method"], r["capture"]) for r in rows] == [
+            ("kinematic", "test_000"),
+            ("hoic", "test_000"),
+        ]
+        assert all(np.isfinite(r["phys_pct"]) and np.isfinite(r["obj_pos_err_mm"]) for r in rows)
+        assert (wd / "results" / obj / "test_000.rrd").stat().st_size > 0
+        with np.load(wd / "results" / obj / "test_000" / "refined.npz") as z:
+            assert z["hand_pose"].shape == (60, 26) and z["resets"].shape == (60,)
+        stages = ("track", "object", "package", "train", "refine", "evaluate", "record", "metrics")
+        for stage in stages + (("synth",) if obj == "box" else ()):  # crate's captures are its own
+            assert list(wd.glob(f"logs/{stage}/{obj}*")), (stage, obj)
+    assert not list(wd.glob("results/**/.*tmp*")) and not list(wd.glob("work/**/.*tmp*"))
+    # nothing left to do
+    r = _run(wd, *targets, "-n")
+    assert "Nothing to be done" in r.stdout + r.stderr
+
+    # hoic live on the demo capture with the trained policy, as fast as it goes
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hoic.cli",
+            "--config",
+            str(wd / "config.yaml"),
+            "live",
+            str(wd / "raw" / "box" / "test_000"),
+            "--work",
+            str(wd / "work" / "box"),
+            "--fast",
+            "--out",
+            str(wd / "live.json"),
+        ],
+        cwd=wd,
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    assert "FPS" in r.stdout and "delay" in r.stdout
+    live = yaml.safe_load((wd / "live.json").read_text())
+    assert live["refined"] > 0 and live["fps"] > 0 and np.isfinite(live["delay_ms_mean"])
