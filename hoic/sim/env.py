@@ -158,6 +158,18 @@ class ImitationEnv:
         if self.start_frames.size == 0:
             raise ValueError("reference has no clip of two or more frames")
 
+    def set_reference(self, reference: Reference) -> None:
+        """Swap the reference clips (same object model and table: the scene is kept), e.g. a
+        streaming window; the simulated states and frame indices are left as they are."""
+        if (reference.object_xml, reference.table_height, reference.fps) != (
+            self.ref.object_xml,
+            self.ref.table_height,
+            self.ref.fps,
+        ):
+            raise ValueError("set_reference: a reference for another object model, table or fps")
+        self.ref = reference
+        self._precompute_reference()
+
     def future_index(self, frames: np.ndarray, offset: int = 1) -> np.ndarray:
         """(E, N) reference frames frames+offset .. frames+offset+N-1, held at the clip end."""
         f = frames[:, None] + offset + np.arange(self.future_frames)[None]

@@ -325,3 +325,18 @@ def test_rollout_and_thread_steppers_agree(ref):
     c = np.empty(mujoco.mj_stateSize(envs[1].model, spec))
     mujoco.mj_getState(envs[1].model, d, c, spec)
     np.testing.assert_array_equal(envs[0].sim.control_vector()[2], c)
+
+
+def test_set_reference_keeps_the_simulation(ref, tmp_path):
+    env = make(ref, 1)
+    env.reset_to([0], [5])
+    q = env.frame.qpos.copy()
+    shorter = demo_reference(tmp_path, frames=12)
+    shorter.object_xml = ref.object_xml
+    env.set_reference(shorter)
+    np.testing.assert_array_equal(env.frame.qpos, q)
+    assert env.ref.num_frames == 12 and env.ref_points.shape[0] == 12
+    other = demo_reference(tmp_path, frames=12)
+    other.table_height = None
+    with pytest.raises(ValueError, match="another object model"):
+        env.set_reference(other)
