@@ -149,6 +149,8 @@ class GraspIK:
         res.append(3.0 * np.maximum(0.0, 0.005 - above))
         fingers = poses[:, 6:]
         res.append(0.004 * (fingers - tg.relaxed))
+        # keep the root rotation well inside the ball joint's limit (hand.xml: 3 rad)
+        res.append(0.2 * np.maximum(0.0, np.linalg.norm(poses[:, 3:6], axis=1, keepdims=True) - 2.3))
         return np.concatenate([r.reshape(B, -1) for r in res], axis=1)
 
     def solve(

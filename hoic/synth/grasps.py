@@ -12,7 +12,7 @@ Object frames (``hoic.synth.objects``; the bounding-box centre is the origin):
   banana long axis z, bend towards +y, 41 mm thick along x; rests on its side (x up).
 
 Templates:
-  power:     box_top (palm on the top face, fingers down the far face, thumb down the near one),
+  power:     box_side (palm on the narrow face, fingers round one broad face, thumb on the other),
              bottle_wrap (palm on the side, fingers and thumb around the body),
              banana_top (palm on top of the middle, fingers round the far side, thumb the near).
   precision: box_pinch, bottle_pinch (thumb against index + middle across the body),
@@ -74,21 +74,24 @@ def _unit(v) -> np.ndarray:
     return v / np.linalg.norm(v)
 
 
-def box_top(ik: GraspIK, ext: np.ndarray, fwd: np.ndarray, rng: np.random.Generator) -> Template:
-    """Palm on the top face, four fingers down the face ahead, thumb down the face behind."""
+def box_side(ik: GraspIK, ext: np.ndarray, fwd: np.ndarray, rng: np.random.Generator) -> Template:
+    """Palm on the narrow face towards the person, index on top; the fingers wrap onto one broad
+    face, the thumb lies along the other (the grip of a juice box taken from the side)."""
     up = np.array([0.0, 0, 1])
-    f = np.array([1.0 if fwd[0] >= 0 else -1.0, 0, 0])  # fingers over the thin (x) dimension
-    xh = np.cross(f, up)
-    depth = ext[2] / 2 - rng.uniform(0.025, 0.04)
-    y0 = rng.uniform(-0.006, 0.006)
+    n = np.array([0, -1.0 if fwd[1] >= 0 else 1.0, 0])  # the narrow (y) face the hand comes from
+    xh = -up
+    yh = np.cross(n, xh)  # fingers point across the narrow face, then curl over the broad one
+    hy = ext[1] / 2
+    z0 = rng.uniform(-0.015, 0.01)
+    back = rng.uniform(0.018, 0.03)  # how far along the broad faces the pads sit from the palm
     pads = {
-        k: ik.surface(xh * (off + y0) + up * (depth + dz), f)
-        for k, (off, dz) in enumerate(((-0.024, 0.006), (-0.007, 0), (0.009, 0), (0.024, 0.006)))
+        k: ik.surface(up * (z0 + dz) + n * (hy - back - dy), yh)
+        for k, (dz, dy) in enumerate(((0.027, 0.0), (0.009, 0.004), (-0.009, 0.004), (-0.026, 0.0)))
     }
-    pads[4] = ik.surface(xh * (y0 - 0.012) + up * (depth - 0.005), -f)
-    palm = ik.surface(-f * rng.uniform(0.004, 0.012) + xh * y0, up)
+    pads[4] = ik.surface(up * (z0 + 0.02) + n * (hy - back - 0.005), -yh)
+    palm = ik.surface(up * z0, n)
     tg = GraspTargets(pads, palm, xh, RELAXED)
-    return Template("box_top", "power", tg, up, f, (0, 1, 2, 3, 4))
+    return Template("box_side", "power", tg, n, yh, (0, 1, 2, 3, 4))
 
 
 def box_pinch(ik: GraspIK, ext: np.ndarray, fwd: np.ndarray, rng: np.random.Generator) -> Template:
@@ -177,7 +180,7 @@ def banana_pinch(ik: GraspIK, ext: np.ndarray, fwd: np.ndarray, rng: np.random.G
 
 
 TEMPLATES = {
-    "box": {"power": box_top, "precision": box_pinch},
+    "box": {"power": box_side, "precision": box_pinch},
     "bottle": {"power": bottle_wrap, "precision": bottle_pinch},
     "banana": {"power": banana_top, "precision": banana_pinch},
 }

@@ -49,7 +49,7 @@ def rotation_angle(p0: np.ndarray, p1: np.ndarray) -> float:
 @dataclass(frozen=True)
 class Move:
     """A minimum-jerk move from ``start`` to ``end`` (26,) over [t0, t0 + duration] seconds,
-    optionally with a shake: ``shake_amp`` (6,) root translation (m) / rotation (rad) amplitude at
+    optionally along an arc (``arc`` offset at mid-way), optionally with a shake: ``shake_amp`` (6,) root translation (m) / rotation (rad) amplitude at
     ``shake_hz``, faded in and out with a sin^2 envelope over the move."""
 
     t0: float
@@ -58,6 +58,7 @@ class Move:
     end: np.ndarray
     shake_amp: np.ndarray | None = None
     shake_hz: float = 0.0
+    arc: np.ndarray | None = None  # (3,) m: the path bulges by this much mid-way (sin^2 of progress)
 
     @property
     def t1(self) -> float:
@@ -67,7 +68,10 @@ class Move:
         """Target poses (K, 26) at times t (K,) seconds."""
         t = np.atleast_1d(np.asarray(t, float))
         tau = (t - self.t0) / self.duration
-        out = interp_pose(self.start, self.end, min_jerk(tau))
+        s = min_jerk(tau)
+        out = interp_pose(self.start, self.end, s)
+        if self.arc is not None:  # reaching movements curve: over obstacles, not through them
+            out[:, :3] += np.sin(np.pi * s)[:, None] ** 2 * self.arc[None, :]
         if self.shake_amp is not None:
             tc = np.clip(tau, 0.0, 1.0)
             env = np.sin(np.pi * tc) ** 2

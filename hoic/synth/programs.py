@@ -26,6 +26,7 @@ from hoic.hand import joint_ranges
 from hoic.synth import grasps as grasp_mod
 from hoic.synth.grasp_ik import GraspIK
 from hoic.synth.motion import Move, duration_for, rotation_angle
+from hoic.synth.camera import project
 from hoic.synth.take import Hold, Rejected, Take
 
 # Open hand of the protocol: fingers extended, slightly spread, thumb a little abducted.
@@ -85,8 +86,9 @@ def move(
     speed: float | None = None,
     rate: float | None = None,
     minimum: float = 0.35,
+    arc: np.ndarray | None = None,
 ):
-    """Minimum-jerk move of the target from where it is to ``pose``."""
+    """Minimum-jerk move of the target from where it is to ``pose`` (optionally arcing)."""
     c = ctx.cfg
     start = ctx.take.target.copy()
     pose = np.asarray(pose, float).copy()
@@ -99,7 +101,7 @@ def move(
         minimum,
     )
     dur = max(dur, 1.875 * float(np.abs(pose[6:] - start[6:]).max()) / c["finger_rate"])
-    mv = Move(ctx.take.t, dur, start, pose)
+    mv = Move(ctx.take.t, dur, start, pose, arc=None if arc is None else np.asarray(arc, float))
     while ctx.take.t < mv.t1 - 1e-9:
         yield mv
 
@@ -127,30 +129,121 @@ def _about(pose: np.ndarray, R: np.ndarray, centre: np.ndarray, shift: np.ndarra
 
 
 def plan(ctx: Context, kind: str) -> tuple[grasp_mod.Grasp, np.ndarray]:
-    """A grasp of ``kind`` for the object as it lies now; returns it and the object's pose matrix."""
+    """A grasp of ``kind`` for the object as it lies now, and the object's pose matrix.
+
+    Up to ``grasp_candidates`` templates are sampled; the first whose IK is close enough and
+    whose rehearsal holds (``rehearse``) is taken, as a person picks a grip they know works."""
     take = ctx.take
     T = take.object_matrix()
     R = T[:3, :3]
-    table = np.concatenate([R.T @ np.array([0, 0, 1.0]), [T[2, 3]]])  # height above z = 0, object frame
-    ctx.ik.table = table
+    ctx.ik.table = np.concatenate([R.T @ np.array([0, 0, 1.0]), [T[2, 3]]])  # height above z = 0
     lo, hi = ctx.cfg["forward_yaw"]
-    yaw = ctx.rng.uniform(lo, hi)
-    fwd_world = np.array([-np.sin(yaw), np.cos(yaw), 0.0])  # the person reaches along +y
-    g = grasp_mod.plan_grasp(ctx.ik, ctx.shape, kind, ctx.extents, R.T @ fwd_world, ctx.rng)
-    if g.error > ctx.cfg["max_ik_error"]:
-        raise Rejected("grasp_failed", f"{g.name}: IK left a pad {g.error * 1e3:.0f} mm off")
-    return g, T
+    why = []
+    for _ in range(ctx.cfg["grasp_candidates"]):
+        yaw = ctx.rng.uniform(lo, hi)
+        fwd_world = np.array([-np.sin(yaw), np.cos(yaw), 0.0])  # the person reaches along +y
+        g = grasp_mod.plan_grasp(ctx.ik, ctx.shape, kind, ctx.extents, R.T @ fwd_world, ctx.rng)
+        if g.error > ctx.cfg["max_ik_error"]:
+            why.append(f"{g.name}: IK {g.error * 1e3:.0f} mm off")
+            continue
+        verdict = rehearse(ctx, g, T)
+        if verdict is None:
+            return g, T
+        why.append(f"{g.name}: {verdict}")
+    raise Rejected("grasp_failed", "; ".join(why))
+
+
+def rehearse(ctx: Context, g: grasp_mod.Grasp, T: np.ndarray) -> str | None:
+    """Try a grasp in a copy of the world: the hand placed at the stand-off with its pre-shape,
+    moved in, fingers closed, object lifted 5 cm and jerked up 3 cm. None if it
+    held, else the reason it failed."""
+    main = ctx.take
+    t = Take(main.scene, main.intr, main.fps, main.substeps, main.max_penetration, view_margin_px=-1e9)
+    t.set_object_vertices(main._vertices)
+    start, pre = pre_grasp(ctx, g, T)
+    t.reset(start, main.object_pose())
+    sub = Context(t, ctx.ik, ctx.shape, ctx.extents, ctx.rest_rotation, ctx.mass, np.random.default_rng(0), ctx.cfg)
+
+    def program():
+        yield from move(sub, pre, speed=ctx.cfg["fine_speed"], minimum=0.3)
+        yield from settle(sub, T)
+        yield from close(sub, g, T)
+        yield from lift(sub, 0.05)
+        up = t.target.copy()
+        up[2] += 0.03
+        yield from move(sub, up, speed=0.6, minimum=0.2)
+        yield from hold(sub, 0.2)
+
+    try:
+        t.run(program(), int(8 * main.fps), until_done=True)
+    except Rejected as e:
+        return str(e)
+    return None
+
+
+def settle(ctx: Context, T: np.ndarray, seconds: float = 0.12):
+    """A short pause at the pre-grasp (the PD catches up); the object must not have been
+    pushed out of place on the way in."""
+    yield from hold(ctx, seconds)
+    moved = float(np.linalg.norm(ctx.take.object_matrix()[:3, 3] - T[:3, 3]))
+    if moved > 0.006:
+        raise Rejected("grasp_failed", f"the hand pushed the object {moved * 1e3:.0f} mm on its way in")
+
+
+def pre_grasp(ctx: Context, g: grasp_mod.Grasp, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(stand-off pose ``approach_mm`` out along the approach, pre-shape pose) in world."""
+    pre = _world_pose(T, g.preshape)
+    far = pre.copy()
+    far[:3] += T[:3, :3] @ g.approach * ctx.cfg["approach_mm"] * 1e-3
+    return far, pre
+
+
+def _object_frame_poses(T: np.ndarray, poses: np.ndarray) -> np.ndarray:
+    """World hand poses (K, 26) -> object frame."""
+    out = poses.copy()
+    out[:, :3] = (poses[:, :3] - T[:3, 3]) @ T[:3, :3]
+    out[:, 3:6] = mat_to_rotvec(T[:3, :3].T @ rotvec_to_mat(poses[:, 3:6]))
+    return out
+
+
+def plan_arc(ctx: Context, start: np.ndarray, end: np.ndarray, T: np.ndarray, margin: float = 0.008) -> np.ndarray:
+    """The lowest arc (over, then round the sides) along which the hand's capsules stay
+    ``margin`` clear of the object and the table and the fingertips stay in view."""
+    take = ctx.take
+    s = np.linspace(0.0, 1.0, 24)
+    h = ctx.cfg["arc_height"]
+    candidates = [np.array(a, float) for a in ((0, 0, 0.5 * h), (0, 0, h), (0.08, 0, 0.5 * h), (-0.08, 0, 0.5 * h),
+                                               (0, 0.08, 0.5 * h), (0, -0.08, 0.5 * h), (0, 0, 2 * h), (0, 0, 0))]
+
+    from hoic.synth.motion import Move
+
+    best, best_clear = candidates[0], -np.inf
+    for arc in candidates:
+        poses = Move(0.0, 1.0, start, end, arc=arc).at(s)
+        f = ctx.ik.features(_object_frame_poses(T, poses))
+        probes = f["probes"].reshape(len(s), -1, 3)
+        rad = np.repeat(f["probe_radius"], probes.shape[1] // len(f["probe_radius"]))
+        clear = float((ctx.ik.sdf(probes) - rad[None]).min())
+        tips = np.concatenate([take.kin_tips(poses), poses[:, None, :3]], axis=1)  # fingertips + palm
+        uv = project(tips.reshape(-1, 3), take.intr)
+        m = 25
+        inside = np.all((uv[:, 0] > m) & (uv[:, 0] < take.intr.width - m) & (uv[:, 1] > m)
+                        & (uv[:, 1] < take.intr.height - m))
+        if clear > margin and inside:
+            return arc
+        if inside and clear > best_clear:
+            best, best_clear = arc, clear
+    return best
 
 
 def approach(ctx: Context, g: grasp_mod.Grasp, T: np.ndarray):
-    """Reach to a pre-grasp ``approach_mm`` out along the approach direction, then move in."""
-    pre = _world_pose(T, g.preshape)
-    out = T[:3, :3] @ g.approach * ctx.cfg["approach_mm"] * 1e-3
-    far = pre.copy()
-    far[:3] += out + np.array([0, 0, 0.02])
-    ctx.note("approach", grasp=g.name, kind=g.kind)
-    yield from move(ctx, far)
+    """Reach (along an arc that clears the object) to the stand-off, then move in to the
+    pre-shape."""
+    far, pre = pre_grasp(ctx, g, T)
+    ctx.note("approach", grasp=g.name, kind=g.kind, ik_error_mm=round(g.error * 1e3, 1))
+    yield from move(ctx, far, arc=plan_arc(ctx, ctx.take.target, far, T))
     yield from move(ctx, pre, speed=ctx.cfg["fine_speed"], minimum=0.5)
+    yield from settle(ctx, T)
 
 
 def close(ctx: Context, g: grasp_mod.Grasp, T: np.ndarray):
@@ -159,8 +252,8 @@ def close(ctx: Context, g: grasp_mod.Grasp, T: np.ndarray):
     Each finger first goes to the IK's pre-contact angles, then moves its pad into the object
     along ``g.press`` (joint direction of a pad motion along -normal) at ``close_speed``; a
     finger that touches stops there (so the first does not push the object away). The squeeze
-    then holds each finger ``depth`` past its contact angle, where kp * depth * |press|^2 is its
-    share of a grip force of ``grip_safety`` x m (g + accel_max) / (2 mu) per side (virtual work).
+    then holds each finger past its contact angle by an offset o along ``press`` (at least
+    ``min_squeeze_rad``), where kp * o * |press| is its share of a grip force of ``grip_safety`` x m (g + accel_max) / (2 mu) per side (virtual work).
     """
     take, c = ctx.take, ctx.cfg
     target = take.target.copy()
@@ -201,9 +294,13 @@ def close(ctx: Context, g: grasp_mod.Grasp, T: np.ndarray):
     for k, q_contact in touched.items():
         j = slice(6 + 4 * k, 10 + 4 * k)
         force = n_side if k == 4 else n_side / n_fingers
-        depth = force / (c["finger_kp"] * float(g.press[k] @ g.press[k]))
-        squeezed[j] = q_contact + min(depth, 0.02) * g.press[k]
+        norm = float(np.linalg.norm(g.press[k]))
+        # joint offset along the press direction: the force share, but at least a firm grip
+        offset = max(force / (c["finger_kp"] * norm), c["min_squeeze_rad"])
+        squeezed[j] = q_contact + offset * g.press[k] / norm
     squeezed[6:] = np.clip(squeezed[6:], _RANGES[6:, 0], _RANGES[6:, 1])
+    if g.kind == "power":  # the palm closes its clearance and pushes back against the fingers
+        squeezed[:3] -= T[:3, :3] @ g.approach * c["palm_press_mm"] * 1e-3
     ctx.note("squeeze", fingers=sorted(int(k) for k in touched))
     yield from move(ctx, squeezed, minimum=0.25)
     yield from hold(ctx, 0.1)
@@ -296,7 +393,7 @@ def release(ctx: Context, g: grasp_mod.Grasp, T_grasp: np.ndarray):
     opened[6:] = g.preshape[6:]
     yield from move(ctx, opened, minimum=0.4)
     back = opened.copy()
-    back[:3] += T_grasp[:3, :3] @ g.approach * ctx.cfg["approach_mm"] * 1e-3 + np.array([0, 0, 0.03])
+    back[:3] += T_grasp[:3, :3] @ g.approach * 0.04
     yield from move(ctx, back)
     yield from hold(ctx, 0.3)
     up = take.object_matrix()[:3, :3] @ ctx.rest_rotation.T @ np.array([0, 0, 1.0])
@@ -328,7 +425,7 @@ def capture_program(ctx: Context, seconds: float):
         g, T = plan(ctx, kind)
         yield from approach(ctx, g, T)
         yield from close(ctx, g, T)
-        yield from lift(ctx, rng.uniform(0.07, 0.13))
+        yield from lift(ctx, rng.uniform(0.05, 0.1))
         for _ in range(rng.integers(2, 5)):
             if ctx.take.t > seconds - 3.0:
                 break

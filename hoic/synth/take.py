@@ -22,7 +22,7 @@ import numpy as np
 
 from hoic.capture import Intrinsics
 from hoic.geometry import mat_to_quat, quat_to_mat
-from hoic.hand import FINGERS, FINGERTIP_SITES, NUM_DOF, pose_to_qpos, qpos_to_pose
+from hoic.hand import FINGERS, FINGERTIP_SITES, NUM_DOF, HandKinematics, pose_to_qpos, qpos_to_pose
 from hoic.synth.camera import project
 from hoic.synth.scene import Scene
 
@@ -109,6 +109,7 @@ class Take:
             name = m.geom(int(g)).name
             self._geom_finger[int(g)] = next((k for k, f in enumerate(FINGERS) if name.startswith(f)), 5)
         self._vertices = None
+        self._kin = HandKinematics(self.m)
 
     # ------------------------------------------------------------------------------- state access
     def reset(self, hand_pose: np.ndarray, object_pose: np.ndarray) -> None:
@@ -145,6 +146,10 @@ class Take:
     def object_com(self) -> np.ndarray:
         return self.d.xipos[self.scene.object_body].copy()
 
+    def kin_tips(self, poses: np.ndarray) -> np.ndarray:
+        """Fingertip positions (K, 5, 3) of hand poses (K, 26) by forward kinematics."""
+        return self._kin.forward(poses).tip_pos
+
     def set_object_vertices(self, vertices: np.ndarray) -> None:
         """Object mesh vertices (N, 3), object frame: for the in-view rule and placing."""
         self._vertices = np.asarray(vertices, float)
@@ -171,14 +176,17 @@ class Take:
         return out
 
     # -------------------------------------------------------------------------------- stepping
-    def run(self, program, n_frames: int, on_frame=None) -> None:
+    def run(self, program, n_frames: int, on_frame=None, until_done: bool = False) -> None:
         """Run ``program`` (generator of trajectories) for ``n_frames`` video frames; raises
-        ``Rejected``. After the program ends the hand holds its last target."""
+        ``Rejected``. After the program ends the hand holds its last target (or, with
+        ``until_done``, the run stops there)."""
         traj = Hold(self.target.copy())
         for _ in range(n_frames):
             try:
                 traj = next(program)
             except StopIteration:
+                if until_done:
+                    return
                 traj = Hold(self.target.copy())
             h = 1.0 / (self.fps * self.substeps)
             targets = traj.at(self.t + h * np.arange(1, self.substeps + 1))
@@ -252,19 +260,17 @@ class Take:
 
     def _check_view(self) -> None:
         T = self.object_matrix()
-        pts = [self.d.site_xpos[self._tip_sites], self.d.xpos[self._palm][None]]
+        groups = {"hand": np.concatenate([self.d.site_xpos[self._tip_sites], self.d.xpos[self._palm][None]])}
         if self._vertices is not None:
-            pts.append(self._vertices[:: max(1, len(self._vertices) // 64)] @ T[:3, :3].T + T[:3, 3])
-        uv = project(np.concatenate(pts), self.intr)
+            groups["object"] = self._vertices[:: max(1, len(self._vertices) // 64)] @ T[:3, :3].T + T[:3, 3]
         m = self.view_margin
-        ok = np.all(np.isfinite(uv)) and np.all(
-            (uv[:, 0] >= m)
-            & (uv[:, 0] <= self.intr.width - 1 - m)
-            & (uv[:, 1] >= m)
-            & (uv[:, 1] <= self.intr.height - 1 - m)
-        )
-        if not ok:
-            raise Rejected("out_of_view", f"hand or object outside the image at frame {self.frame}")
+        for what, pts in groups.items():
+            uv = project(pts, self.intr)
+            inside = np.isfinite(uv).all(axis=1) & (uv[:, 0] >= m) & (uv[:, 0] <= self.intr.width - 1 - m)
+            inside &= (uv[:, 1] >= m) & (uv[:, 1] <= self.intr.height - 1 - m)
+            if not inside.all():
+                u, v = uv[np.flatnonzero(~inside)[0]]
+                raise Rejected("out_of_view", f"{what} leaves the image (pixel {u:.0f}, {v:.0f}) at frame {self.frame}")
 
     # ------------------------------------------------------------------------------- results
     def arrays(self) -> dict[str, np.ndarray]:
