@@ -49,8 +49,9 @@ def rotation_angle(p0: np.ndarray, p1: np.ndarray) -> float:
 @dataclass(frozen=True)
 class Move:
     """A minimum-jerk move from ``start`` to ``end`` (26,) over [t0, t0 + duration] seconds,
-    optionally along an arc (``arc`` offset at mid-way), optionally with a shake: ``shake_amp`` (6,) root translation (m) / rotation (rad) amplitude at
-    ``shake_hz``, faded in and out with a sin^2 envelope over the move."""
+    optionally along an arc (``arc`` offset at mid-way), optionally with a shake:
+    ``shake_amp`` (6,) root translation (m) / rotation (rad) amplitude at ``shake_hz``, faded in
+    and out with a sin^2 envelope over the move."""
 
     t0: float
     duration: float

@@ -28,8 +28,19 @@ def bottle(extents_mm: tuple[float, float, float], sections: int = 48) -> trimes
     """Revolved bottle profile (body, shoulder, neck, cap) along +z, scaled to ``extents_mm``."""
     # (radius, height) profile in units of the body radius / total height, bottom to top
     prof = np.array(
-        [[0.0, 0.0], [0.92, 0.0], [1.0, 0.03], [1.0, 0.62], [0.93, 0.70], [0.62, 0.79], [0.40, 0.84],
-         [0.40, 0.90], [0.46, 0.90], [0.46, 1.0], [0.0, 1.0]]
+        [
+            [0.0, 0.0],
+            [0.92, 0.0],
+            [1.0, 0.03],
+            [1.0, 0.62],
+            [0.93, 0.70],
+            [0.62, 0.79],
+            [0.40, 0.84],
+            [0.40, 0.90],
+            [0.46, 0.90],
+            [0.46, 1.0],
+            [0.0, 1.0],
+        ]
     )
     mesh = trimesh.creation.revolve(prof, sections=sections)
     return _fit_extents(mesh, extents_mm)
@@ -49,8 +60,11 @@ def banana(extents_mm: tuple[float, float, float], stations: int = 48, ring: int
     phi = np.linspace(0, 2 * np.pi, ring, endpoint=False)
     verts = (
         centre[:, None, :]
-        + radius[:, None, None] * (np.cos(phi)[None, :, None] * normal[:, None, :]
-                                   + np.sin(phi)[None, :, None] * binormal[:, None, :])
+        + radius[:, None, None]
+        * (
+            np.cos(phi)[None, :, None] * normal[:, None, :]
+            + np.sin(phi)[None, :, None] * binormal[:, None, :]
+        )
     ).reshape(-1, 3)
     faces = []
     for i in range(stations - 1):

@@ -24,9 +24,9 @@ import numpy as np
 from hoic.geometry import mat_to_rotvec, quat_to_mat, rotvec_to_mat
 from hoic.hand import joint_ranges
 from hoic.synth import grasps as grasp_mod
+from hoic.synth.camera import project
 from hoic.synth.grasp_ik import GraspIK
 from hoic.synth.motion import Move, duration_for, rotation_angle
-from hoic.synth.camera import project
 from hoic.synth.take import Hold, Rejected, Take
 
 # Open hand of the protocol: fingers extended, slightly spread, thumb a little abducted.
@@ -162,7 +162,9 @@ def rehearse(ctx: Context, g: grasp_mod.Grasp, T: np.ndarray) -> str | None:
     t.set_object_vertices(main._vertices)
     start, pre = pre_grasp(ctx, g, T)
     t.reset(start, main.object_pose())
-    sub = Context(t, ctx.ik, ctx.shape, ctx.extents, ctx.rest_rotation, ctx.mass, np.random.default_rng(0), ctx.cfg)
+    sub = Context(
+        t, ctx.ik, ctx.shape, ctx.extents, ctx.rest_rotation, ctx.mass, np.random.default_rng(0), ctx.cfg
+    )
 
     def program():
         yield from move(sub, pre, speed=ctx.cfg["fine_speed"], minimum=0.3)
@@ -206,14 +208,27 @@ def _object_frame_poses(T: np.ndarray, poses: np.ndarray) -> np.ndarray:
     return out
 
 
-def plan_arc(ctx: Context, start: np.ndarray, end: np.ndarray, T: np.ndarray, margin: float = 0.008) -> np.ndarray:
+def plan_arc(
+    ctx: Context, start: np.ndarray, end: np.ndarray, T: np.ndarray, margin: float = 0.008
+) -> np.ndarray:
     """The lowest arc (over, then round the sides) along which the hand's capsules stay
     ``margin`` clear of the object and the table and the fingertips stay in view."""
     take = ctx.take
     s = np.linspace(0.0, 1.0, 24)
     h = ctx.cfg["arc_height"]
-    candidates = [np.array(a, float) for a in ((0, 0, 0.5 * h), (0, 0, h), (0.08, 0, 0.5 * h), (-0.08, 0, 0.5 * h),
-                                               (0, 0.08, 0.5 * h), (0, -0.08, 0.5 * h), (0, 0, 2 * h), (0, 0, 0))]
+    candidates = [
+        np.array(a, float)
+        for a in (
+            (0, 0, 0.5 * h),
+            (0, 0, h),
+            (0.08, 0, 0.5 * h),
+            (-0.08, 0, 0.5 * h),
+            (0, 0.08, 0.5 * h),
+            (0, -0.08, 0.5 * h),
+            (0, 0, 2 * h),
+            (0, 0, 0),
+        )
+    ]
 
     from hoic.synth.motion import Move
 
@@ -227,8 +242,12 @@ def plan_arc(ctx: Context, start: np.ndarray, end: np.ndarray, T: np.ndarray, ma
         tips = np.concatenate([take.kin_tips(poses), poses[:, None, :3]], axis=1)  # fingertips + palm
         uv = project(tips.reshape(-1, 3), take.intr)
         m = 25
-        inside = np.all((uv[:, 0] > m) & (uv[:, 0] < take.intr.width - m) & (uv[:, 1] > m)
-                        & (uv[:, 1] < take.intr.height - m))
+        inside = np.all(
+            (uv[:, 0] > m)
+            & (uv[:, 0] < take.intr.width - m)
+            & (uv[:, 1] > m)
+            & (uv[:, 1] < take.intr.height - m)
+        )
         if clear > margin and inside:
             return arc
         if inside and clear > best_clear:
@@ -253,7 +272,8 @@ def close(ctx: Context, g: grasp_mod.Grasp, T: np.ndarray):
     along ``g.press`` (joint direction of a pad motion along -normal) at ``close_speed``; a
     finger that touches stops there (so the first does not push the object away). The squeeze
     then holds each finger past its contact angle by an offset o along ``press`` (at least
-    ``min_squeeze_rad``), where kp * o * |press| is its share of a grip force of ``grip_safety`` x m (g + accel_max) / (2 mu) per side (virtual work).
+    ``min_squeeze_rad``), where kp * o * |press| is its share of a grip force of
+    ``grip_safety`` x m (g + accel_max) / (2 mu) per side (virtual work).
     """
     take, c = ctx.take, ctx.cfg
     target = take.target.copy()

@@ -270,7 +270,9 @@ class Take:
             inside &= (uv[:, 1] >= m) & (uv[:, 1] <= self.intr.height - 1 - m)
             if not inside.all():
                 u, v = uv[np.flatnonzero(~inside)[0]]
-                raise Rejected("out_of_view", f"{what} leaves the image (pixel {u:.0f}, {v:.0f}) at frame {self.frame}")
+                raise Rejected(
+                    "out_of_view", f"{what} leaves the image (pixel {u:.0f}, {v:.0f}) at frame {self.frame}"
+                )
 
     # ------------------------------------------------------------------------------- results
     def arrays(self) -> dict[str, np.ndarray]:

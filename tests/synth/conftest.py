@@ -25,10 +25,17 @@ def make_demo_object(raw: Path, name: str = "box", mass: float = 0.021) -> Path:
     obj.mkdir(parents=True, exist_ok=True)
     ext = {"box": (39, 61, 106), "bottle": (65, 67, 131), "banana": (41, 73, 191)}[name]
     make_mesh(name, ext).export(obj / "mesh.obj")
-    (obj / "object.yaml").write_text(yaml.safe_dump({
-        "name": name, "mass": mass, "mesh": "mesh.obj", "test_captures": [],
-        "color_hints": {"object_rgb": [200, 60, 45], "hand_rgb": [205, 155, 125]},
-    }))
+    (obj / "object.yaml").write_text(
+        yaml.safe_dump(
+            {
+                "name": name,
+                "mass": mass,
+                "mesh": "mesh.obj",
+                "test_captures": [],
+                "color_hints": {"object_rgb": [200, 60, 45], "hand_rgb": [205, 155, 125]},
+            }
+        )
+    )
     return obj
 
 

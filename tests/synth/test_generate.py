@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from hoic.capture import CaptureError, Capture, validate_object
+from hoic.capture import Capture, CaptureError, validate_object
 from hoic.hand import HandKinematics, pose_to_qpos
 from hoic.synth import camera, scene
 from hoic.synth.generate import build_object_model, generate_capture
@@ -29,7 +29,9 @@ def test_capture_is_valid_and_complete(short_capture):
     assert lab["fingertips_px"].shape == (30, 5, 2) and lab["hand_pose"].shape == (30, 26)
     assert np.allclose(lab["fingertips_px"], camera.project(lab["fingertips_3d"], cap.intrinsics))
     meta = json.loads((short_capture / "labels" / "synth.json").read_text())
-    assert meta["generator"] == "hoic.synth" and meta["seed"] == 7 and meta["program"][0]["name"] == "hold_open"
+    assert (
+        meta["generator"] == "hoic.synth" and meta["seed"] == 7 and meta["program"][0]["name"] == "hold_open"
+    )
 
 
 def test_protocol_first_second(short_capture):
@@ -65,9 +67,12 @@ def test_depth_matches_mj_ray_within_the_noise_model(short_capture, synth_cfg, t
     cap = Capture.open(short_capture)
     lab = cap.labels()
     mesh = trimesh.load(short_capture.parent / "mesh.obj", force="mesh")
-    build_object_model(mesh, {"name": "box", "mass": 0.021}, tmp_path / "object", synth_cfg["coacd_threshold"])
-    app = scene.Appearance((0.8, 0.6, 0.5), (0.8, 0.2, 0.2), (0.1, 0.1, 0.1), (0.6, 0.5, 0.3), (0.7,) * 3,
-                           (0, -0.5, -1.0), 0)
+    build_object_model(
+        mesh, {"name": "box", "mass": 0.021}, tmp_path / "object", synth_cfg["coacd_threshold"]
+    )
+    app = scene.Appearance(
+        (0.8, 0.6, 0.5), (0.8, 0.2, 0.2), (0.1, 0.1, 0.1), (0.6, 0.5, 0.3), (0.7,) * 3, (0, -0.5, -1.0), 0
+    )
     sc = scene.build_scene(tmp_path / "object", cap.intrinsics, app, synth_cfg["gains"], synth_cfg["skin"])
     d = mujoco.MjData(sc.model)
     d.qpos[:27] = pose_to_qpos(lab["hand_pose"][0])
@@ -82,15 +87,25 @@ def test_depth_matches_mj_ray_within_the_noise_model(short_capture, synth_cfg, t
     origin, dirs = camera.pixel_rays(uv, cap.intrinsics)
     gid = np.zeros(1, np.int32)
     err, tol, valid = [], [], 0
-    for (pu, pv), dvec in zip(uv.astype(int), dirs):
+    for (pu, pv), dvec in zip(uv.astype(int), dirs, strict=True):
         dist = mujoco.mj_ray(sc.model, d, origin, dvec, groups, 1, -1, gid)
         z = dist * float(dvec @ axis)
         if dist < 0 or z > 1.4:
             continue
         # away from depth edges (lateral jitter moves those by a pixel)
-        near = [mujoco.mj_ray(sc.model, d, origin, camera.pixel_rays(np.array([[pu + du, pv + dv]], float),
-                                                                      cap.intrinsics)[1][0], groups, 1, -1, gid)
-                for du, dv in ((-2, 0), (2, 0), (0, -2), (0, 2))]
+        near = [
+            mujoco.mj_ray(
+                sc.model,
+                d,
+                origin,
+                camera.pixel_rays(np.array([[pu + du, pv + dv]], float), cap.intrinsics)[1][0],
+                groups,
+                1,
+                -1,
+                gid,
+            )
+            for du, dv in ((-2, 0), (2, 0), (0, -2), (0, 2))
+        ]
         if min(near) < 0 or max(near) - min(near) > 0.01:
             continue
         if depth[pv, pu] == 0:
@@ -117,8 +132,9 @@ def test_mask_is_the_visible_object(short_capture):
     assert np.mean(np.linalg.norm(rg[~m] - hint_rg, axis=-1) < 0.06) < 0.02
 
 
-def test_regeneration_is_byte_identical_and_seed_dependent(short_capture, synth_cfg, tmp_path, demo_object,
-                                                           read_tree):
+def test_regeneration_is_byte_identical_and_seed_dependent(
+    short_capture, synth_cfg, tmp_path, demo_object, read_tree
+):
     before = read_tree(short_capture)
     generate_capture(short_capture.parent, "clip", 1.0, 7, **synth_cfg)  # ours: may be replaced
     assert read_tree(short_capture) == before

@@ -33,7 +33,9 @@ def test_interp_pose_slerps_the_root_rotation():
 def test_move_arc_and_shake_vanish_at_the_ends():
     a, b = np.zeros(26), np.zeros(26)
     b[0] = 0.2
-    mv = Move(1.0, 2.0, a, b, shake_amp=np.array([0.01, 0, 0, 0, 0, 0.1]), shake_hz=2.0, arc=np.array([0, 0, 0.05]))
+    mv = Move(
+        1.0, 2.0, a, b, shake_amp=np.array([0.01, 0, 0, 0, 0, 0.1]), shake_hz=2.0, arc=np.array([0, 0, 0.05])
+    )
     ends = mv.at(np.array([1.0, 3.0]))
     assert np.allclose(ends[0], a, atol=1e-9) and np.allclose(ends[1], b, atol=1e-9)
     assert mv.at(np.array([2.0]))[0, 2] == pytest.approx(0.05)

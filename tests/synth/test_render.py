@@ -13,8 +13,9 @@ from hoic.synth.generate import build_object_model, camera_intrinsics
 from hoic.synth.objects import make_mesh
 from hoic.synth.render import CameraRenderer
 
-APP = scene.Appearance((0.8, 0.6, 0.5), (0.8, 0.2, 0.2), (0.1, 0.1, 0.1), (0.6, 0.5, 0.3), (0.7, 0.7, 0.7),
-                       (0.2, -0.4, -1.0), 0)
+APP = scene.Appearance(
+    (0.8, 0.6, 0.5), (0.8, 0.2, 0.2), (0.1, 0.1, 0.1), (0.6, 0.5, 0.3), (0.7, 0.7, 0.7), (0.2, -0.4, -1.0), 0
+)
 
 
 @pytest.fixture(scope="module")
@@ -23,8 +24,18 @@ def world(tmp_path_factory, synth_cfg):
     out = tmp_path_factory.mktemp("obj") / "object"
     build_object_model(mesh, {"name": "box", "mass": 0.021}, out, synth_cfg["coacd_threshold"])
     c = synth_cfg["camera"]
-    intr = camera_intrinsics(c["width"], c["height"], c["fx"], c["fy"], c["cx"], c["cy"], 30.0, 1000.0,
-                             eye=c["eye"], target=c["target"])
+    intr = camera_intrinsics(
+        c["width"],
+        c["height"],
+        c["fx"],
+        c["fy"],
+        c["cx"],
+        c["cy"],
+        30.0,
+        1000.0,
+        eye=c["eye"],
+        target=c["target"],
+    )
     sc = scene.build_scene(out, intr, APP, synth_cfg["gains"], synth_cfg["skin"])
     d = mujoco.MjData(sc.model)
     q = np.zeros(26)
@@ -40,7 +51,9 @@ def world(tmp_path_factory, synth_cfg):
 
 def test_look_at_puts_the_target_on_the_principal_point(synth_cfg):
     c = synth_cfg["camera"]
-    intr = camera_intrinsics(640, 480, 600.0, 600.0, 300.0, 250.0, 30.0, 1000.0, eye=c["eye"], target=c["target"])
+    intr = camera_intrinsics(
+        640, 480, 600.0, 600.0, 300.0, 250.0, 30.0, 1000.0, eye=c["eye"], target=c["target"]
+    )
     R = intr.world_from_camera[:3, :3]
     assert np.allclose(R.T @ R, np.eye(3)) and np.linalg.det(R) == pytest.approx(1.0)
     assert np.allclose(camera.project(np.array(c["target"]), intr), [300.0, 250.0])
@@ -57,9 +70,9 @@ def test_depth_is_z_depth_equal_to_mj_ray(world):
     groups[list(scene.RENDER_GROUPS)] = 1
     gid = np.zeros(1, np.int32)
     ray_z, ray_len, rendered = [], [], []
-    for (pu, pv), dvec in zip(uv.astype(int), dirs):
+    for (pu, pv), dvec in zip(uv.astype(int), dirs, strict=True):
         dist = mujoco.mj_ray(sc.model, d, origin, dvec, groups, 1, -1, gid)
-        patch = frame.depth[pv - 1: pv + 2, pu - 1: pu + 2]
+        patch = frame.depth[pv - 1 : pv + 2, pu - 1 : pu + 2]
         if dist < 0 or patch.max() - patch.min() > 0.005:  # no hit, or a depth edge
             continue
         ray_z.append(dist * float(dvec @ axis))
@@ -78,7 +91,9 @@ def test_camera_intrinsics_in_the_render(world):
     ys, xs = np.nonzero(mask)
     m = sc.model
     # the box's corners, projected, bound its rendered mask to within a pixel
-    corners = np.array([[x, y, z] for x in (-0.0195, 0.0195) for y in (-0.0305, 0.0305) for z in (-0.053, 0.053)])
+    corners = np.array(
+        [[x, y, z] for x in (-0.0195, 0.0195) for y in (-0.0305, 0.0305) for z in (-0.053, 0.053)]
+    )
     R = d.xmat[sc.object_body].reshape(3, 3)
     uv = camera.project(corners @ R.T + d.xpos[sc.object_body], intr)
     assert abs(xs.min() - uv[:, 0].min()) < 1.0 and abs(xs.max() - uv[:, 0].max()) < 1.0

@@ -71,8 +71,9 @@ def test_lateral_jitter_moves_edges_by_about_a_pixel():
 
 def test_color_noise_level():
     img = np.full((200, 200, 3), 100, np.uint8)
-    out = sensor.color_image(img, np.random.default_rng(0), exposure_jitter=0.0, blur_sigma=0.0, shot_noise=0.6,
-                             read_noise=1.5)
+    out = sensor.color_image(
+        img, np.random.default_rng(0), exposure_jitter=0.0, blur_sigma=0.0, shot_noise=0.6, read_noise=1.5
+    )
     assert out.dtype == np.uint8
     assert out.astype(float).mean() == pytest.approx(100, abs=0.2)
     assert out.astype(float).std() == pytest.approx(np.sqrt(0.6 * 100 + 1.5**2), rel=0.05)

@@ -21,23 +21,46 @@ from hoic.synth.objects import make_mesh
 from hoic.synth.scene import build_scene
 from hoic.synth.take import Rejected, Take
 
-META = {"name": "box", "mass": 0.021, "color_hints": {"object_rgb": [200, 60, 45], "hand_rgb": [205, 155, 125]}}
+META = {
+    "name": "box",
+    "mass": 0.021,
+    "color_hints": {"object_rgb": [200, 60, 45], "hand_rgb": [205, 155, 125]},
+}
 
 
 def _world(tmp_path, cfg, seed=0):
     mesh = make_mesh("box", (39, 61, 106))
     build_object_model(mesh, META, tmp_path / "object", cfg["coacd_threshold"])
     c = cfg["camera"]
-    intr = camera_intrinsics(c["width"], c["height"], c["fx"], c["fy"], c["cx"], c["cy"], cfg["fps"],
-                             c["depth_scale"], eye=c["eye"], target=c["target"])
+    intr = camera_intrinsics(
+        c["width"],
+        c["height"],
+        c["fx"],
+        c["fy"],
+        c["cx"],
+        c["cy"],
+        cfg["fps"],
+        c["depth_scale"],
+        eye=c["eye"],
+        target=c["target"],
+    )
     rng = np.random.default_rng(seed)
     sc = build_scene(tmp_path / "object", intr, sample_appearance(rng, META), cfg["gains"], cfg["skin"])
     _set_contact(sc, **cfg["contact"])
-    take = Take(sc, intr, cfg["fps"], cfg["substeps"], cfg["max_penetration_mm"] * 1e-3, cfg["view_margin_px"])
+    take = Take(
+        sc, intr, cfg["fps"], cfg["substeps"], cfg["max_penetration_mm"] * 1e-3, cfg["view_margin_px"]
+    )
     take.set_object_vertices(np.asarray(mesh.vertices))
-    ctx = programs.Context(take, GraspIK(mesh, np.array([0, 0, 1.0, 0])), "box", np.asarray(mesh.extents),
-                           REST_ROTATION["box"], float(sc.model.body_mass[sc.object_body]), rng,
-                           {**cfg["motion"], "finger_kp": cfg["gains"]["finger_kp"]})
+    ctx = programs.Context(
+        take,
+        GraspIK(mesh, np.array([0, 0, 1.0, 0])),
+        "box",
+        np.asarray(mesh.extents),
+        REST_ROTATION["box"],
+        float(sc.model.body_mass[sc.object_body]),
+        rng,
+        {**cfg["motion"], "finger_kp": cfg["gains"]["finger_kp"]},
+    )
     pose = object_rest_pose(REST_ROTATION["box"], np.asarray(mesh.vertices), np.array([-0.05, 0.0]), 0.2)
     return take, ctx, pose
 
