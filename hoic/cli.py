@@ -148,7 +148,10 @@ def cmd_package(args) -> int:
             out[name or (p.parent.parent.name if p.parent.name == "labels" else p.parent.name)] = path
         return out
 
-    ref = dataset.package(pick(args.train), pick(args.test or []), args.object_xml, args.out, **cfg)
+    keys = ("source", "table_height", "min_clip_frames")  # ground_truth_shrink_mm: rule ground_truth_object
+    ref = dataset.package(
+        pick(args.train), pick(args.test or []), args.object_xml, args.out, **{k: cfg[k] for k in keys}
+    )
     print(f"{args.out}: {len(ref.clip_start)} clips, {ref.num_frames} frames at {ref.fps:g} Hz")
     return 0
 

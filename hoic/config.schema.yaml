@@ -201,8 +201,8 @@ properties:
           w_limit: {type: number, minimum: 0, default: 1.0, description: "weight of joint-limit violations"}
           w_temporal_trans: {type: number, minimum: 0, default: 0.04, description: "temporal prior on the root translation (per m^2)"}
           w_temporal_rot: {type: number, minimum: 0, default: 0.0001, description: "temporal prior on the root rotation (per rad^2)"}
-          w_temporal_finger: {type: number, minimum: 0, default: 3e-06, description: "temporal prior on finger angles (per rad^2)"}
-          w_prior: {type: number, minimum: 0, default: 1e-08, description: "weak open-hand prior on finger angles (per rad^2)"}
+          w_temporal_finger: {type: number, minimum: 0, default: 3.0e-06, description: "temporal prior on finger angles (per rad^2)"}
+          w_prior: {type: number, minimum: 0, default: 1.0e-08, description: "weak open-hand prior on finger angles (per rad^2)"}
           lost_residual_m: {type: number, exclusiveMinimum: 0, default: 0.008, description: "median point-to-model distance above which the fit is lost (m)"}
           lost_inlier_frac: {type: number, minimum: 0, default: 0.7, description: "share of observed points within outlier_m below which the fit is lost"}
           lost_min_points: {type: integer, minimum: 1, default: 60, description: "fewer observed hand points than this: lost"}

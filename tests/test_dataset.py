@@ -120,3 +120,19 @@ def test_reference_from_motion_clips_fingers_into_range():
     h[:, 7] = 5.0  # index MCP flexion far beyond its 1.6 rad limit
     ref = dataset.Reference.from_motion(h, o, 30.0, "x.xml")
     assert ref.hand_pose[:, 7].max() == pytest.approx(1.6)
+
+
+def test_hoic_package_command(tmp_path, capsys):
+    from hoic.cli import main
+
+    h, o = demo_motion(frames=40)
+    f = write_gt_capture(tmp_path, "cap_a", h, o)
+    (tmp_path / "config.yaml").write_text("seed: 0\npackage: {min_clip_frames: 10}\n")
+    out = tmp_path / "d.npz"
+    rc = main(["--config", str(tmp_path / "config.yaml"), "package", "x.xml", str(out), "--train", str(f)])
+    assert rc == 0 and "1 clips, 40 frames" in capsys.readouterr().out
+    assert dataset.load(out).captures == ["cap_a"]
+    rc = main(
+        ["--config", str(tmp_path / "config.yaml"), "package", "x.xml", str(out), "--train", "nope.npz"]
+    )
+    assert rc == 2 and "nope.npz: missing" in capsys.readouterr().err
