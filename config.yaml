@@ -194,7 +194,7 @@ env:
 
 # Reference dataset (rule package): train captures -> work/<obj>/dataset.npz.
 package:
-  source: ground_truth        # ground_truth (synthetic labels) | kinematic (tracker output)
+  source: kinematic           # kinematic (tracker output, the pipeline) | ground_truth (synthetic labels)
   table_height: 0.0           # world z of the table top (m); null = no table in the scene
   min_clip_frames: 30         # runs of tracked frames shorter than this are not used
   ground_truth_shrink_mm: 0.0 # collision offset of the true object model (synth simulates the mesh itself)

@@ -339,7 +339,7 @@ properties:
     additionalProperties: false
     default: {}
     properties:
-      source: {type: string, enum: [ground_truth, kinematic], default: ground_truth, description: "references from synthetic ground truth or from the kinematic tracker"}
+      source: {type: string, enum: [ground_truth, kinematic], default: kinematic, description: "references from the kinematic tracker (the pipeline) or from synthetic ground truth"}
       table_height: {type: [number, "null"], default: 0.0, description: "world z of the table top (m), null = no table"}
       min_clip_frames: {type: integer, minimum: 2, default: 30, description: shortest clip kept between lost frames}
       ground_truth_shrink_mm: {type: number, minimum: 0, default: 0.0, description: "inward offset (mm) of the true object's collision parts (rule ground_truth_object); 0: the object synth simulated"}
