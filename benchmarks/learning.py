@@ -5,6 +5,7 @@ and measure what the policy does. Not a unit test: the full run takes about 15 m
 Keys written to benchmarks/out/learning.json:
 
     samples                  environment steps used for training
+    dataset_frames           reference frames trained on
     train_seconds            wall time of the training run
     avg_reward_last          mean per-step reward r = r_mimic * r_phys over the last 10 iterations
     avg_reward_first         the same over the first 10 iterations
@@ -21,9 +22,11 @@ Keys written to benchmarks/out/learning.json:
                              compensation): what learning must beat
 
 ``--quick`` trains a few iterations (< 60 s) to check the script, not the learning.
-``--dataset`` / ``--out`` choose the references and the policy folder (default: the box
-ground truth work/box/dataset.npz, made by ``snakemake -c2 work/box/dataset.npz``; without it
-the scripted demo clip).
+References: the ground truth of the box's synthetic train captures (raw/box/<cap>/labels/,
+``snakemake -c2 work/box/validated.txt`` makes them) with the true object model, packaged here
+into benchmarks/out/learning/ by the real package code (``hoic.dataset.package``,
+``hoic.object_model``); ``--dataset`` takes any dataset.npz instead; with neither, the scripted
+demo clip (hoic.sim.demo) stands in and the script says so.
 """
 
 from __future__ import annotations
@@ -84,6 +87,48 @@ def evaluate(policy, ref, cfg, num_envs: int = 16, steps: int = 150, seed: int =
     }
 
 
+def box_ground_truth(out: Path, cfg: dict) -> Path | None:
+    """dataset.npz of the box's train captures' ground truth (None when there are no captures)."""
+    import trimesh
+
+    from hoic import object_model
+    from hoic.capture import list_captures, load_object_yaml
+
+    raw = Path("raw/box")
+    if not raw.is_dir():
+        return None
+    meta = load_object_yaml(raw)
+    caps = [c for c in list_captures(raw) if (raw / c / "labels" / "labels.npz").is_file()]
+    train_caps = [c for c in caps if c not in meta["test_captures"]]
+    if not train_caps:
+        return None
+    xml = out / "object" / "object.xml"
+    if not xml.is_file():
+        om = cfg["object_model"]
+        mesh = trimesh.load(raw / meta.get("mesh", "mesh.obj"), force="mesh")
+        parts = object_model.convex_parts(
+            mesh,
+            threshold=om["coacd_threshold"],
+            max_convex_hull=om["max_convex_hull"],
+            max_ch_vertex=om["max_ch_vertex"],
+            shrink_mm=cfg["package"]["ground_truth_shrink_mm"],
+        )
+        object_model.write_object_model(
+            xml.parent, "box", mesh, parts, mass=meta.get("mass"), density=meta.get("density")
+        )
+    ds = out / "dataset.npz"
+    dataset.package(
+        {c: raw / c / "labels" / "labels.npz" for c in train_caps},
+        {},
+        xml,
+        ds,
+        source="ground_truth",
+        table_height=cfg["package"]["table_height"],
+        min_clip_frames=cfg["package"]["min_clip_frames"],
+    )
+    return ds
+
+
 def window(curves: dict, tag: str, first: bool, n: int = 10) -> float:
     series = curves.get(tag, [])
     if not series:
@@ -95,17 +140,17 @@ def window(curves: dict, tag: str, first: bool, n: int = 10) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="a few iterations (< 60 s): checks the script")
-    ap.add_argument("--dataset", default="work/box/dataset.npz")
+    ap.add_argument("--dataset", default=None, help="a dataset.npz (default: the box ground truth)")
     ap.add_argument("--out", default=None, help="policy folder (default: a fresh temporary folder)")
     ap.add_argument("--profile", default="demo")
     args = ap.parse_args()
     cfg = config_mod.load(Path(__file__).resolve().parent.parent / "config.yaml")
     tmp = tempfile.TemporaryDirectory()
-    ds = Path(args.dataset)
-    if not ds.is_file():
+    ds = Path(args.dataset) if args.dataset else box_ground_truth(OUT.parent / "learning", cfg)
+    if ds is None or not ds.is_file():
         print(
-            f"{ds} not found: using the scripted demo clip (make the box dataset with "
-            "`snakemake -c2 work/box/dataset.npz` for the real report)"
+            "no box captures with labels (snakemake -c2 work/box/validated.txt makes them): using the "
+            "scripted demo clip instead; these numbers are NOT the learning report"
         )
         ds = Path(tmp.name) / "dataset.npz"
         dataset.save(demo_reference(Path(tmp.name) / "object", frames=90, clips=4), ds)
@@ -124,6 +169,7 @@ def main() -> None:
     zero = evaluate(None, ref, cfg, steps=steps)
     res = {
         "samples": float(summary["samples"]),
+        "dataset_frames": float(ref.num_frames),
         "train_seconds": seconds,
         "avg_reward_first": window(curves, "reward/reward", True),
         "avg_reward_last": window(curves, "reward/reward", False),
