@@ -4,10 +4,11 @@ Our exact solver (hoic.sim.qp.solve: the 6-row QP as a 7-row least-distance NNLS
 compiled Lawson-Hanson) against OSQP (setup + solve per problem, as every policy step has new
 contacts) on the same random contact scenes: K contacts on a 4 x 6 x 10 cm box, surface contact
 model (5 extended points, 4 pyramid edges: 20 variables per contact), random motion and sliding.
-Problems are interleaved (ours, OSQP, ours, ...) so machine noise hits both alike; each problem
-is timed twice per solver and its best time kept, then the median over problems is reported.
+The solvers take turns in passes over the same problems (ours, OSQP, ours, OSQP) so machine
+noise hits both alike; each problem keeps its best time, the median over problems is reported.
 
-Keys written to benchmarks/out/qp.json (times in microseconds, medians over problems):
+Keys written to benchmarks/out/qp.json (times in microseconds of the thread's CPU time, so that
+other jobs on the shared cores do not inflate them; --wall for elapsed time; medians over problems):
 
     qp_median_us_{20,100,200,400}vars        hoic.sim.qp.solve
     osqp_median_us_{20,...}vars              OSQP, eps 1e-6 + polishing (accurate residuals)
@@ -96,10 +97,15 @@ def qp_data(s: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return J, np.concatenate([f, tau]), q
 
 
+# CPU time of this thread by default: the 2 cores are shared with other jobs, and time spent
+# descheduled is not the solver's cost on one core (--wall measures elapsed time instead)
+_CLOCK = time.thread_time
+
+
 def _us(fn) -> tuple[float, object]:
-    t = time.perf_counter()
+    t = _CLOCK()
     out = fn()
-    return (time.perf_counter() - t) * 1e6, out
+    return (_CLOCK() - t) * 1e6, out
 
 
 def compare_solvers(
@@ -107,27 +113,29 @@ def compare_solvers(
 ) -> dict:
     """Median times of ours and OSQP (accurate and default settings) on the same problems.
 
-    Each problem is solved ``repeats`` times by each solver in turn and its best time kept (the
-    machine is shared: the best of a few is the solver's own cost, the median over problems the
-    typical one)."""
+    Solvers take turns in passes over all problems (ours, OSQP, OSQP default, ours, ...), as the
+    env calls the QP for one environment after another; each problem keeps its best time over
+    ``repeats`` passes (the machine is shared), and the median over problems is reported."""
     rng = np.random.default_rng(seed + n_vars)
-    t_ours, t_osqp, t_default, gaps, dual, comp = [], [], [], [], [], []
-    for _ in range(count):
-        J, b, q = qp_data(scene(rng, n_vars // 20))
-        best = [np.inf, np.inf, np.inf]
-        for _ in range(repeats):
-            t, ours = _us(lambda J=J, b=b, q=q: qp.solve(J, b, q))
-            best[0] = min(best[0], t)
-            t, ref = _us(
-                lambda J=J, b=b, q=q: qp.solve_osqp(J, b, q, check=False, eps_abs=1e-6, eps_rel=1e-6)
-            )
-            best[1] = min(best[1], t)
-            if default_osqp:
-                t, _ = _us(lambda J=J, b=b, q=q: _osqp_default(J, b, q))
-                best[2] = min(best[2], t)
-        t_ours.append(best[0])
-        t_osqp.append(best[1])
-        t_default.append(best[2])
+    problems = [qp_data(scene(rng, n_vars // 20)) for _ in range(count)]
+    solvers = {
+        "ours": lambda J, b, q: qp.solve(J, b, q),
+        "osqp": lambda J, b, q: qp.solve_osqp(J, b, q, check=False, eps_abs=1e-6, eps_rel=1e-6),
+    }
+    if default_osqp:
+        solvers["default"] = _osqp_default
+    best = {k: np.full(count, np.inf) for k in solvers}
+    result = {}
+    for _ in range(repeats):
+        for name, solve in solvers.items():
+            for i, (J, b, q) in enumerate(problems):
+                t, result[name, i] = _us(lambda J=J, b=b, q=q, solve=solve: solve(J, b, q))
+                best[name][i] = min(best[name][i], t)
+    t_ours, t_osqp = best["ours"], best["osqp"]
+    t_default = best.get("default", np.full(count, np.nan))
+    gaps, dual, comp = [], [], []
+    for i, (J, b, q) in enumerate(problems):
+        ours, ref = result["ours", i], result["osqp", i]
         gaps.append((ref.energy - ours.energy) / (1.0 + b @ b))  # NaN where OSQP did not finish
         kkt = qp.kkt_violation(J, b, q, ours.lambdas)
         dual.append(kkt["dual"])
@@ -294,6 +302,7 @@ def run(quick: bool = False, seed: int = 0) -> dict:
     out["max_kkt_complementarity"] = float(max(comp))
     st = qp.SOLVER_STATS
     out["nnls_fallback_fraction"] = (st["active_set"] + st["osqp"]) / max(1, sum(st.values()))
+    out["timing_is_cpu_time"] = float(_CLOCK is time.thread_time)
     return out
 
 
@@ -301,7 +310,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="short run (< 60 s)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--wall", action="store_true", help="time elapsed wall-clock, not thread CPU time")
     args = ap.parse_args()
+    global _CLOCK
+    if args.wall:
+        _CLOCK = time.perf_counter
     t0 = time.perf_counter()
     out = run(args.quick, args.seed)
     print(f"{'key':44s} value")
