@@ -127,7 +127,7 @@ def test_hoic_package_command(tmp_path, capsys):
 
     h, o = demo_motion(frames=40)
     f = write_gt_capture(tmp_path, "cap_a", h, o)
-    (tmp_path / "config.yaml").write_text("seed: 0\npackage: {min_clip_frames: 10}\n")
+    (tmp_path / "config.yaml").write_text("seed: 0\npackage: {min_clip_frames: 10, source: ground_truth}\n")
     out = tmp_path / "d.npz"
     rc = main(["--config", str(tmp_path / "config.yaml"), "package", "x.xml", str(out), "--train", str(f)])
     assert rc == 0 and "1 clips, 40 frames" in capsys.readouterr().out
