@@ -135,6 +135,7 @@ def test_tiny_pipeline_demo_and_new_object_killed_and_resumed(tmp_path):
     # ... and resumed with --rerun-incomplete: what finished before the kill is not redone
     left = _jobs(_run(wd, *targets, "-n", "--rerun-incomplete"))
     assert sum(left.values()) < sum(cold.values()) and left.get("synth", 0) < cold["synth"], (cold, left)
+    _run(wd, "--unlock")  # a hard kill leaves Snakemake's lock behind
     _run(wd, *targets, "--rerun-incomplete")
     assert _mtimes(wd, "raw/box/*/intrinsics.json") == made_first
 
