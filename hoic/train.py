@@ -92,6 +92,14 @@ def budget(profile: dict) -> tuple[int, int, int]:
     return profile["num_envs"], profile["num_steps_per_env"], max(1, math.ceil(profile["samples"] / per_it))
 
 
+def checkpoints(out_dir: str | os.PathLike) -> list[tuple[Path, int]]:
+    """rsl-rl checkpoints model_<it>.pt of ``out_dir``, newest first."""
+    found = [
+        (int(m.group(1)), p) for p in Path(out_dir).glob("model_*.pt") if (m := CHECKPOINT_RE.match(p.name))
+    ]
+    return [(p, it) for it, p in sorted(found, reverse=True)]
+
+
 def latest_checkpoint(out_dir: str | os.PathLike) -> tuple[Path, int] | None:
     found = [
         (int(m.group(1)), p) for p in Path(out_dir).glob("model_*.pt") if (m := CHECKPOINT_RE.match(p.name))
@@ -195,13 +203,17 @@ def train(
     runner = OnPolicyRunner(vec, rsl_rl_config(copy.deepcopy(tcfg), steps), log_dir=str(out), device="cpu")
     _start_at_reference(runner, env, tcfg["network"]["init_std_force"], tcfg["network"]["init_std_torque"])
     start = 0
-    last = latest_checkpoint(out)
-    if last is not None:
-        runner.load(str(last[0]))
-        start = last[1] + 1
+    for path, it in checkpoints(out):  # newest first; a file cut off by the kill is skipped
+        try:
+            runner.load(str(path))
+        except Exception as e:  # noqa: BLE001 - torch raises several types for a truncated file
+            log.warning("%s: unreadable checkpoint (%s), trying an older one", path, e)
+            continue
+        start = it + 1
         runner.current_learning_iteration = start
         vec.first_iteration = start  # the reward curriculum continues where it stopped
-        log.info("resuming from %s (iteration %d of %d)", last[0], start, iterations)
+        log.info("resuming from %s (iteration %d of %d)", path, start, iterations)
+        break
     t0 = time.time()
     if start < iterations:
         log.info(

@@ -86,6 +86,12 @@ def test_train_resume_export_round_trip(tiny):
     res = env.step(np.clip(act.detach().numpy(), -1, 1))
     assert np.isfinite(res.reward).all()
 
+    # a checkpoint cut off by a kill is skipped: resume from the one before
+    (out / "model_4.pt").write_bytes((out / "model_3.pt").read_bytes()[:100])
+    cfg2["train"]["profiles"]["tiny"]["samples"] = 4 * 8 * 5
+    s3 = train(root / "dataset.npz", out, config=cfg2, threads=1)
+    assert s3["resumed_from"] == 4 and s3["samples_this_run"] == 32
+
 
 def test_rsl_rl_config_matches_the_sections():
     cfg = config_mod.section_defaults("train")
