@@ -214,7 +214,8 @@ class ImitationEnv:
         self.frame_idx = target
         self.episode_length += 1
         diverged = self._diverged(fr)
-        # an invalid state gives no reward; compute the rest from a safe copy
+        # accelerations from velocity differences over the policy step (world frame);
+        # a diverged env gets reward 0 (the contact model sees it with no contacts, at rest)
         lin_acc = (fr.object_cvel[:, 3:] - prev_v) / self.dt
         ang_acc = (fr.object_cvel[:, :3] - prev_w) / self.dt
         reward, terms = self.rewards.compute(fr, self, target, lin_acc, ang_acc, wrench, diverged)
