@@ -84,6 +84,16 @@ def test_bad_config_names_the_key(tmp_path):
     assert "config key refine.num_threads" in r.stdout + r.stderr, r.stdout[-2000:] + r.stderr[-2000:]
 
 
+def test_ablation_target_trains_only_the_variants_that_differ(tmp_path):
+    """results/<obj>/ablation.csv: 7 variants, 5 trainings (SCM and N = 5 are the main policy)."""
+    wd = _workdir(tmp_path)
+    jobs = _jobs(_run(wd, "-n", "results/box/ablation.csv"))
+    assert jobs["train"] == 1 and jobs["train_ablation"] == 5 and jobs["refine_ablation"] == 5, jobs
+    assert jobs["evaluate"] == 6 and jobs["ablation"] == 1, jobs  # 5 variants + hoic, one test capture
+    default = _jobs(_run(wd, "-n", "results/box/metrics.csv"))
+    assert "train_ablation" not in default and "ablation" not in default  # not part of the main target
+
+
 def _mtimes(wd: Path, pattern: str) -> dict[str, float]:
     return {str(p): p.stat().st_mtime for p in sorted(wd.glob(pattern))}
 
