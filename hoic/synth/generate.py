@@ -39,7 +39,8 @@ from hoic.synth import sensor as sensor_mod
 from hoic.synth.camera import camera_intrinsics, project
 from hoic.synth.grasp_ik import GraspIK
 from hoic.synth.grasps import REST_ROTATION
-from hoic.synth.programs import Context, capture_program, object_rest_pose, start_pose
+from hoic.synth import programs
+from hoic.synth.programs import Context, object_rest_pose, start_pose
 from hoic.synth.render import CameraRenderer
 from hoic.synth.scene import Appearance, build_scene
 from hoic.synth.take import REJECT_REASONS, Rejected, Take
@@ -207,7 +208,7 @@ def generate_capture(
                     "shape": shape,
                     "capture": capture,
                     "seed": int(seed),
-                    "attempt": stats["attempts"] - 1,
+                    "segment_attempts": stats["attempts"],
                     "rejections": {r: stats[f"rejected_{r}"] for r in REJECT_REASONS},
                     "seconds": seconds,
                     "frames": n_frames,
@@ -264,50 +265,84 @@ def simulate_take(
     motion: dict,
     label: str = "",
 ) -> tuple[Take, Context, Appearance, np.random.SeedSequence]:
-    """Simulate takes until one passes the rejection rules (attempt i uses child i of ``seq``).
-    Updates ``stats`` (attempts, rejected_<reason>, simulate_s). Returns the accepted take, its
-    program context, its appearance and the seed sequence of its sensor noise."""
+    """Simulate a take that passes the rejection rules.
+
+    The take is built segment by segment: the protocol's first second, then grasp cycles, then
+    a rest. Each segment starts from a snapshot of the simulation; a segment that breaks a rule
+    (``take.Rejected``) is rewound and regenerated with the next random sub-stream, at most
+    ``max_attempts`` times (a start that cannot be made valid regenerates the whole take). The
+    random streams are children of ``seq`` in a fixed order, so the take is a pure function of
+    the seed. Updates ``stats``: attempts (segments tried), rejected_<reason>, simulate_s.
+    Returns the take, its program context, its appearance and the sensor-noise seed sequence.
+    """
     n_frames = int(round(seconds * intr.fps))
     t0 = time.perf_counter()
-    for attempt, child in enumerate(seq.spawn(max_attempts)):
-        stats["attempts"] = attempt + 1
-        sim_seq, render_seq = child.spawn(2)
-        rng = np.random.default_rng(sim_seq)
-        app = sample_appearance(rng, meta)
-        scene = build_scene(object_model_dir, intr, app, gains, skin)
-        _set_contact(scene, **contact)
-        take = Take(scene, intr, intr.fps, substeps, max_penetration_mm * 1e-3, view_margin_px)
-        take.set_object_vertices(np.asarray(mesh.vertices))
-        ctx = Context(
-            take,
-            GraspIK(mesh, np.array([0, 0, 1.0, 0])),
-            shape,
-            np.asarray(mesh.extents),
-            REST_ROTATION[shape],
-            float(scene.model.body_mass[scene.object_body]),
-            rng,
-            {**motion, "finger_kp": gains["finger_kp"]},
-        )
-        try:
-            obj_pose = _initial_object_pose(ctx, mesh, rng)
-            take.reset(_initial_hand_pose(ctx, obj_pose, intr, mesh), obj_pose)
-            take.run(capture_program(ctx, seconds), n_frames)
-        except Rejected as e:
-            stats[f"rejected_{e.reason}"] += 1
-            log.info(
-                "%s attempt %d rejected (%s); regenerating with the next sub-seed", label, attempt + 1, e
-            )
-            continue
-        stats["simulate_s"] = time.perf_counter() - t0
-        log.info(
-            "%s: take accepted after %d attempt(s), %.1f s simulated in %.1f s",
-            label,
-            attempt + 1,
-            seconds,
-            stats["simulate_s"],
-        )
-        return take, ctx, app, render_seq
-    raise RuntimeError(f"{label}: no valid take in {max_attempts} attempts ({stats})")
+    scene_seq, render_seq, segment_seq = seq.spawn(3)
+    rng = np.random.default_rng(scene_seq)
+    app = sample_appearance(rng, meta)
+    scene = build_scene(object_model_dir, intr, app, gains, skin)
+    _set_contact(scene, **contact)
+    take = Take(scene, intr, intr.fps, substeps, max_penetration_mm * 1e-3, view_margin_px)
+    take.set_object_vertices(np.asarray(mesh.vertices))
+    ctx = Context(
+        take,
+        GraspIK(mesh, np.array([0, 0, 1.0, 0])),
+        shape,
+        np.asarray(mesh.extents),
+        REST_ROTATION[shape],
+        float(scene.model.body_mass[scene.object_body]),
+        rng,
+        {**motion, "finger_kp": gains["finger_kp"]},
+    )
+    streams = iter(segment_seq.spawn(10_000))
+
+    def attempt(make_program, what: str) -> None:
+        for k in range(max_attempts):
+            snap, n_log = take.snapshot(), len(ctx.log)
+            ctx.rng = np.random.default_rng(next(streams))
+            stats["attempts"] += 1
+            try:
+                take.run(make_program(), n_frames - take.frame, until_done=True)
+                return
+            except Rejected as e:
+                stats[f"rejected_{e.reason}"] += 1
+                log.info(
+                    "%s: %s attempt %d rejected (%s); regenerating with the next sub-seed",
+                    label,
+                    what,
+                    k + 1,
+                    e,
+                )
+                take.restore(snap)
+                del ctx.log[n_log:]
+        raise RuntimeError(f"{label}: no valid {what} in {max_attempts} attempts ({stats})")
+
+    def start():
+        ctx.log.clear()
+        obj_pose = _initial_object_pose(ctx, mesh, ctx.rng)
+        take.reset(_initial_hand_pose(ctx, obj_pose, intr, mesh), obj_pose)
+        yield from programs.protocol(ctx)
+
+    attempt(start, "start")
+    kinds = ("power", "precision")
+    first = int(ctx.rng.integers(2))
+    n = 0
+    while take.frame < n_frames and seconds - take.t > programs.CYCLE_SECONDS:
+        kind = kinds[(first + n) % 2]
+        attempt(lambda kind=kind: programs.cycle(ctx, kind, seconds), f"{kind} cycle {n + 1}")
+        n += 1
+    if take.frame < n_frames:
+        take.run(programs.rest(ctx), n_frames - take.frame)
+    stats["simulate_s"] = time.perf_counter() - t0
+    log.info(
+        "%s: %.1f s simulated in %.1f s (%d segment attempts, %d rejected)",
+        label,
+        seconds,
+        stats["simulate_s"],
+        stats["attempts"],
+        sum(v for k, v in stats.items() if k.startswith("rejected_")),
+    )
+    return take, ctx, app, render_seq
 
 
 def _set_contact(scene, solref: list, solimp: list, condim: int, torsion: float) -> None:

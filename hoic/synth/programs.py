@@ -6,11 +6,15 @@ trajectory for the next frame and may look at the simulated state in between (cl
 fingers until they touch, placing the object back on the table). ``capture_program`` strings
 primitives together for the capture's duration:
 
-    hold_open (~1 s, the capture protocol: open hand, palm to the camera, fingers up)
-    repeat while time is left:
-        approach (reach to a pre-grasp, then in along the approach direction)
-        close (fingers flex until contact, then squeeze with a grip force for the object's weight)
-        lift, 2-4 of {rotate, translate, shake, pause}, place, release (a later cycle re-grasps)
+    protocol: hold_open (~1 s: open hand, palm to the camera, fingers up)
+    cycle, repeated while time is left (a later cycle re-grasps, power and precision alternate):
+        approach (reach to a stand-off, then in along the approach direction)
+        close (fingers move until contact, then squeeze with a grip force for the object's weight)
+        lift, 2-4 of {rotate, translate, shake, pause}, place, release
+    rest
+
+The driver (``generate.simulate_take``) runs each cycle from a snapshot of the take: a cycle that
+breaks a rejection rule is rewound and regenerated with the next random sub-stream.
 
 Moves are minimum-jerk at human speeds (``motion.py``). Randomness comes only from ``ctx.rng``.
 """
@@ -193,10 +197,34 @@ def settle(ctx: Context, T: np.ndarray, seconds: float = 0.12):
 
 
 def pre_grasp(ctx: Context, g: grasp_mod.Grasp, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(stand-off pose ``approach_mm`` out along the approach, pre-shape pose) in world."""
+    """(stand-off pose, pre-shape pose) in world. The stand-off lies along the approach
+    direction, ``approach_mm`` out or farther: as far as it takes the pre-shaped hand (whose
+    fingers may reach round the object) to clear the object by 1 cm."""
     pre = _world_pose(T, g.preshape)
-    far = pre.copy()
-    far[:3] += T[:3, :3] @ g.approach * ctx.cfg["approach_mm"] * 1e-3
+    for d in np.arange(ctx.cfg["approach_mm"] * 1e-3, 0.16, 0.01):
+        far = pre.copy()
+        far[:3] += T[:3, :3] @ g.approach * d
+        f = ctx.ik.features(_object_frame_poses(T, far[None]))
+        probes = f["probes"].reshape(-1, 3)
+        clear = float(
+            (ctx.ik.sdf(probes) - np.repeat(f["probe_radius"], len(probes) // len(f["probe_radius"]))).min()
+        )
+        if clear > 0.01:
+            break
+    import os
+
+    if os.environ.get("ARCDBG"):
+        sd = ctx.ik.sdf(probes) - np.repeat(f["probe_radius"], len(probes) // len(f["probe_radius"]))
+        print(
+            "PREGRASP d",
+            round(float(d), 3),
+            "clear",
+            round(clear * 1e3, 1),
+            "worst probe",
+            int(np.argmin(sd)),
+            "approach",
+            np.round(g.approach, 2),
+        )
     return far, pre
 
 
@@ -209,25 +237,26 @@ def _object_frame_poses(T: np.ndarray, poses: np.ndarray) -> np.ndarray:
 
 
 def plan_arc(
-    ctx: Context, start: np.ndarray, end: np.ndarray, T: np.ndarray, margin: float = 0.008
+    ctx: Context, start: np.ndarray, end: np.ndarray, T: np.ndarray, margin: float = 0.015
 ) -> np.ndarray:
     """The lowest arc (over, then round the sides) along which the hand's capsules stay
     ``margin`` clear of the object and the table and the fingertips stay in view."""
     take = ctx.take
-    s = np.linspace(0.0, 1.0, 24)
+    s = np.linspace(0.0, 1.0, 40)
     h = ctx.cfg["arc_height"]
+    away = start[:3] - T[:3, 3]
+    away[2] = 0.0
+    away = away / max(float(np.linalg.norm(away)), 1e-9)  # horizontally away from the object
+    up = np.array([0.0, 0, 1])
     candidates = [
-        np.array(a, float)
-        for a in (
-            (0, 0, 0.5 * h),
-            (0, 0, h),
-            (0.08, 0, 0.5 * h),
-            (-0.08, 0, 0.5 * h),
-            (0, 0.08, 0.5 * h),
-            (0, -0.08, 0.5 * h),
-            (0, 0, 2 * h),
-            (0, 0, 0),
-        )
+        up * 0.5 * h,
+        up * h,
+        away * 0.06 + up * 0.5 * h,
+        away * 0.1 + up * h,
+        np.array([0, 0.08, 0]) + up * 0.5 * h,
+        np.array([0, -0.08, 0]) + up * 0.5 * h,
+        up * 2 * h,
+        np.zeros(3),
     ]
 
     from hoic.synth.motion import Move
@@ -238,7 +267,10 @@ def plan_arc(
         f = ctx.ik.features(_object_frame_poses(T, poses))
         probes = f["probes"].reshape(len(s), -1, 3)
         rad = np.repeat(f["probe_radius"], probes.shape[1] // len(f["probe_radius"]))
-        clear = float((ctx.ik.sdf(probes) - rad[None]).min())
+        sd = (ctx.ik.sdf(probes) - rad[None]).min(axis=1)
+        # the ends may be close to the object (just released it, about to grasp it): judge the
+        # path by how much closer than its ends it comes
+        clear = float(sd[3:-3].min() - min(0.0, sd[0] - margin, sd[-1] - margin))
         tips = np.concatenate([take.kin_tips(poses), poses[:, None, :3]], axis=1)  # fingertips + palm
         uv = project(tips.reshape(-1, 3), take.intr)
         m = 25
@@ -250,17 +282,35 @@ def plan_arc(
         )
         if clear > margin and inside:
             return arc
-        if inside and clear > best_clear:
-            best, best_clear = arc, clear
+        import os
+
+        if os.environ.get("ARCDBG"):
+            print("ARC", arc.round(3), "clear mm", round(clear * 1e3, 1), "inside", inside)
+        score = clear + (1.0 if inside else 0.0)  # in view first, then the most clearance
+        if score > best_clear:
+            best, best_clear = arc, score
     return best
 
 
 def approach(ctx: Context, g: grasp_mod.Grasp, T: np.ndarray):
-    """Reach (along an arc that clears the object) to the stand-off, then move in to the
-    pre-shape."""
+    """Reach to the stand-off and move in to the pre-shape. When the stand-off is beside the
+    object (side grasps), the hand first reaches a hover point above it, where the whole hand
+    clears the object's top by 3 cm, and comes down from there: the hand turns and opens in free
+    space instead of sweeping its fingers through the object."""
+    take = ctx.take
     far, pre = pre_grasp(ctx, g, T)
     ctx.note("approach", grasp=g.name, kind=g.kind, ik_error_mm=round(g.error * 1e3, 1))
-    yield from move(ctx, far, arc=plan_arc(ctx, ctx.take.target, far, T))
+    top = float((take._vertices @ T[:3, :3].T + T[:3, 3])[:, 2].max())
+    f = ctx.ik.features(_object_frame_poses(T, far[None]))
+    lowest = float((f["probes"].reshape(-1, 3) @ T[:3, :3].T + T[:3, 3])[:, 2].min()) - 0.013
+    lift_by = top + 0.03 - lowest
+    if lift_by > 0.01:
+        hover = far.copy()
+        hover[2] += lift_by
+        yield from move(ctx, hover, arc=plan_arc(ctx, take.target, hover, T))
+        yield from move(ctx, far, speed=ctx.cfg["fine_speed"] * 2)
+    else:
+        yield from move(ctx, far, arc=plan_arc(ctx, take.target, far, T))
     yield from move(ctx, pre, speed=ctx.cfg["fine_speed"], minimum=0.5)
     yield from settle(ctx, T)
 
@@ -412,13 +462,22 @@ def release(ctx: Context, g: grasp_mod.Grasp, T_grasp: np.ndarray):
     opened = take.target.copy()
     opened[6:] = g.preshape[6:]
     yield from move(ctx, opened, minimum=0.4)
-    back = opened.copy()
-    back[:3] += T_grasp[:3, :3] @ g.approach * 0.04
+    # withdraw along the approach until the open hand clears the object by 2 cm
+    T = take.object_matrix()
+    for d in np.arange(0.04, 0.2, 0.01):
+        back = opened.copy()
+        back[:3] += T_grasp[:3, :3] @ g.approach * d
+        f = ctx.ik.features(_object_frame_poses(T, back[None]))
+        probes = f["probes"].reshape(-1, 3)
+        rad = np.repeat(f["probe_radius"], len(probes) // len(f["probe_radius"]))
+        if float((ctx.ik.sdf(probes) - rad).min()) > 0.02:
+            break
     yield from move(ctx, back)
     yield from hold(ctx, 0.3)
     up = take.object_matrix()[:3, :3] @ ctx.rest_rotation.T @ np.array([0, 0, 1.0])
-    if up[2] < np.cos(np.radians(20)):
-        raise Rejected("drop", f"object toppled after placing (frame {take.frame})")
+    v = take.d.qvel[take.scene.object_qvel]
+    if up[2] < np.cos(np.radians(10)) or np.linalg.norm(v[:3]) > 0.02 or np.linalg.norm(v[3:]) > 0.3:
+        raise Rejected("drop", f"object not resting upright after placing (frame {take.frame})")
 
 
 # ---------------------------------------------------------------------------------- programs
@@ -432,38 +491,45 @@ def start_pose(ctx: Context) -> np.ndarray:
     return q
 
 
-def capture_program(ctx: Context, seconds: float):
-    """The whole take (generator); see the module docstring."""
-    rng = ctx.rng
+def protocol(ctx: Context):
+    """The capture protocol's first second: the open hand held still (see ``start_pose``)."""
     ctx.note("hold_open")
-    yield from hold(ctx, rng.uniform(0.9, 1.2))
-    kinds = ["power", "precision"]
-    first = rng.integers(2)
-    cycle = 0
-    while ctx.take.t < seconds - 4.0:
-        kind = kinds[(first + cycle) % 2]
-        g, T = plan(ctx, kind)
-        yield from approach(ctx, g, T)
-        yield from close(ctx, g, T)
-        yield from lift(ctx, rng.uniform(0.05, 0.1))
-        for _ in range(rng.integers(2, 5)):
-            if ctx.take.t > seconds - 3.0:
-                break
-            act = rng.choice(["rotate", "translate", "shake", "pause"], p=[0.35, 0.3, 0.2, 0.15])
-            if act == "pause":
-                ctx.note("pause")
-                yield from hold(ctx, rng.uniform(0.2, 0.6))
-            else:
-                yield from {"rotate": rotate, "translate": translate, "shake": shake}[act](ctx)
-        yield from place(ctx)
-        yield from release(ctx, g, T)
-        cycle += 1
+    yield from hold(ctx, ctx.rng.uniform(0.9, 1.2))
+
+
+def cycle(ctx: Context, kind: str, end: float):
+    """One grasp cycle (a re-grasp when it is not the first): approach, close, lift, 2-4 of
+    {rotate, translate, shake, pause} while time allows, place, release. ``end``: the capture's
+    last second; the cycle keeps about 3.5 s for placing and releasing."""
+    rng = ctx.rng
+    g, T = plan(ctx, kind)
+    yield from approach(ctx, g, T)
+    yield from close(ctx, g, T)
+    yield from lift(ctx, rng.uniform(0.05, 0.1))
+    for _ in range(rng.integers(2, 5)):
+        if ctx.take.t > end - 5.0:
+            break
+        act = rng.choice(["rotate", "translate", "shake", "pause"], p=[0.35, 0.3, 0.2, 0.15])
+        if act == "pause":
+            ctx.note("pause")
+            yield from hold(ctx, rng.uniform(0.2, 0.6))
+        else:
+            yield from {"rotate": rotate, "translate": translate, "shake": shake}[act](ctx)
+    yield from place(ctx)
+    yield from release(ctx, g, T)
+
+
+def rest(ctx: Context):
+    """End of the take: the hand opens and stays where it is."""
     ctx.note("rest")
-    rest = ctx.take.target.copy()
-    rest[6:] = OPEN_HAND
-    yield from move(ctx, rest)
+    pose = ctx.take.target.copy()
+    pose[6:] = OPEN_HAND
+    yield from move(ctx, pose)
     while True:
         yield Hold(ctx.take.target.copy())
+
+
+CYCLE_SECONDS = 7.0  # a cycle is started only when this much of the capture is left
 
 
 _RANGES = joint_ranges()

@@ -110,6 +110,9 @@ class Take:
             self._geom_finger[int(g)] = next((k for k, f in enumerate(FINGERS) if name.startswith(f)), 5)
         self._vertices = None
         self._kin = HandKinematics(self.m)
+        m = self.m
+        kp, kv = m.actuator_gainprm[:NUM_DOF, 0], -m.actuator_biasprm[:NUM_DOF, 2]
+        self.lead = np.round(kv / np.maximum(kp, 1e-9), 4)
 
     # ------------------------------------------------------------------------------- state access
     def reset(self, hand_pose: np.ndarray, object_pose: np.ndarray) -> None:
@@ -189,7 +192,14 @@ class Take:
                     return
                 traj = Hold(self.target.copy())
             h = 1.0 / (self.fps * self.substeps)
-            targets = traj.at(self.t + h * np.arange(1, self.substeps + 1))
+            times = self.t + h * np.arange(1, self.substeps + 1)
+            # PD lead: a position servo lags a moving target by kv / kp seconds; commanding the
+            # trajectory that much ahead makes the hand follow the planned path, not trail it
+            targets = traj.at(times)
+            if self.lead.any():
+                for lead in np.unique(self.lead):
+                    cols = self.lead == lead
+                    targets[:, cols] = traj.at(times + lead)[:, cols]
             for k in range(self.substeps):
                 self.d.ctrl[:] = targets[k]
                 mujoco.mj_step(self.m, self.d)
@@ -249,6 +259,27 @@ class Take:
                     f"while held, frame {self.frame}",
                 )
         self._check_view()
+
+    def snapshot(self) -> dict:
+        """Everything needed to rewind the take to now (``restore``)."""
+        d = mujoco.MjData(self.m)
+        mujoco.mj_copyData(d, self.m, self.d)
+        keep = ("t", "frame", "target", "holding", "_hold_ref", "_no_contact")
+        state = {
+            k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in self.__dict__.items() if k in keep
+        }
+        state["_data"] = d
+        state["_log"] = {k: len(v) for k, v in self.log.__dict__.items()}
+        return state
+
+    def restore(self, snap: dict) -> None:
+        """Rewind to a ``snapshot``: simulation state and the frames recorded since are dropped."""
+        mujoco.mj_copyData(self.d, self.m, snap["_data"])
+        for k, v in snap.items():
+            if not k.startswith("_data") and k != "_log":
+                setattr(self, k, v.copy() if isinstance(v, np.ndarray) else v)
+        for k, n in snap["_log"].items():
+            del getattr(self.log, k)[n:]
 
     def start_holding(self) -> None:
         self.holding = True
