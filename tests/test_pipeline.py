@@ -147,7 +147,8 @@ def test_tiny_pipeline_demo_and_new_object_killed_and_resumed(tmp_path):
     assert sum(left.values()) < sum(cold.values()) and left.get("synth", 0) < cold["synth"], (cold, left)
     _run(wd, "--unlock")  # a hard kill leaves Snakemake's lock behind
     _run(wd, *targets, "--rerun-incomplete")
-    assert _mtimes(wd, "raw/box/*/intrinsics.json") == made_first
+    after = _mtimes(wd, "raw/box/*/intrinsics.json")
+    assert {k: after[k] for k in made_first} == made_first
 
     for obj in ("box", "crate"):
         rows = read_metrics_csv(wd / "results" / obj / "metrics.csv")
