@@ -40,18 +40,44 @@ def run_take(cfg: dict, name: str, seconds: float, render_frames: int | None, se
     """Simulate one take of a demo object and render (some of) its frames into ``work``."""
     spec = cfg["objects"][name]
     mesh = make_mesh(spec["shape"], spec["extents_mm"])
-    meta = {"name": name, "mass": MASS[spec["shape"]],
-            "color_hints": {"object_rgb": [200, 60, 45], "hand_rgb": [205, 155, 125]}}
+    meta = {
+        "name": name,
+        "mass": MASS[spec["shape"]],
+        "color_hints": {"object_rgb": [200, 60, 45], "hand_rgb": [205, 155, 125]},
+    }
     c = cfg["camera"]
-    intr = gen.camera_intrinsics(c["width"], c["height"], c["fx"], c["fy"], c["cx"], c["cy"], cfg["fps"],
-                                 c["depth_scale"], eye=c["eye"], target=c["target"])
+    intr = gen.camera_intrinsics(
+        c["width"],
+        c["height"],
+        c["fx"],
+        c["fy"],
+        c["cx"],
+        c["cy"],
+        cfg["fps"],
+        c["depth_scale"],
+        eye=c["eye"],
+        target=c["target"],
+    )
     gen.build_object_model(mesh, meta, work / f"{name}_object", cfg["coacd_threshold"])
     stats = {"attempts": 0, **{f"rejected_{r}": 0 for r in REJECT_REASONS}}
     take, _, _, render_seq = gen.simulate_take(
-        work / f"{name}_object", mesh, meta, spec["shape"], intr, seconds, gen.capture_seed(seed, name, "bench"),
-        stats, max_attempts=cfg["max_attempts"], substeps=cfg["substeps"],
-        max_penetration_mm=cfg["max_penetration_mm"], view_margin_px=cfg["view_margin_px"], gains=cfg["gains"],
-        contact=cfg["contact"], skin=cfg["skin"], motion=cfg["motion"], label=name,
+        work / f"{name}_object",
+        mesh,
+        meta,
+        spec["shape"],
+        intr,
+        seconds,
+        gen.capture_seed(seed, name, "bench"),
+        stats,
+        max_attempts=cfg["max_attempts"],
+        substeps=cfg["substeps"],
+        max_penetration_mm=cfg["max_penetration_mm"],
+        view_margin_px=cfg["view_margin_px"],
+        gains=cfg["gains"],
+        contact=cfg["contact"],
+        skin=cfg["skin"],
+        motion=cfg["motion"],
+        label=name,
     )
     frames = len(take.log.qpos)
     if render_frames is not None:  # render only the first frames (quick mode)
@@ -60,8 +86,16 @@ def run_take(cfg: dict, name: str, seconds: float, render_frames: int | None, se
                 continue
             del getattr(take.log, k)[render_frames:]
     t0 = time.perf_counter()
-    gen._write_frames(work / name, take, intr, np.random.default_rng(render_seq), cfg["color_format"],
-                      cfg["jpeg_quality"], cfg["sensor"], name)
+    gen._write_frames(
+        work / name,
+        take,
+        intr,
+        np.random.default_rng(render_seq),
+        cfg["color_format"],
+        cfg["jpeg_quality"],
+        cfg["sensor"],
+        name,
+    )
     stats["render_s"] = time.perf_counter() - t0
     stats["rendered"] = len(take.log.qpos)
     stats["frames"] = frames
@@ -80,7 +114,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="hoic_bench_synth_") as work:
         for name, seconds, render in plan:
             rows.append((name, run_take(synth, name, seconds, render, cfg["seed"], Path(work))))
-    tot = {k: sum(r[k] for _, r in rows) for k in ("frames", "rendered", "attempts", "simulate_s", "render_s")}
+    tot = {
+        k: sum(r[k] for _, r in rows) for k in ("frames", "rendered", "attempts", "simulate_s", "render_s")
+    }
     rej = {r: sum(s[f"rejected_{r}"] for _, s in rows) for r in REJECT_REASONS}
     sim_fps = tot["frames"] / tot["simulate_s"]
     ren_fps = tot["rendered"] / tot["render_s"]
@@ -95,14 +131,20 @@ def main() -> None:
         **{f"rejected_{r}": v for r, v in rej.items()},
         "quick": int(args.quick),
     }
-    print(f"{'object':8s} {'frames':>7s} {'rendered':>8s} {'sim fps':>8s} {'render fps':>10s} {'attempts':>8s} "
-          f"{'rejected':>8s}")
+    print(
+        f"{'object':8s} {'frames':>7s} {'rendered':>8s} {'sim fps':>8s} {'render fps':>10s} {'attempts':>8s} "
+        f"{'rejected':>8s}"
+    )
     for name, s in rows:
         n_rej = sum(s[f"rejected_{r}"] for r in REJECT_REASONS)
-        print(f"{name:8s} {s['frames']:7d} {s['rendered']:8d} {s['frames'] / s['simulate_s']:8.1f} "
-              f"{s['rendered'] / s['render_s']:10.1f} {s['attempts']:8d} {n_rej:8d}")
-    print(f"synth_fps {out['synth_fps']:.2f}  reject_rate {out['reject_rate']:.3f}  "
-          f"(simulate {sim_fps:.1f} fps, render {ren_fps:.1f} fps)")
+        print(
+            f"{name:8s} {s['frames']:7d} {s['rendered']:8d} {s['frames'] / s['simulate_s']:8.1f} "
+            f"{s['rendered'] / s['render_s']:10.1f} {s['attempts']:8d} {n_rej:8d}"
+        )
+    print(
+        f"synth_fps {out['synth_fps']:.2f}  reject_rate {out['reject_rate']:.3f}  "
+        f"(simulate {sim_fps:.1f} fps, render {ren_fps:.1f} fps)"
+    )
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(out, indent=1))
     print(f"wrote {OUT}")

@@ -17,10 +17,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import shutil
+import signal
+import sys
 import tempfile
+import threading
 import time
 import zlib
 from pathlib import Path
@@ -97,6 +101,20 @@ def build_object_model(mesh: trimesh.Trimesh, meta: dict, out: Path, coacd_thres
     )
 
 
+@contextlib.contextmanager
+def _sigterm_as_exit():
+    """Snakemake and schedulers stop jobs with SIGTERM: turn it into SystemExit so that the
+    temporary capture folder is removed on the way out."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
 def generate_capture(
     obj_dir: str | os.PathLike,
     capture: str,
@@ -156,7 +174,7 @@ def generate_capture(
     )
     n_frames = int(round(seconds * fps))
     stats = {"frames": n_frames, "attempts": 0, **{f"rejected_{r}": 0 for r in REJECT_REASONS}}
-    with tempfile.TemporaryDirectory(prefix="hoic_synth_") as work:
+    with _sigterm_as_exit(), tempfile.TemporaryDirectory(prefix="hoic_synth_") as work:
         build_object_model(mesh, meta, Path(work) / "object", coacd_threshold)
         sim = simulate_take(
             Path(work) / "object",
@@ -178,6 +196,8 @@ def generate_capture(
             label=f"{name}/{capture}",
         )
         take, ctx, app, render_seed = sim
+        for stale in obj_dir.glob(f".{capture}.*"):  # left by a killed run of ours
+            shutil.rmtree(stale, ignore_errors=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{capture}.", dir=obj_dir))
         umask = os.umask(0)
         os.umask(umask)

@@ -230,7 +230,7 @@ def plan_grasp(
     best = None
     for _ in range(tries):
         t = TEMPLATES[shape][kind](ik, ext_m, forward_obj, rng)
-        pose, err = ik.solve(t.targets, _initial_guesses(t, rng, 3), clearance=clearance)
+        pose, err = ik.solve(t.targets, _initial_guesses(t, rng, 2), clearance=clearance, max_nfev=40)
         if np.linalg.norm(pose[3:6]) > MAX_ROOT_ANGLE:
             err += 1.0
         if best is None or err < best.error:
@@ -241,6 +241,6 @@ def plan_grasp(
             pre = pose.copy()
             pre[6:] = np.clip(pose[6:] - open_m * press.ravel(), ik.ranges[6:, 0], ik.ranges[6:, 1])
             best = Grasp(t.name, t.kind, pose, pre, t.approach, t.fingers, err, press)
-        if err < 0.008:
+        if err < 0.012:
             break
     return best

@@ -184,8 +184,28 @@ def build_scene(object_dir: str | Path, intr: Intrinsics, app: Appearance, gains
             g.rgba = [*app.object_rgb, 1.0]
             g.material = ""
     spec.attach(obj, prefix=OBJECT_PREFIX, frame=spec.worldbody.add_frame(name="object_frame"))
-    obj_mat = spec.add_material(name="object_surface", specular=0.3, shininess=0.4)
+    # mottled surface: a cube texture (MuJoCo maps it without texture coordinates) with a
+    # fraction of darker texels, a few millimetres each, times the object's colour
+    trng = np.random.default_rng(app.texture_seed + 1)
+    spec.add_texture(
+        name="object_grain",
+        type=mujoco.mjtTexture.mjTEXTURE_CUBE,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_FLAT,
+        width=48,
+        height=48,
+        rgb1=[1.0, 1.0, 1.0],
+        rgb2=[1.0, 1.0, 1.0],
+        mark=mujoco.mjtMark.mjMARK_RANDOM,
+        random=float(trng.uniform(0.15, 0.35)),
+        markrgb=[float(trng.uniform(0.78, 0.9))] * 3,
+    )
+    obj_mat = spec.add_material(
+        name="object_surface",
+        specular=float(trng.uniform(0.2, 0.45)),
+        shininess=float(trng.uniform(0.3, 0.6)),
+    )
     obj_mat.rgba = [1, 1, 1, 1]
+    obj_mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "object_grain"
     for g in spec.geoms:
         if g.parent.name == OBJECT_PREFIX + OBJECT_BODY and g.group == 1:
             g.material = "object_surface"
