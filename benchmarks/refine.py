@@ -6,6 +6,9 @@ Keys written to benchmarks/out/refine.json:
     offline_refine_fps       hoic.refine.refine_sequence over a kinematic sequence, one core:
                              frames / wall time, scene and policy loading included (target >= 200)
     offline_step_ms          the same per frame without the set-up (loop only)
+    offline_cpu_fps          frames per CPU second of the same run (single-threaded, so this is
+                             what an idle core would give; the shared machine's wall time is not)
+    load_average             1-minute load average at the start (2 cores: above 2 = contended)
     streaming_refine_fps     hoic.refine.StreamingRefiner on the same frames (sliding window)
     live_fps                 hoic live on a raw capture as fast as it goes: refined frames / wall
                              time, tracker and refiner in two threads (target >= 30 at 320x240
@@ -78,21 +81,21 @@ def inference_ms(policy: Path, obs_dim: int, num_actions: int, n: int) -> float:
     return 1e3 * (time.perf_counter() - t) / n
 
 
-def offline(h, o, fps, xml, policy, kw) -> tuple[float, float, float]:
-    """(fps with set-up, loop ms per frame, streaming fps)."""
+def offline(h, o, fps, xml, policy, kw) -> tuple[float, float, float, float]:
+    """(fps with set-up, loop ms per frame, streaming fps, fps per CPU second)."""
     t = time.perf_counter()
     refine.refine_sequence(h[:2], o[:2], fps, xml, policy, **kw)
     setup = time.perf_counter() - t
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     refine.refine_sequence(h, o, fps, xml, policy, **kw)
-    total = time.perf_counter() - t
+    total, cpu = time.perf_counter() - t, time.process_time() - c
     t = time.perf_counter()
     s = refine.StreamingRefiner(xml, policy, fps, **{k: v for k, v in kw.items() if k != "log_every"})
     for i in range(len(h)):
         s.push(h[i], o[i])
     s.finish()
     stream = time.perf_counter() - t
-    return len(h) / total, 1e3 * max(total - setup, 1e-9) / (len(h) - 2), len(h) / stream
+    return len(h) / total, 1e3 * max(total - setup, 1e-9) / (len(h) - 2), len(h) / stream, len(h) / cpu
 
 
 def standin_capture(tmp: Path, cfg: dict, seconds: float) -> Path:
@@ -148,10 +151,14 @@ def main() -> None:
     )
     obs_dim, num_actions = probe.obs_dim, probe.num_actions
     probe.close()
-    res = {"cores": float(len(os.sched_getaffinity(0))), "future_frames": float(cfg["env"]["future_frames"])}
+    res = {
+        "cores": float(len(os.sched_getaffinity(0))),
+        "future_frames": float(cfg["env"]["future_frames"]),
+        "load_average": os.getloadavg()[0],
+    }
     res["inference_ms_per_frame"] = inference_ms(policy, obs_dim, num_actions, 300 if args.quick else 2000)
-    res["offline_refine_fps"], res["offline_step_ms"], res["streaming_refine_fps"] = offline(
-        h, o, fps, xml, policy, {**kw, "log_every": 0}
+    res["offline_refine_fps"], res["offline_step_ms"], res["streaming_refine_fps"], res["offline_cpu_fps"] = (
+        offline(h, o, fps, xml, policy, {**kw, "log_every": 0})
     )
     res["frames"] = float(len(h))
     res["own_pipeline_files"] = float(own)
