@@ -12,6 +12,8 @@ tracking:
 object_model:
   coacd_threshold: 0.1
   max_convex_hull: 4
+package:
+  min_clip_frames: 10      # 1 s captures: a lost frame must not leave no clip
 train:
   profile: ci
   profiles:
