@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from hoic import geometry
+from hoic import geometry, hand
 from hoic.sim import observation as obs_mod
 from hoic.sim.demo import demo_reference
 from hoic.sim.env import ImitationEnv
@@ -340,3 +340,31 @@ def test_set_reference_keeps_the_simulation(ref, tmp_path):
     other.table_height = None
     with pytest.raises(ValueError, match="another object model"):
         env.set_reference(other)
+
+
+def test_contact_normal_into_the_object_whichever_geom_comes_first(tmp_path):
+    # a sphere object (geom type below the capsule's): MuJoCo lists the object as geom1
+    xml = tmp_path / "ball.xml"
+    xml.write_text(
+        '<mujoco><worldbody><body name="object"><freejoint name="object_root"/>'
+        '<inertial pos="0 0 0" mass="0.05" diaginertia="1e-5 1e-5 1e-5"/>'
+        '<geom type="sphere" size="0.03" contype="1" conaffinity="1"/></body></worldbody></mujoco>'
+    )
+    from hoic.sim.batch import BatchSim
+    from hoic.sim.scene import SceneIndex, build_scene
+
+    m = build_scene(xml, 0.0)
+    sim = BatchSim(m, SceneIndex.from_model(m, 30.0), 1, num_threads=1)
+    pose = np.zeros(26)
+    pose[:3] = [0.0, -0.075, 0.0675]  # middle / ring proximal capsules (r 10 mm) touch the ball
+    qpos = np.r_[hand.pose_to_qpos(pose), [0.0, 0.0, 0.03, 1.0, 0.0, 0.0, 0.0]]
+    sim.set_state([0], qpos[None], np.zeros((1, 32)))
+    d = sim.env_data(0)
+    fr = sim.frame
+    hand_c = fr.contact_valid[0] & ~fr.contact_support[0]
+    assert hand_c.any()
+    obj_geoms = np.flatnonzero(sim.index.geom_class == 2)
+    assert any(g[0] in obj_geoms for g in d.contact.geom)  # the reversed order really occurs
+    assert (fr.contact_normal[0][hand_c][:, 2] < -0.9).all()
+    table_c = fr.contact_valid[0] & fr.contact_support[0]
+    assert (fr.contact_normal[0][table_c][:, 2] > 0.9).all()
