@@ -294,22 +294,28 @@ def plot_curves(curves: dict, path: str | os.PathLike) -> None:
 
     terms = sorted(t for t in curves if t.startswith("reward/"))
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
-    for t in terms:
+    colors = plt.get_cmap("tab20").colors
+    for i, t in enumerate(terms):
         it, v = zip(*curves[t], strict=True) if curves[t] else ((), ())
-        axes[0].plot(it, v, lw=2.5 if t == "reward/reward" else 1.0, label=t.split("/", 1)[1])
+        total = t == "reward/reward"
+        axes[0].plot(
+            it, v, color="k" if total else colors[i % 20], lw=2.5 if total else 1.0, label=t.split("/", 1)[1]
+        )
     axes[0].set_title("reward terms (mean per step)")
-    axes[0].set_xlabel("iteration")
     axes[0].legend(fontsize=7, ncol=2)
-    for tag, ax in (("Train/mean_reward", axes[1]), ("env/residual_force", axes[2])):
+    if curves.get("Train/mean_reward"):
+        axes[1].plot(*zip(*curves["Train/mean_reward"], strict=True))
+    axes[1].set_title("episode return (Train/mean_reward)")
+    for tag, label in (
+        ("env/residual_force", "residual force"),
+        ("env/compensation_force", "compensation force"),
+    ):
         if curves.get(tag):
-            it, v = zip(*curves[tag], strict=True)
-            ax.plot(it, v)
-        ax.set_title(tag)
+            axes[2].plot(*zip(*curves[tag], strict=True), label=label)
+    axes[2].set_title("mean force on the object (N)")
+    axes[2].legend()
+    for ax in axes:
         ax.set_xlabel("iteration")
-    if curves.get("env/compensation_force"):
-        it, v = zip(*curves["env/compensation_force"], strict=True)
-        axes[2].plot(it, v, label="compensation force")
-        axes[2].legend(["residual force (N)", "compensation force (N)"])
     fig.tight_layout()
     path = Path(path)
     tmp = path.with_name(f".{path.stem}.tmp.png")
