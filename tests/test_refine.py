@@ -33,6 +33,15 @@ def tiny(tmp_path_factory):
     return root, cfg
 
 
+@pytest.fixture(scope="module")
+def tiny_n1(tiny):
+    """The same with N = 1 future frame (the shortest streaming window, frames t-1 .. t+2)."""
+    root, cfg = tiny
+    cfg = {**cfg, "env": {**cfg["env"], "future_frames": 1}}
+    train(root / "dataset.npz", root / "policy_n1", config=cfg, threads=1)
+    return root, cfg
+
+
 def _kwargs(cfg, **over):
     kw = dict(table_height=0.0, **{k: cfg[k] for k in SECTIONS})
     kw.update(over)
@@ -52,10 +61,10 @@ def _motion(frames=40, jump_at=None):
     return h, o
 
 
-def _stream(h, o, root, cfg, **over):
+def _stream(h, o, root, cfg, policy="policy", **over):
     s = refine.StreamingRefiner(
         root / "object" / "object.xml",
-        root / "policy" / "exported" / "policy.pt",
+        root / policy / "exported" / "policy.pt",
         30.0,
         **_kwargs(cfg, **over),
     )
@@ -89,6 +98,23 @@ def test_streaming_equals_offline_with_n_frame_delay(tiny):
         assert emitted_at[t] == max(t + N, N + 1), t
     assert all(emitted_at[t] == len(h) for t in range(len(h) - N, len(h)))
     assert s.num_resets == off["num_resets"]
+
+
+def test_streaming_equals_offline_for_one_future_frame_without_drift_resets(tiny_n1):
+    root, cfg = tiny_n1
+    h, o = _motion(25, jump_at=12)
+    off = refine.refine_sequence(
+        h,
+        o,
+        30.0,
+        root / "object" / "object.xml",
+        root / "policy_n1" / "exported" / "policy.pt",
+        **_kwargs(cfg, reset_on_deviation=False),
+    )
+    st, emitted_at, s = _stream(h, o, root, cfg, policy="policy_n1", reset_on_deviation=False)
+    for k in off:
+        np.testing.assert_array_equal(off[k], st[k], err_msg=k)
+    assert s.delay_frames == 1 and emitted_at[0] == 2 and emitted_at[5] == 6
 
 
 def test_offline_outputs_and_resets(tiny):
