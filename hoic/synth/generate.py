@@ -316,14 +316,14 @@ def simulate_take(
     )
     streams = iter(segment_seq.spawn(10_000))
 
-    def attempt(make_program, what: str) -> None:
+    def attempt(make_program, what: str, required: bool = True) -> bool:
         for k in range(max_attempts):
             snap, n_log = take.snapshot(), len(ctx.log)
             ctx.rng = np.random.default_rng(next(streams))
             stats["attempts"] += 1
             try:
                 take.run(make_program(), n_frames - take.frame, until_done=True)
-                return
+                return True
             except Rejected as e:
                 stats[f"rejected_{e.reason}"] += 1
                 log.info(
@@ -335,7 +335,10 @@ def simulate_take(
                 )
                 take.restore(snap)
                 del ctx.log[n_log:]
-        raise RuntimeError(f"{label}: no valid {what} in {max_attempts} attempts ({stats})")
+        if required:
+            raise RuntimeError(f"{label}: no valid {what} in {max_attempts} attempts ({stats})")
+        log.warning("%s: no valid %s in %d attempts", label, what, max_attempts)
+        return False
 
     def start():
         ctx.log.clear()
@@ -348,8 +351,14 @@ def simulate_take(
     first = int(ctx.rng.integers(2))
     n = 0
     while take.frame < n_frames and seconds - take.t > programs.CYCLE_SECONDS:
-        kind = kinds[(first + n) % 2]
-        attempt(lambda kind=kind: programs.cycle(ctx, kind, seconds), f"{kind} cycle {n + 1}")
+        # power and precision alternate; when one kind keeps failing the other is tried, and
+        # when both do the take ends in a rest (still valid, just fewer cycles)
+        order = (kinds[(first + n) % 2], kinds[(first + n + 1) % 2])
+        if not any(
+            attempt(lambda k=k: programs.cycle(ctx, k, seconds), f"{k} cycle {n + 1}", required=False)
+            for k in order
+        ):
+            break
         n += 1
     if take.frame < n_frames:
         take.run(programs.rest(ctx), n_frames - take.frame)

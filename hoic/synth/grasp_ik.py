@@ -60,6 +60,7 @@ class GraspIK:
 
     def __init__(self, mesh: trimesh.Trimesh, table: np.ndarray):
         self.kin = HandKinematics()
+        self.centre_of_mass = np.asarray(mesh.center_mass, float)  # uniform density, object frame
         self.ranges = joint_ranges()
         self.table = np.asarray(table, float)
         self._scene = o3d.t.geometry.RaycastingScene()

@@ -144,36 +144,40 @@ def bottle_pinch(ik: GraspIK, ext: np.ndarray, fwd: np.ndarray, rng: np.random.G
     return Template("bottle_pinch", "precision", tg, _unit(up - 0.5 * fwd), fwd, (0, 1, 4))
 
 
-def _banana_frame(ik: GraspIK, fwd: np.ndarray, rng: np.random.Generator, spread: float):
+def _banana_frame(
+    ik: GraspIK, fwd: np.ndarray, rng: np.random.Generator, spread: float, at_com: bool = False
+):
     """Resting on its side: object x is up. Centre of the tube's middle section, 'across' the
     tube pointing forward, and the hand x axis along the tube."""
     up = np.array([1.0, 0, 0])
     across = np.array([0, 1.0 if fwd[1] >= 0 else -1.0, 0])
     xh = np.cross(across, up)
-    z = rng.uniform(-spread, spread)
+    z = rng.uniform(-spread, spread) + (ik.centre_of_mass[2] if at_com else 0.0)
     lo, hi = ik.surface([0, 0, z], [0, -1.0, 0]), ik.surface([0, 0, z], [0, 1.0, 0])
     centre = 0.5 * (lo.point + hi.point)
     return up, across, xh, centre
 
 
 def banana_top(ik: GraspIK, ext: np.ndarray, fwd: np.ndarray, rng: np.random.Generator) -> Template:
-    """Palm on top of the middle, fingers round the far side, thumb round the near side."""
+    """Hand over the middle: four fingers on the far edge, the thumb on the near edge (across the
+    70 mm), the palm above, pressing down once the fingers have closed."""
     up, across, xh, c = _banana_frame(ik, fwd, rng, 0.012)
     pads = {
-        k: ik.surface(c + xh * off, across - 0.45 * up) for k, off in enumerate((-0.026, -0.008, 0.01, 0.026))
+        k: ik.surface(c + xh * off, across - 0.2 * up) for k, off in enumerate((-0.026, -0.008, 0.01, 0.026))
     }
-    pads[4] = ik.surface(c - xh * 0.012, -across - 0.45 * up)
-    tg = GraspTargets(pads, ik.surface(c, up), xh, RELAXED)
+    pads[4] = ik.surface(c - xh * 0.012, -across - 0.2 * up)
+    tg = GraspTargets(pads, None, xh, RELAXED)  # the palm hovers; it presses down once closed
     return Template("banana_top", "power", tg, up, across, (0, 1, 2, 3, 4))
 
 
 def banana_pinch(ik: GraspIK, ext: np.ndarray, fwd: np.ndarray, rng: np.random.Generator) -> Template:
-    """Thumb against index + middle across the middle of the tube, from above."""
-    up, across, xh, c = _banana_frame(ik, fwd, rng, 0.015)
+    """Thumb against index + middle across the tube at its centre of mass (two pads cannot stop
+    a 19 cm object pivoting about a grip line that misses it), from above."""
+    up, across, xh, c = _banana_frame(ik, fwd, rng, 0.003, at_com=True)
     pads = {
-        0: ik.surface(c - xh * 0.010, across - 0.2 * up),
-        1: ik.surface(c + xh * 0.010, across - 0.2 * up),
-        4: ik.surface(c, -across - 0.2 * up),
+        0: ik.surface(c - xh * 0.010, across),
+        1: ik.surface(c + xh * 0.010, across),
+        4: ik.surface(c, -across),
     }
     tg = GraspTargets(pads, None, xh, RELAXED)
     return Template("banana_pinch", "precision", tg, _unit(up - 0.3 * across), across, (0, 1, 4))

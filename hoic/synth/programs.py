@@ -147,7 +147,10 @@ def plan(ctx: Context, kind: str) -> tuple[grasp_mod.Grasp, np.ndarray]:
         yaw = ctx.rng.uniform(lo, hi)
         fwd_world = np.array([-np.sin(yaw), np.cos(yaw), 0.0])  # the person reaches along +y
         g = grasp_mod.plan_grasp(ctx.ik, ctx.shape, kind, ctx.extents, R.T @ fwd_world, ctx.rng)
-        if g.error > ctx.cfg["max_ik_error"]:
+        # power grasps close onto the object wherever the fingers land; precision grasps need
+        # their pads where the template put them
+        limit = ctx.cfg["max_ik_error"] * (1.0 if kind == "power" else 0.5)
+        if g.error > limit:
             why.append(f"{g.name}: IK {g.error * 1e3:.0f} mm off")
             continue
         verdict = rehearse(ctx, g, T)

@@ -29,6 +29,7 @@ class CameraRenderer:
 
     def __init__(self, scene: Scene, width: int, height: int):
         self.scene = scene
+        self.width, self.height = width, height
         self._r = mujoco.Renderer(scene.model, height, width)
         self._opt = mujoco.MjvOption()
         self._opt.geomgroup[:] = 0
@@ -46,6 +47,9 @@ class CameraRenderer:
         self._r.close()
 
     def render(self, data: mujoco.MjData) -> Frame:
+        """Two passes: shaded colour, then depth. The depth pass is drawn in MuJoCo's segmentation
+        mode (flat id colours, no lighting), so its colour buffer holds every pixel's geom: it is
+        read back from the same pass instead of rendering a third time."""
         r, cam = self._r, self.scene.camera
         r.update_scene(data, cam, self._opt)
         rgb = r.render()
@@ -53,9 +57,14 @@ class CameraRenderer:
         r.update_scene(data, cam, self._opt)
         depth = r.render().astype(np.float32)
         r.disable_depth_rendering()
-        r.enable_segmentation_rendering()
-        r.update_scene(data, cam, self._opt)
-        seg = r.render()
-        r.disable_segmentation_rendering()
-        geom = np.where(seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM), seg[..., 0], -1).astype(np.int32)
+        ids = np.empty((self.height, self.width, 3), np.uint8)
+        mujoco.mjr_readPixels(ids, None, r._rect, r._mjr_context)  # the depth pass's id colours
+        seg = np.flipud(ids).astype(np.int32)
+        segid = seg[..., 0] | (seg[..., 1] << 8) | (seg[..., 2] << 16)  # 0 = background
+        scn = r.scene
+        table = np.full(scn.ngeom + 2, -1, np.int32)
+        for g in scn.geoms[: scn.ngeom]:
+            if g.segid >= 0 and g.objtype == int(mujoco.mjtObj.mjOBJ_GEOM):
+                table[g.segid + 1] = g.objid
+        geom = table[np.minimum(segid, len(table) - 1)]
         return Frame(rgb, depth, geom)

@@ -34,8 +34,8 @@ def lateral_jitter(depth: np.ndarray, rng: np.random.Generator, sigma_px: float)
     h, w = depth.shape
     if sigma_px <= 0:
         return depth.copy()
-    dx = np.rint(rng.normal(0.0, sigma_px, (h, w))).astype(np.float32)
-    dy = np.rint(rng.normal(0.0, sigma_px, (h, w))).astype(np.float32)
+    dx = np.rint(rng.standard_normal((h, w), dtype=np.float32) * np.float32(sigma_px))
+    dy = np.rint(rng.standard_normal((h, w), dtype=np.float32) * np.float32(sigma_px))
     gx, gy = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
     return cv2.remap(
         depth.astype(np.float32), gx + dx, gy + dy, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE
@@ -68,7 +68,7 @@ def hole_mask(
         c = (int(rng.integers(w)), int(rng.integers(h)))
         ax = (int(rng.uniform(*radius_px)), int(rng.uniform(*radius_px)))
         cv2.ellipse(mask, c, ax, float(rng.uniform(0, 180)), 0, 360, 1, -1)
-    return (mask > 0) | (rng.random((h, w)) < pixel_rate)
+    return (mask > 0) | (rng.random((h, w), dtype=np.float32) < pixel_rate)
 
 
 def depth_image(
@@ -100,14 +100,14 @@ def depth_image(
     z = np.asarray(z, np.float32)
     zj = lateral_jitter(z, rng, lateral_px)
     valid = zj > 0
-    noisy = zj + rng.standard_normal(z.shape).astype(np.float32) * axial_sigma(
+    noisy = zj + rng.standard_normal(z.shape, dtype=np.float32) * axial_sigma(
         zj, sigma_a, sigma_b, sigma_z0
     ).astype(np.float32)
     drop = ~valid | (noisy < min_range) | (noisy > max_range)
-    drop |= edge_mask(zj, edge_jump) & (rng.random(z.shape) < edge_dropout)
+    drop |= edge_mask(zj, edge_jump) & (rng.random(z.shape, dtype=np.float32) < edge_dropout)
     drop |= hole_mask(z.shape, rng, mean_holes, hole_radius_px, pixel_dropout)
     if dark is not None:
-        drop |= dark & (rng.random(z.shape) < dark_dropout)
+        drop |= dark & (rng.random(z.shape, dtype=np.float32) < dark_dropout)
     q = np.rint(np.where(drop, 0.0, noisy) * depth_scale)
     return np.clip(q, 0, 65535).astype(np.uint16)
 
@@ -129,5 +129,5 @@ def color_image(
     if blur_sigma > 0:
         img = cv2.GaussianBlur(img, (0, 0), blur_sigma)
     sigma = np.sqrt(shot_noise * np.maximum(img, 0.0) + read_noise**2)
-    img = img + rng.standard_normal(img.shape).astype(np.float32) * sigma
+    img = img + rng.standard_normal(img.shape, dtype=np.float32) * sigma
     return np.clip(np.rint(img), 0, 255).astype(np.uint8)
