@@ -28,8 +28,8 @@ synth:
     cx: 314.2
     cy: 234.4
     depth_scale: 1000.0   # depth png units per metre (uint16 millimetres)
-    eye: [0.0, 0.50, 0.36]     # m, world (table top z = 0)
-    target: [0.0, -0.02, 0.09]
+    eye: [0.0, 0.56, 0.40]     # m, world (table top z = 0); ~0.65 m from the objects
+    target: [0.0, -0.02, 0.12]
   fps: 30
   substeps: 15            # physics steps per frame: 450 Hz simulation
   color_format: jpg       # jpg or png
@@ -70,10 +70,14 @@ synth:
     grip_safety: 2.5      # grip force = safety x m (g + accel_max) / (2 mu)
     accel_max: 6.0        # m/s^2 expected peak acceleration of the object
     approach_mm: 50.0     # pre-grasp stand-off along the approach direction
+    min_squeeze_rad: 0.12 # a grasping finger is held at least this far past its contact angle
+    arc_height: 0.05      # m: reaches to a grasp curve up by this much mid-way
+    palm_press_mm: 6.0    # power grasps: the palm moves this far in while the fingers squeeze
+    grasp_candidates: 4   # grasps sampled (IK + rehearsal in a copy of the world) before giving up
     forward_yaw: [-0.5, 0.8]  # rad: heading of the reach (0 = straight from the person, +y)
-    max_ik_error: 0.03    # m: a grasp whose pads the IK leaves farther off is rejected
+    max_ik_error: 0.04    # m: a power grasp whose pads the IK leaves farther off is re-planned (precision: half)
     workspace_lo: [-0.14, -0.10, 0.06]  # m: the held object's centre stays in this box
-    workspace_hi: [0.14, 0.08, 0.22]
+    workspace_hi: [0.14, 0.08, 0.18]
   sensor:
     depth:
       sigma_a: 0.0012     # m   axial noise sigma_z = a + b (z - z0)^2 (Nguyen et al. 2012)

@@ -47,8 +47,8 @@ properties:
           cx: {type: number, default: 314.2, description: "principal point x (px)"}
           cy: {type: number, default: 234.4, description: "principal point y (px)"}
           depth_scale: {type: number, exclusiveMinimum: 0, default: 1000.0, description: "depth png units per metre"}
-          eye: {type: array, items: {type: number}, minItems: 3, maxItems: 3, default: [0.0, 0.50, 0.36], description: "camera position (m, world, table top z = 0)"}
-          target: {type: array, items: {type: number}, minItems: 3, maxItems: 3, default: [0.0, -0.02, 0.09], description: "point on the optical axis (m, world)"}
+          eye: {type: array, items: {type: number}, minItems: 3, maxItems: 3, default: [0.0, 0.56, 0.40], description: "camera position (m, world, table top z = 0)"}
+          target: {type: array, items: {type: number}, minItems: 3, maxItems: 3, default: [0.0, -0.02, 0.12], description: "point on the optical axis (m, world)"}
       fps: {type: number, exclusiveMinimum: 0, default: 30, description: "video frame rate"}
       substeps: {type: integer, minimum: 1, default: 15, description: "physics steps per video frame (450 Hz at 30 FPS)"}
       color_format: {type: string, enum: [jpg, png], default: jpg, description: "colour frame file format"}
@@ -109,10 +109,14 @@ properties:
           grip_safety: {type: number, exclusiveMinimum: 0, default: 2.5, description: "grip force = safety x m (g + accel_max) / (2 mu)"}
           accel_max: {type: number, exclusiveMinimum: 0, default: 6.0, description: "expected peak object acceleration (m/s^2)"}
           approach_mm: {type: number, exclusiveMinimum: 0, default: 50.0, description: "pre-grasp stand-off along the approach direction (mm)"}
-          max_ik_error: {type: number, exclusiveMinimum: 0, default: 0.03, description: "a grasp the IK leaves farther off is rejected (m)"}
+          min_squeeze_rad: {type: number, minimum: 0, default: 0.12, description: "a grasping finger's target lies at least this far past its contact angle (rad)"}
+          arc_height: {type: number, minimum: 0, default: 0.05, description: "reaches to a grasp curve up by this much mid-way (m)"}
+          palm_press_mm: {type: number, minimum: 0, default: 6.0, description: "power grasps: the palm moves this far towards the object while the fingers squeeze (mm)"}
+          grasp_candidates: {type: integer, minimum: 1, default: 4, description: "grasps sampled and rehearsed in a copy of the world before a take is rejected"}
+          max_ik_error: {type: number, exclusiveMinimum: 0, default: 0.04, description: "a power grasp the IK leaves farther off is re-planned; precision grasps: half (m)"}
           forward_yaw: {type: array, items: {type: number}, minItems: 2, maxItems: 2, default: [-0.5, 0.8], description: "range of the reach heading (rad, 0 = along +y from the person)"}
           workspace_lo: {type: array, items: {type: number}, minItems: 3, maxItems: 3, default: [-0.14, -0.10, 0.06], description: "the held object's centre stays above this corner (m)"}
-          workspace_hi: {type: array, items: {type: number}, minItems: 3, maxItems: 3, default: [0.14, 0.08, 0.22], description: "and below this corner (m)"}
+          workspace_hi: {type: array, items: {type: number}, minItems: 3, maxItems: 3, default: [0.14, 0.08, 0.18], description: "and below this corner (m)"}
       sensor:
         type: object
         description: "RGBD sensor model"
