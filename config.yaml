@@ -135,10 +135,10 @@ tracking:
     icp_max_dist_m: 0.01
     icp_iterations: 10
     tukey_m: 0.005
-    model_refresh: 10
+    model_refresh: 3
     model_voxel_m: 0.004
     min_points: 40
-    min_fitness: 0.6
+    min_fitness: 0.3
     max_rmse_m: 0.005
 
 # Object model (rule object): one canonical mesh per object from all captures' tracking (TSDF
@@ -151,6 +151,10 @@ object_model:
   voxel_m: 0.002                  # canonical TSDF voxel
   sdf_trunc_m: 0.005
   max_faces: 4000                 # decimation budget of the visual mesh
+  smooth_iterations: 20           # Taubin smoothing of the fused surface
+  coacd_max_faces: 1000           # CoACD runs on a copy decimated to this many faces
+  coacd_threshold_reconstructed: 0.05  # CoACD threshold for reconstructed (noisy) meshes
+  coacd_time_limit_s: 30          # a CoACD run taking longer is retried at twice the threshold
   registration_voxel_m: 0.004     # capture-to-reference surface registration
   min_registration_fitness: 0.5   # captures registering worse are left out of the fusion
 

@@ -164,6 +164,10 @@ properties:
       voxel_m: {type: number, exclusiveMinimum: 0, default: 0.002, description: "canonical TSDF voxel edge (m)"}
       sdf_trunc_m: {type: number, exclusiveMinimum: 0, default: 0.005, description: "canonical TSDF truncation (m)"}
       max_faces: {type: integer, minimum: 100, default: 4000, description: "decimation budget of the visual mesh (faces)"}
+      smooth_iterations: {type: integer, minimum: 0, default: 20, description: "Taubin smoothing iterations of the fused surface"}
+      coacd_max_faces: {type: integer, minimum: 100, default: 1000, description: "CoACD runs on a copy of the mesh decimated to this many faces"}
+      coacd_threshold_reconstructed: {type: number, exclusiveMinimum: 0, default: 0.05, description: "CoACD concavity threshold for reconstructed meshes (coacd_threshold is for true meshes; lower values split on sensor noise for minutes)"}
+      coacd_time_limit_s: {type: number, minimum: 0, default: 30, description: "a CoACD run on a reconstructed mesh taking longer is stopped and retried at twice the threshold (0 = no limit)"}
       registration_voxel_m: {type: number, exclusiveMinimum: 0, default: 0.004, description: "voxel of the capture-to-reference registration (m)"}
       min_registration_fitness: {type: number, minimum: 0, maximum: 1, default: 0.5, description: "captures registering worse are left out of the fusion"}
   tracking:
@@ -222,10 +226,10 @@ properties:
           icp_max_dist_m: {type: number, exclusiveMinimum: 0, default: 0.01, description: "ICP correspondence distance (m)"}
           icp_iterations: {type: integer, minimum: 1, default: 10, description: "ICP iterations per frame"}
           tukey_m: {type: number, exclusiveMinimum: 0, default: 0.005, description: "Tukey robust-kernel width of ICP (m)"}
-          model_refresh: {type: integer, minimum: 1, default: 10, description: "frames between refreshes of the ICP model from the TSDF"}
+          model_refresh: {type: integer, minimum: 1, default: 3, description: "frames between refreshes of the ICP model from the TSDF"}
           model_voxel_m: {type: number, exclusiveMinimum: 0, default: 0.004, description: "voxel of the ICP model points (m)"}
           min_points: {type: integer, minimum: 1, default: 40, description: "fewer object points than this: object lost in the frame"}
-          min_fitness: {type: number, minimum: 0, default: 0.6, description: "ICP fitness below which the frame is lost (not fused)"}
+          min_fitness: {type: number, minimum: 0, default: 0.3, description: "ICP fitness below which the frame is lost (not fused)"}
           max_rmse_m: {type: number, exclusiveMinimum: 0, default: 0.005, description: "ICP inlier RMSE above which the frame is lost (m)"}
   contact_model:
     type: object

@@ -103,6 +103,84 @@ def cap_vertices(part: trimesh.Trimesh, max_vertices: int) -> trimesh.Trimesh:
     return trimesh.convex.convex_hull(v[pick])
 
 
+def _run_coacd(v: np.ndarray, f: np.ndarray, **kw) -> list:
+    import coacd
+
+    coacd.set_log_level("error")
+    out = coacd.run_coacd(coacd.Mesh(v, f), decimate=True, **kw)
+    return [(np.asarray(a), np.asarray(b)) for a, b in out]
+
+
+def _coacd_worker(folder: str) -> None:
+    """Entry point of the CoACD child process: folder/in.npz (v, f, kw as JSON) -> folder/out.npz."""
+    import json
+
+    with np.load(Path(folder) / "in.npz") as z:
+        v, f, kw = z["v"], z["f"], json.loads(str(z["kw"]))
+    out = _run_coacd(v, f, **kw)
+    arrays = {f"v{i}": a for i, (a, _) in enumerate(out)} | {f"f{i}": b for i, (_, b) in enumerate(out)}
+    np.savez(Path(folder) / "out.npz", n=len(out), **arrays)
+
+
+# Fallbacks of a CoACD run that exceeds its time limit: coarser threshold, then a shallower search.
+_COACD_FALLBACKS = (
+    {},
+    {"threshold_factor": 2.0, "mcts_iterations": 30, "mcts_nodes": 10, "mcts_max_depth": 2,
+     "resolution": 500},
+    {"threshold_factor": 4.0, "mcts_iterations": 10, "mcts_nodes": 5, "mcts_max_depth": 1, "resolution": 300},
+)
+
+
+def _run_coacd_limited(v: np.ndarray, f: np.ndarray, time_limit_s: float, **kw) -> list:
+    """CoACD in a child process that is killed after ``time_limit_s``, then retried with a coarser
+    threshold and a shallower tree search (``_COACD_FALLBACKS``; the last one has no limit). CoACD's
+    run time is unbounded on a badly covered, concave reconstruction (minutes where a clean one takes
+    seconds), and its search cannot be interrupted from Python."""
+    import json
+    import subprocess
+    import sys
+
+    with tempfile.TemporaryDirectory(prefix="coacd_") as tmp:
+        for attempt, fb in enumerate(_COACD_FALLBACKS):
+            k = dict(kw)
+            k.update({n: x for n, x in fb.items() if n != "threshold_factor"})
+            k["threshold"] = kw["threshold"] * fb.get("threshold_factor", 1.0)
+            np.savez(Path(tmp) / "in.npz", v=v, f=f, kw=json.dumps(k))
+            code = f"from hoic.object_model import _coacd_worker; _coacd_worker({tmp!r})"
+            last = attempt == len(_COACD_FALLBACKS) - 1
+            try:
+                r = subprocess.run([sys.executable, "-c", code], timeout=None if last else time_limit_s,
+                                   capture_output=True, text=True)
+            except subprocess.TimeoutExpired:
+                log.warning("CoACD: not done in %.0f s with %s (attempt %d); trying a coarser decomposition",
+                            time_limit_s, {n: x for n, x in k.items() if n != "seed"}, attempt + 1)
+                continue
+            if r.returncode != 0:
+                raise RuntimeError(f"CoACD worker failed: {r.stderr.strip().splitlines()[-1:]}")
+            with np.load(Path(tmp) / "out.npz") as z:
+                return [(z[f"v{i}"], z[f"f{i}"]) for i in range(int(z["n"]))]
+    raise AssertionError("unreachable: the last CoACD fallback has no time limit")
+
+
+class _InsideTest:
+    """Signed distance to a closed mesh (open3d ray casting, negative inside)."""
+
+    def __init__(self, mesh: trimesh.Trimesh):
+        import open3d as o3d
+
+        self._o3d = o3d
+        self.scene = o3d.t.geometry.RaycastingScene()
+        tm = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(np.asarray(mesh.vertices, float)),
+                                       o3d.utility.Vector3iVector(np.asarray(mesh.faces, np.int32)))
+        self.scene.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(tm))
+
+    def protrusion(self, part: trimesh.Trimesh, samples: int = 400) -> float:
+        """How far (m) the part's vertices and surface points stand out of the mesh (0 if inside)."""
+        pts = np.concatenate([part.vertices, part.sample(samples, seed=0)]).astype(np.float32)
+        sd = self.scene.compute_signed_distance(self._o3d.core.Tensor(pts)).numpy()
+        return float(max(sd.max(), 0.0))
+
+
 def convex_parts(
     mesh: trimesh.Trimesh,
     threshold: float = 0.02,
@@ -110,30 +188,39 @@ def convex_parts(
     max_ch_vertex: int = 48,
     shrink_mm: float = 1.5,
     seed: int = 0,
+    time_limit_s: float = 0.0,
 ) -> list[trimesh.Trimesh]:
     """CoACD decomposition, capped in hull count and vertices per hull for MuJoCo speed,
     each hull offset inwards by ``shrink_mm`` so the collision model sits inside the mesh, then
-    capped again to ``max_ch_vertex`` vertices (``cap_vertices``: the offset adds vertices)."""
-    import coacd
-
-    coacd.set_log_level("error")
-    cm = coacd.Mesh(np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int32))
+    capped again to ``max_ch_vertex`` vertices (``cap_vertices``: the offset adds vertices).
+    For a closed mesh, a part that still stands out of the surface (CoACD's concavity tolerance)
+    is offset further by the amount it stands out. ``time_limit_s`` > 0 bounds each CoACD run (see
+    ``_run_coacd_limited``)."""
     t0 = time.time()
-    raw = coacd.run_coacd(
-        cm,
-        threshold=threshold,
-        max_convex_hull=max_convex_hull,
-        max_ch_vertex=max_ch_vertex,
-        decimate=True,
-        seed=seed,
-    )
+    v, f = np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int32)
+    kw = dict(threshold=threshold, max_convex_hull=max_convex_hull, max_ch_vertex=max_ch_vertex, seed=seed)
+    if time_limit_s <= 0:
+        raw = _run_coacd(v, f, **kw)
+    else:
+        raw = _run_coacd_limited(v, f, time_limit_s, **kw)
     log.info("CoACD: %d parts in %.1f s", len(raw), time.time() - t0)
+    inside = _InsideTest(mesh) if mesh.is_watertight else None
     parts = []
     for v, f in raw:
         hull = trimesh.Trimesh(np.asarray(v), np.asarray(f), process=True).convex_hull
         if hull.volume <= 1e-12:
             continue
-        parts.append(cap_vertices(shrink_convex(hull, shrink_mm * 1e-3), max_ch_vertex))
+        offset = shrink_mm * 1e-3
+        part = cap_vertices(shrink_convex(hull, offset), max_ch_vertex)
+        # CoACD's hulls may stand out of a concave surface by up to its concavity threshold; where a
+        # shrunk part still does, offset that part further by what stands out (a few rounds)
+        for _ in range(3):
+            out = inside.protrusion(part) if inside is not None else 0.0
+            if out <= 1e-4:
+                break
+            offset += out + 1e-4
+            part = cap_vertices(shrink_convex(hull, offset), max_ch_vertex)
+        parts.append(part)
     if not parts:
         raise ValueError("CoACD returned no convex part with volume")
     return parts

@@ -76,3 +76,17 @@ def test_shrink_convex_offsets_faces_exactly():
     cube = trimesh.creation.box(extents=(0.04, 0.04, 0.04))
     small = object_model.shrink_convex(cube, 0.002)
     np.testing.assert_allclose(small.extents, 0.036, atol=1e-9)
+
+
+def test_vertex_cap_after_the_offset_keeps_parts_inside():
+    """The inward offset adds vertices where faces meet; the cap keeps <= max_ch_vertex of them and,
+    taking a subset of the part's own vertices, cannot move the part outwards."""
+    mesh = objects.make_mesh("bottle", (65, 67, 131))
+    part = object_model.shrink_convex(mesh.convex_hull, 0.0015)
+    assert len(part.vertices) > 24
+    capped = object_model.cap_vertices(part, 24)
+    assert len(capped.vertices) <= 24 and capped.is_convex
+    assert capped.volume <= part.volume + 1e-12 and capped.volume > 0.8 * part.volume
+    assert signed_distance(part, capped.vertices).max() < 1e-6
+    for p in object_model.convex_parts(mesh, shrink_mm=1.5, max_ch_vertex=24):
+        assert len(p.vertices) <= 24

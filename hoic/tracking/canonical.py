@@ -30,7 +30,7 @@ import trimesh
 
 from hoic import geometry, object_model
 from hoic.capture import CaptureError, save_npz
-from hoic.tracking.reconstruction import ObjectVolume, clean_mesh
+from hoic.tracking.reconstruction import ObjectVolume, clean_mesh, decimate
 
 log = logging.getLogger(__name__)
 
@@ -134,30 +134,38 @@ def register_clouds(
 
 
 # --------------------------------------------------------------------------------------- the object
+def surface_moments(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
+    """Exact centroid (3,) and covariance (3, 3) of the surface (area-weighted), from the triangles:
+    int x dA = A (a + b + c) / 3, int x x^T dA = A / 12 (a a^T + b b^T + c c^T + s s^T), s = a + b + c."""
+    tri = np.asarray(mesh.triangles)
+    area = np.asarray(mesh.area_faces)
+    s = tri.sum(axis=1)
+    total = area.sum()
+    c = (area[:, None] * s).sum(axis=0) / (3 * total)
+    second = np.einsum("f,fvi,fvj->ij", area, tri, tri) + np.einsum("f,fi,fj->ij", area, s, s)
+    second /= 12 * total
+    return c, second - np.outer(c, c)
+
+
 def principal_frame(mesh: trimesh.Trimesh) -> np.ndarray:
     """canonical_from_mesh (4, 4): axes = the surface's principal axes (x smallest spread, z largest),
     each signed so that the surface's third moment along it is >= 0 (deterministic), right-handed;
     origin = the bounding-box centre in those axes."""
-    pts = surface_points_even(mesh)
-    c = pts.mean(axis=0)
-    _, V = np.linalg.eigh(np.cov((pts - c).T))  # ascending: x, y, z
+    c, cov = surface_moments(mesh)
+    _, V = np.linalg.eigh(cov)  # ascending: x, y, z
+    pts = np.asarray(trimesh.sample.sample_surface_even(mesh, 20000, seed=0)[0])
     for k in range(3):
         if np.mean(((pts - c) @ V[:, k]) ** 3) < 0:
             V[:, k] *= -1
     if np.linalg.det(V) < 0:
         V[:, 1] *= -1
     R = V.T
-    local = (pts - c) @ R.T
+    local = np.asarray(mesh.vertices) @ R.T
     centre = 0.5 * (local.min(axis=0) + local.max(axis=0))
     T = np.eye(4)
     T[:3, :3] = R
-    T[:3, 3] = -R @ c - centre
+    T[:3, 3] = -centre
     return T
-
-
-def surface_points_even(mesh: trimesh.Trimesh, n: int = 20000) -> np.ndarray:
-    pts, _ = trimesh.sample.sample_surface_even(mesh, n, seed=0)
-    return np.asarray(pts)
 
 
 def _load_fusion(path: Path) -> dict:
@@ -177,9 +185,13 @@ def build_object(
     voxel_m: float = 0.002,
     sdf_trunc_m: float = 0.005,
     max_faces: int = 4000,
+    smooth_iterations: int = 20,
+    coacd_max_faces: int = 1000,
+    coacd_threshold_reconstructed: float = 0.05,
+    coacd_time_limit_s: float = 30.0,
     registration_voxel_m: float = 0.004,
     min_registration_fitness: float = 0.5,
-    coacd_threshold: float = 0.05,
+    coacd_threshold: float = 0.02,
     max_convex_hull: int = 16,
     max_ch_vertex: int = 48,
     shrink_mm: float = 1.5,
@@ -189,7 +201,9 @@ def build_object(
     Args:
         fusion_files: capture name -> its fusion.npz (``track_capture``).
         meta: the object's object.yaml (mass or density, name).
-        Remaining keyword arguments: the ``object_model`` config section.
+        Remaining keyword arguments: the ``object_model`` config section (``coacd_threshold`` is the
+            true meshes' threshold, rule ground_truth_object; reconstructed ones use
+            ``coacd_threshold_reconstructed``).
     Returns a summary with reconstruct_s and per-capture registration fitness."""
     t0 = time.perf_counter()
     fus = {c: _load_fusion(Path(p)) for c, p in sorted(fusion_files.items())}
@@ -239,7 +253,7 @@ def build_object(
     raw = vol.mesh()
     if len(raw.faces) == 0:
         raise CaptureError([f"{out_dir}: the fused TSDF of {meta['name']} is empty"])
-    mesh = clean_mesh(raw, max_faces=max_faces)
+    mesh = clean_mesh(raw, max_faces=max_faces, smooth_iterations=smooth_iterations)
     canon_from_ref = principal_frame(mesh)
     mesh.apply_transform(canon_from_ref)
     # every capture (also those left out of the fusion) against the final mesh
@@ -259,13 +273,12 @@ def build_object(
         )
         canon_from_local[c], final_fit[c] = np.asarray(r.transformation), float(r.fitness)
     t_mesh = time.perf_counter() - t0
+    # CoACD on a coarser copy, with the threshold for reconstructed surfaces (``coacd_threshold`` is the
+    # one for true meshes, rule ground_truth_object): lower ones split on residual noise for minutes
     parts = object_model.convex_parts(
-        mesh,
-        threshold=coacd_threshold,
-        max_convex_hull=max_convex_hull,
-        max_ch_vertex=max_ch_vertex,
-        shrink_mm=shrink_mm,
-        seed=seed,
+        decimate(mesh, coacd_max_faces), threshold=coacd_threshold_reconstructed,
+        max_convex_hull=max_convex_hull, max_ch_vertex=max_ch_vertex, shrink_mm=shrink_mm, seed=seed,
+        time_limit_s=coacd_time_limit_s,
     )
     frames = {
         "reference": ref,

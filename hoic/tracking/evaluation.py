@@ -14,7 +14,6 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
-from scipy.spatial import cKDTree
 
 from hoic.capture import write_json
 from hoic.tracking.canonical import register_clouds
@@ -36,11 +35,22 @@ def align_to_true(
     return T, fit
 
 
+def surface_distance(points: np.ndarray, mesh: trimesh.Trimesh) -> np.ndarray:
+    """Unsigned distance (m) of points (N, 3) to a triangle mesh's surface (open3d ray casting)."""
+    import open3d as o3d
+
+    scene = o3d.t.geometry.RaycastingScene()
+    tm = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(np.asarray(mesh.vertices, float)),
+                                   o3d.utility.Vector3iVector(np.asarray(mesh.faces, np.int32)))
+    scene.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(tm))
+    return scene.compute_distance(o3d.core.Tensor(np.asarray(points, np.float32))).numpy()
+
+
 def chamfer_mm(a: trimesh.Trimesh, b: trimesh.Trimesh, n: int = 20000, seed: int = 0) -> float:
-    """Symmetric Chamfer distance (mean of both directions' mean nearest-surface-point distance), mm."""
-    pa, pb = surface_points(a, n, seed), surface_points(b, n, seed + 1)
-    da = cKDTree(pb).query(pa)[0]
-    db = cKDTree(pa).query(pb)[0]
+    """Symmetric Chamfer distance, mm: the mean of both directions' mean distance from points sampled
+    on one surface to the other surface (exact point-to-triangle distances, no sampling floor)."""
+    da = surface_distance(surface_points(a, n, seed), b)
+    db = surface_distance(surface_points(b, n, seed + 1), a)
     return 1e3 * 0.5 * (float(da.mean()) + float(db.mean()))
 
 

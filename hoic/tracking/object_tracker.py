@@ -50,10 +50,10 @@ class ObjectTracker:
         icp_max_dist_m: float = 0.01,
         icp_iterations: int = 10,
         tukey_m: float = 0.005,
-        model_refresh: int = 10,
+        model_refresh: int = 3,
         model_voxel_m: float = 0.004,
         min_points: int = 40,
-        min_fitness: float = 0.6,
+        min_fitness: float = 0.3,
         max_rmse_m: float = 0.005,
         seed: int = 0,
     ):

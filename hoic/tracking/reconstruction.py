@@ -5,7 +5,7 @@ nothing, README "pins"). Only object pixels are fused (the depth of everything e
 the extrinsic camera_from_object of the tracked pose, so the object's surface accumulates while the
 object moves in the hand. ``clean_mesh`` turns the marching-cubes surface into a simulator mesh:
 largest connected component, holes closed where trimesh can, decimated to a face budget CoACD handles
-in seconds.
+in seconds (Taubin smoothing first: sensor noise would otherwise read as concavity to CoACD).
 """
 
 from __future__ import annotations
@@ -72,14 +72,16 @@ def largest_component(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
     return max(parts, key=lambda p: len(p.faces))
 
 
+def _o3d_mesh(mesh: trimesh.Trimesh) -> o3d.geometry.TriangleMesh:
+    v, f = o3d.utility.Vector3dVector(mesh.vertices), o3d.utility.Vector3iVector(mesh.faces)
+    return o3d.geometry.TriangleMesh(v, f)
+
+
 def decimate(mesh: trimesh.Trimesh, max_faces: int) -> trimesh.Trimesh:
     """Quadric decimation (open3d) down to ``max_faces``; unchanged if already smaller."""
     if len(mesh.faces) <= max_faces:
         return mesh
-    om = o3d.geometry.TriangleMesh(
-        o3d.utility.Vector3dVector(mesh.vertices), o3d.utility.Vector3iVector(mesh.faces)
-    )
-    om = om.simplify_quadric_decimation(target_number_of_triangles=int(max_faces))
+    om = _o3d_mesh(mesh).simplify_quadric_decimation(target_number_of_triangles=int(max_faces))
     om.remove_degenerate_triangles()
     om.remove_duplicated_vertices()
     om.remove_unreferenced_vertices()
@@ -87,8 +89,9 @@ def decimate(mesh: trimesh.Trimesh, max_faces: int) -> trimesh.Trimesh:
 
 
 def boundary_loops(faces: np.ndarray) -> list[list[int]]:
-    """Closed loops of boundary edges (edges of one face only), each in the direction the faces
-    traverse them."""
+    """Simple closed loops of boundary edges (edges of one face only), each in the direction the
+    faces traverse them. A loop that passes a vertex twice (two holes touching at a vertex) is
+    split there into simple loops, so that closing each one keeps the mesh manifold."""
     e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     key = np.sort(e, axis=1)
     _, inv, cnt = np.unique(key, axis=0, return_inverse=True, return_counts=True)
@@ -98,21 +101,30 @@ def boundary_loops(faces: np.ndarray) -> list[list[int]]:
         nxt.setdefault(int(a), []).append(int(b))
     loops = []
     while nxt:
-        start = next(iter(nxt))
-        loop, v = [start], start
+        v = next(iter(nxt))
+        path, where = [v], {v: 0}
         while True:
             outs = nxt.get(v)
-            if not outs:
+            if not outs:  # an open chain (not a hole boundary): dropped
                 break
             w = outs.pop()
             if not outs:
                 del nxt[v]
-            if w == start:
-                break
-            loop.append(w)
+            if w in where:  # closed a simple loop: cut it out, keep walking from w
+                k = where[w]
+                loop = path[k:]
+                for u in loop[1:]:
+                    del where[u]
+                path = path[: k + 1]
+                if len(loop) >= 3:
+                    loops.append(loop)
+                v = w
+                if not nxt.get(v):
+                    break
+                continue
+            where[w] = len(path)
+            path.append(w)
             v = w
-        if len(loop) >= 3:
-            loops.append(loop)
     return loops
 
 
@@ -136,12 +148,22 @@ def close_holes(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
     return trimesh.Trimesh(np.concatenate(v), np.concatenate(f), process=True)
 
 
-def clean_mesh(mesh: trimesh.Trimesh, max_faces: int = 4000) -> trimesh.Trimesh:
-    """Largest component -> decimated -> holes closed -> consistent outward normals."""
+def smooth(mesh: trimesh.Trimesh, iterations: int) -> trimesh.Trimesh:
+    """Taubin smoothing (open3d): removes sensor noise without the shrinkage of Laplacian smoothing."""
+    if iterations <= 0:
+        return mesh
+    om = _o3d_mesh(mesh).filter_smooth_taubin(number_of_iterations=int(iterations))
+    # process=False: merging vertices that smoothing moved together would make edges non-manifold
+    return trimesh.Trimesh(np.asarray(om.vertices), np.asarray(om.triangles), process=False)
+
+
+def clean_mesh(mesh: trimesh.Trimesh, max_faces: int = 4000, smooth_iterations: int = 0) -> trimesh.Trimesh:
+    """Largest component -> Taubin-smoothed -> decimated -> holes closed -> outward normals."""
     m = largest_component(mesh)
     m.merge_vertices()
     m.update_faces(m.nondegenerate_faces())
     m.remove_unreferenced_vertices()
+    m = smooth(m, smooth_iterations)
     m = decimate(m, max_faces)
     m = largest_component(m)
     m = close_holes(m)

@@ -41,7 +41,8 @@ def protocol_pose(intr: Intrinsics, pos) -> np.ndarray:
     return q
 
 
-def clip_motion(intr: Intrinsics, n: int, still: int = 8, yaw0: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def clip_motion(intr: Intrinsics, n: int, still: int = 8, yaw0: float = 0.0, turn: float = 0.6,
+                ) -> tuple[np.ndarray, np.ndarray]:
     """Hand poses (n, 26) and box poses (n, 7): still start, then a smooth move of both."""
     q0 = protocol_pose(intr, [0.17, 0.0, 0.07])
     hz = 0.053
@@ -59,7 +60,7 @@ def clip_motion(intr: Intrinsics, n: int, still: int = 8, yaw0: float = 0.0) -> 
             q[6 + 4 * f + 2] = 0.9 * e
             q[6 + 4 * f + 3] = 0.5 * e
         hands.append(q)
-        yaw = yaw0 + 0.6 * e
+        yaw = yaw0 + turn * e
         objs.append(np.r_[0.03 * e, 0.02 * e, hz, geometry.rotvec_to_quat(np.array([0.0, 0.0, yaw]))])
     return np.array(hands), np.array(objs)
 
@@ -74,6 +75,7 @@ def write_clip(
     object_visible: bool = True,
     extents=(39, 61, 106),
     yaw0: float = 0.0,
+    turn: float = 0.6,
 ) -> Path:
     """Render a clip into root/<name>/<cap>/ (raw format, with labels) and root/<name>/object.yaml."""
     intr = camera()
@@ -92,7 +94,7 @@ def write_clip(
     (obj_dir / "object.yaml").write_text(yaml.safe_dump(meta))
     mesh.export(obj_dir / "mesh.obj")
     out = obj_dir / cap
-    hands, objs = clip_motion(intr, n, yaw0=yaw0)
+    hands, objs = clip_motion(intr, n, yaw0=yaw0, turn=turn)
     r = SceneRenderer(intr, mesh, object_rgb=BOX_RGB, hand_rgb=HAND_RGB, skin_scale=1.1)
     rng = np.random.default_rng(seed)
     hk = HandKinematics()

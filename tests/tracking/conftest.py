@@ -14,8 +14,9 @@ import clips  # noqa: E402
 
 @pytest.fixture(scope="session")
 def box_clip(tmp_path_factory) -> Path:
-    """raw/box/clip_000: 30 frames of the protocol start and a hand + box motion, with labels."""
-    return clips.write_clip(tmp_path_factory.mktemp("raw"), n=30)
+    """raw/box/clip_000: 30 frames of the protocol start and a hand + box motion (the box turns by
+    170 degrees, so its model is seen from several sides), with labels."""
+    return clips.write_clip(tmp_path_factory.mktemp("raw"), n=30, turn=3.0)
 
 
 @pytest.fixture(scope="session")
@@ -26,6 +27,7 @@ def tracked_clip(box_clip, tmp_path_factory) -> dict:
     from hoic.tracking.track import track_capture
 
     cfg = config.load(Path(__file__).parents[2] / "config.yaml")
+    cfg["tracking"]["fusion_every"] = 1  # a short clip: keep every frame for the object model
     out = tmp_path_factory.mktemp("work")
     summary = track_capture(
         box_clip,

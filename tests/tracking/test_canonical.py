@@ -1,0 +1,102 @@
+"""One canonical object frame: surface registration, the principal frame, the object model from a
+tracked clip, and kinematic.npz in the canonical frame."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import trimesh
+
+from hoic import config, geometry
+from hoic.capture import load_object_yaml, save_npz
+from hoic.synth.objects import make_mesh
+from hoic.tracking.canonical import build_object, principal_frame, register_clouds, write_kinematic
+from hoic.tracking.evaluation import chamfer_mm
+
+
+def test_register_clouds_recovers_a_rigid_transform_of_a_partial_surface():
+    mesh = make_mesh("banana", (41, 73, 191))
+    pts, idx = trimesh.sample.sample_surface(mesh, 6000, seed=0)
+    normals = mesh.face_normals[idx]
+    T = np.eye(4)
+    T[:3, :3] = geometry.rotvec_to_mat(np.array([0.4, -1.1, 2.0]))
+    T[:3, 3] = [0.3, -0.1, 0.05]
+    # the source sees only the half with x > -5 mm (a partial view), the target everything
+    keep = pts[:, 0] > -0.005
+    src = pts[keep]
+    tgt = geometry.transform_points(T, pts)
+    T_est, fit, rmse = register_clouds(src, tgt, src_normals=normals[keep], voxel_m=0.003)
+    moved = geometry.transform_points(T_est, src)
+    err = np.linalg.norm(moved - geometry.transform_points(T, src), axis=1)
+    assert fit > 0.9 and rmse < 0.002
+    assert np.median(err) < 0.002, np.median(err)
+
+
+def test_principal_frame_is_centred_and_axis_aligned():
+    box = make_mesh("box", (39, 61, 106))
+    R = geometry.rotvec_to_mat(np.array([0.3, 0.7, -0.2]))
+    Tw = np.eye(4)
+    Tw[:3, :3], Tw[:3, 3] = R, [0.1, 0.2, 0.3]
+    moved = box.copy()
+    moved.apply_transform(Tw)
+    moved.apply_transform(principal_frame(moved))
+    np.testing.assert_allclose(np.sort(moved.extents), np.sort(box.extents), atol=1e-6)
+    np.testing.assert_allclose(moved.extents, [0.039, 0.061, 0.106], atol=1e-6)  # x smallest, z largest
+    np.testing.assert_allclose(moved.bounds.mean(axis=0), 0, atol=1e-6)
+
+
+def test_build_object_and_kinematic_from_a_tracked_clip(tracked_clip, tmp_path):
+    cfg = dict(config.load("config.yaml")["object_model"], max_convex_hull=4, coacd_time_limit_s=5)
+    cap = tracked_clip["capture"]
+    meta = load_object_yaml(cap.parent)
+    s = build_object({cap.name: tracked_clip["fusion"]}, meta, tmp_path / "object", **cfg)
+    out = tmp_path / "object"
+    assert (out / "object.xml").is_file() and (out / "mesh.obj").is_file()
+    parts = sorted((out / "collision").glob("part_*.obj"))
+    assert 1 <= len(parts) <= 4 and s["mass_g"] > 20.9
+    mesh = trimesh.load(out / "mesh.obj", force="mesh")
+    assert mesh.is_watertight
+    frames = json.loads((out / "frames.json").read_text())
+    assert frames["reference"] == cap.name and frames["registration_fitness"][cap.name] > 0.8
+    # kinematic.npz: object_pose = world_from_local @ local_from_canonical, other keys kept
+    write_kinematic(tracked_clip["track"], out, cap.name, tmp_path / "kinematic.npz")
+    kin = dict(np.load(tmp_path / "kinematic.npz"))
+    tr = dict(np.load(tracked_clip["track"]))
+    C = np.asarray(frames["canonical_from_local"][cap.name])
+    want = geometry.pose_to_mat(tr["object_pose_local"]) @ np.linalg.inv(C)
+    np.testing.assert_allclose(geometry.pose_to_mat(kin["object_pose"]), want, atol=1e-9)
+    keys = ("hand_pose", "fit_residual", "lost", "timestamps", "fps", "K", "width", "height",
+            "world_from_camera")
+    assert all(k in kin for k in keys)
+    # the reconstructed surface, placed by the first frame's true pose, lies on the true mesh: the
+    # box is seen from one side only in this clip, so only the seen side is compared
+    lab = dict(np.load(cap / "labels" / "labels.npz"))
+    true_world = make_mesh("box", (39, 61, 106))
+    true_world.apply_transform(geometry.pose_to_mat(lab["object_pose"][0]))
+    est_world = mesh.copy()
+    est_world.apply_transform(geometry.pose_to_mat(kin["object_pose"][0]))
+    from scipy.spatial import cKDTree
+
+    d = cKDTree(true_world.sample(20000, seed=0)).query(est_world.sample(5000, seed=1))[0]
+    assert np.percentile(d, 50) < 0.003
+
+
+def test_chamfer_of_identical_and_shifted_meshes():
+    a = make_mesh("box", (40, 60, 100))
+    b = a.copy()
+    b.apply_translation([0.002, 0, 0])
+    assert chamfer_mm(a, a) < 0.5
+    assert 0.5 < chamfer_mm(a, b) < 2.0
+
+
+def test_write_kinematic_refuses_a_capture_without_frame(tracked_clip, tmp_path):
+    import pytest
+
+    from hoic.capture import CaptureError
+
+    (tmp_path / "frames.json").write_text(json.dumps({"canonical_from_local": {}}))
+    save_npz(tmp_path / "dummy.npz", x=np.zeros(1))
+    with pytest.raises(CaptureError, match="has no canonical frame"):
+        write_kinematic(tracked_clip["track"], tmp_path, "clip_000", tmp_path / "k.npz")
+    assert not (tmp_path / "k.npz").exists()
