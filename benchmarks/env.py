@@ -22,8 +22,9 @@ Keys written to benchmarks/out/env.json:
     num_envs, threads, contacts_per_env
 
 Targets: env_samples_per_s_per_core >= 1000 (the paper: about 72 per core),
-env_vs_raw_ratio >= 0.7. The reference is the box ground truth when its dataset exists
-(work/box/dataset.npz), else the scripted demo clip (hoic.sim.demo).
+env_vs_raw_ratio >= 0.7. The reference is the box ground truth packaged by
+benchmarks/learning.py (benchmarks/out/learning/dataset.npz), else the pipeline's
+work/box/dataset.npz, else the scripted demo clip (hoic.sim.demo).
 """
 
 from __future__ import annotations
@@ -95,10 +96,17 @@ def main() -> None:
     steps = 20 if args.quick else 60
     threads = args.threads or os.cpu_count() or 1
     cfg = config_mod.load(Path(__file__).resolve().parent.parent / "config.yaml")
-    box = Path("work/box/dataset.npz")
+    # the box references: the ground truth packaged by benchmarks/learning.py, else the pipeline's
+    candidates = [
+        (OUT.parent / "learning" / "dataset.npz", "box ground truth"),
+        (Path("work/box/dataset.npz"), "box dataset of the pipeline"),
+    ]
+    found = [(p, name) for p, name in candidates if p.is_file()]
     tmp = tempfile.TemporaryDirectory()
-    ref = dataset.load(box) if box.is_file() else demo_reference(tmp.name, frames=90, clips=4)
-    source = "box ground truth" if box.is_file() else "scripted demo clip"
+    if found:
+        ref, source = dataset.load(found[0][0]), f"{found[0][1]} ({found[0][0]})"
+    else:
+        ref, source = demo_reference(tmp.name, frames=90, clips=4), "scripted demo clip"
 
     mem0 = rss_mb()
     env = ImitationEnv(
