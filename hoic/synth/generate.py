@@ -326,11 +326,13 @@ def simulate_take(
                 return True
             except Rejected as e:
                 stats[f"rejected_{e.reason}"] += 1
+                during = ctx.log[-1]["name"] if len(ctx.log) > n_log else "planning"
                 log.info(
-                    "%s: %s attempt %d rejected (%s); regenerating with the next sub-seed",
+                    "%s: %s attempt %d rejected during %s (%s); regenerating with the next sub-seed",
                     label,
                     what,
                     k + 1,
+                    during,
                     e,
                 )
                 take.restore(snap)

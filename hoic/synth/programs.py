@@ -332,7 +332,11 @@ def close(ctx: Context, g: grasp_mod.Grasp, T: np.ndarray):
     target = take.target.copy()
     goal = _world_pose(T, g.pose)
     touched: dict[int, np.ndarray] = {}
-    n_side = c["grip_safety"] * ctx.mass * (9.81 + c["accel_max"]) / 2.0  # N per side, mu = 1
+    # N per side (mu = 1); a long object loads the grip with torques too (its inertia about the
+    # grip grows with its length), so objects longer than 10 cm are held proportionally firmer
+    n_side = (
+        c["grip_safety"] * ctx.mass * (9.81 + c["accel_max"]) / 2.0 * max(1.0, float(ctx.extents.max()) / 0.1)
+    )
     ctx.note("close", grasp=g.name)
     t_end = take.t + c["close_timeout"]
     rate_to_goal = c["finger_rate"] / take.fps
@@ -476,7 +480,11 @@ def release(ctx: Context, g: grasp_mod.Grasp, T_grasp: np.ndarray):
         if float((ctx.ik.sdf(probes) - rad).min()) > 0.02:
             break
     yield from move(ctx, back)
-    yield from hold(ctx, 0.3)
+    for _ in range(5):  # let it settle (a curved object may rock for a moment)
+        yield from hold(ctx, 0.2)
+        v = take.d.qvel[take.scene.object_qvel]
+        if np.linalg.norm(v[:3]) < 0.01 and np.linalg.norm(v[3:]) < 0.15:
+            break
     up = take.object_matrix()[:3, :3] @ ctx.rest_rotation.T @ np.array([0, 0, 1.0])
     v = take.d.qvel[take.scene.object_qvel]
     if up[2] < np.cos(np.radians(10)) or np.linalg.norm(v[:3]) > 0.02 or np.linalg.norm(v[3:]) > 0.3:
