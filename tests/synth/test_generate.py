@@ -168,3 +168,62 @@ def test_unknown_object_or_capture(synth_cfg, tmp_path, demo_object):
     other.mkdir()
     with pytest.raises(CaptureError, match="not a demo object"):
         generate_capture(other, "c", 1.0, 0, **synth_cfg)
+
+
+def test_take_with_a_grasp_cycle_is_deterministic(synth_cfg, tmp_path):
+    """The full driver (start, one grasp cycle with planning, rehearsal and possible rewinds,
+    rest) twice from the same seed: identical trajectories and contacts."""
+    from hoic.synth.generate import capture_seed, simulate_take
+    from hoic.synth.objects import make_mesh
+    from hoic.synth.take import REJECT_REASONS
+
+    mesh = make_mesh("box", (39, 61, 106))
+    meta = {
+        "name": "box",
+        "mass": 0.021,
+        "color_hints": {"object_rgb": [200, 60, 45], "hand_rgb": [205, 155, 125]},
+    }
+    build_object_model(mesh, meta, tmp_path / "object", synth_cfg["coacd_threshold"])
+    c = synth_cfg["camera"]
+    from hoic.synth.generate import camera_intrinsics
+
+    intr = camera_intrinsics(
+        c["width"],
+        c["height"],
+        c["fx"],
+        c["fy"],
+        c["cx"],
+        c["cy"],
+        30.0,
+        1000.0,
+        eye=c["eye"],
+        target=c["target"],
+    )
+    keys = (
+        "max_attempts",
+        "substeps",
+        "max_penetration_mm",
+        "view_margin_px",
+        "gains",
+        "contact",
+        "skin",
+        "motion",
+    )
+    runs = []
+    for _ in range(2):
+        stats = {"attempts": 0, **{f"rejected_{r}": 0 for r in REJECT_REASONS}}
+        take, ctx, _, _ = simulate_take(
+            tmp_path / "object",
+            mesh,
+            meta,
+            "box",
+            intr,
+            9.0,
+            capture_seed(3, "box", "c"),
+            stats,
+            **{k: synth_cfg[k] for k in keys},
+        )
+        runs.append((take.arrays(), [e["name"] for e in ctx.log], stats["attempts"]))
+    (a, names, n), (b, names_b, n_b) = runs
+    assert "lift" in names and "release" in names and names == names_b and n == n_b
+    assert all(np.array_equal(a[k], b[k]) for k in a)
