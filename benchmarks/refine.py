@@ -18,6 +18,10 @@ Keys written to benchmarks/out/refine.json:
     live_delay_ms            hoic live at the capture's frame rate: mean delay from a frame's
                              capture time to its refined frame (target <= N frames + 35 ms)
     live_delay_p95_ms, live_delay_target_ms (= N / fps * 1000 + 35), future_frames
+    live_processing_ms       fast run: from taking up frame t + N to emitting refined frame t
+    live_delay_if_keeping_up_ms  N / fps + live_processing_ms: the delay where the tracker keeps up
+                             with the frame rate (where it does not, frames queue and
+                             live_delay_ms grows with the capture's length)
     live_realtime_fps        refined frames / wall time in the real-time run
     cores                    CPUs this process may use (os.sched_getaffinity)
 
@@ -114,6 +118,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="shorter sequences (under 60 s)")
     ap.add_argument("--object", default="box", help="pipeline object whose files to use when present")
+    ap.add_argument(
+        "--root", default=str(ROOT), help="folder holding the pipeline's work/ and raw/ (default: here)"
+    )
     ap.add_argument("--no-live", action="store_true", help="skip the live keys")
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING)
@@ -122,7 +129,7 @@ def main() -> None:
     torch.set_num_threads(1)
     cfg = config_mod.load(ROOT / "config.yaml")
     tmp = Path(tempfile.mkdtemp(prefix="hoic_bench_refine_"))
-    work = ROOT / "work" / args.object
+    work = Path(args.root) / "work" / args.object
     policy = work / "policy" / "exported" / "policy.pt"
     xml = work / "object" / "object.xml"
     kin_file = work / "test_000" / "kinematic.npz"
@@ -199,7 +206,7 @@ def refine_sections(policy: Path, cfg: dict) -> dict:
 def live(args, cfg, work, policy, xml, tmp, own) -> dict:
     from hoic.live import run_live
 
-    cap = ROOT / "raw" / args.object / "test_000"
+    cap = Path(args.root) / "raw" / args.object / "test_000"
     frames = 60 if args.quick else 300
     if own and cap.is_dir():
         obj_dir = work / "object"
@@ -213,6 +220,8 @@ def live(args, cfg, work, policy, xml, tmp, own) -> dict:
         "live_track_ms": fast.track_ms,
         "live_refine_ms": fast.refine_ms,
         "live_delay_ms": rt.delay_ms_mean,
+        "live_processing_ms": fast.processing_ms,
+        "live_delay_if_keeping_up_ms": fast.lookahead_ms + fast.processing_ms,
         "live_delay_p95_ms": rt.delay_ms_p95,
         "live_delay_target_ms": rt.lookahead_ms + 35.0,
         "live_realtime_fps": rt.fps,

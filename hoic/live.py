@@ -11,7 +11,9 @@ Frames before the tracker has found both hand and object are not refined (counte
 
 ``LiveStats``: fps (refined frames per second of wall time from the first capture to the last
 emission; at most the capture's rate in real-time mode), delay statistics (ms), per-stage
-milliseconds per frame, resets.
+milliseconds per frame, resets, and the processing latency (from taking up frame t + N to emitting
+refined frame t): when the pipeline keeps up with the frame rate, delay = N / fps + processing;
+when it does not, frames queue up and the delay grows with the capture's length.
 """
 
 from __future__ import annotations
@@ -113,12 +115,15 @@ class LiveStats:
     refine_ms: float  # per frame, refiner thread (push)
     resets: int
     lookahead_ms: float  # N / fps, the part of the delay that waiting for future frames costs
+    processing_ms: float  # mean time from taking up frame t + N to emitting refined frame t
 
     def line(self) -> str:
         return (
             f"{self.refined} refined frames at {self.fps:.1f} FPS; delay mean {self.delay_ms_mean:.0f} ms, "
             f"p95 {self.delay_ms_p95:.0f} ms, max {self.delay_ms_max:.0f} ms "
-            f"(lookahead {self.lookahead_ms:.0f} ms); tracking {self.track_ms:.1f} ms/frame, "
+            f"(lookahead {self.lookahead_ms:.0f} ms + processing {self.processing_ms:.0f} ms "
+            "when keeping up); "
+            f"tracking {self.track_ms:.1f} ms/frame, "
             f"refinement {self.refine_ms:.1f} ms/frame; "
             f"{self.resets} resets; {self.waiting} frames before the hand and object were found"
         )
@@ -183,6 +188,7 @@ def run_live(
     )
     q: queue.Queue = queue.Queue()
     capture_time = np.full(T, np.nan)
+    read_time = np.full(T, np.nan)  # when the tracker thread took the frame up
     first_tracked: list[int] = []
     track_s = [0.0]
     errors: list[BaseException] = []
@@ -194,7 +200,8 @@ def run_live(
                 due = t0 + i / fps
                 if realtime and (wait := due - time.perf_counter()) > 0:
                     time.sleep(wait)
-                capture_time[i] = due if realtime else time.perf_counter()
+                read_time[i] = time.perf_counter()
+                capture_time[i] = due if realtime else read_time[i]
                 ts = time.perf_counter()
                 hp, op, _ = tracker.step(tracker.downsample(cap.color(i)), tracker.downsample(cap.depth(i)))
                 track_s[0] += time.perf_counter() - ts
@@ -254,6 +261,9 @@ def run_live(
     # the frames after the stream ended wait for no future frame: leave them out of the delay
     live = ks <= ks.max() - refiner.N
     d = delays[live] if live.any() else delays
+    # processing latency: from taking up the frame that completes a frame's lookahead to its output
+    after = ks[live & (ks >= 1)] + refiner.N
+    proc = 1e3 * (np.array([t for _, t in emitted])[live & (ks >= 1)] - read_time[after])
     wall = max(t for _, t in emitted) - np.nanmin(capture_time)
     return LiveStats(
         frames=T,
@@ -267,4 +277,5 @@ def run_live(
         refine_ms=1e3 * refine_s / max(len(emitted), 1),
         resets=refiner.num_resets,
         lookahead_ms=1e3 * refiner.N / fps,
+        processing_ms=float(np.nanmean(proc)) if proc.size else float("nan"),
     )
