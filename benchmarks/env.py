@@ -9,7 +9,12 @@ Keys written to benchmarks/out/env.json:
     raw_policy_steps_per_s       bare mj_step x 15 on the same model, same threads: the env
                                  block's start states and PD targets / wrenches replayed (so the
                                  same contacts), by the faster of the two bare steppers below
-    env_vs_raw_ratio             env_samples_per_s / raw_policy_steps_per_s
+    env_vs_raw_ratio             env_samples_per_s / raw_policy_steps_per_s (wall clock)
+    env_cpu_us_per_sample / raw_cpu_us_per_sample / env_vs_raw_cpu_ratio
+                                 the same in CPU time of this process (all threads): not
+                                 disturbed by other processes on a shared machine, but blind to
+                                 a core idling while Python runs serially
+    load_average_1min            how busy the machine was (os.getloadavg) when measured
     raw_thread_pool_policy_steps_per_s   Python thread pool of mj_step(m, d, 15)
     rollout_policy_steps_per_s   mujoco.rollout (ctrl + xfrc_applied, persistent MjData per
                                  thread) doing the same 15 substeps
@@ -59,6 +64,11 @@ def rss_mb() -> float:
         if line.startswith("VmRSS:"):
             return float(line.split()[1]) / 1024.0
     return float("nan")
+
+
+def _clock() -> np.ndarray:
+    """(wall seconds, CPU seconds of this process over all its threads)."""
+    return np.array([time.perf_counter(), time.process_time()])
 
 
 def qp_medians(repeats: int) -> tuple[float, float]:
@@ -150,16 +160,16 @@ def main() -> None:
     start_states: list[np.ndarray] = []
     controls: list[np.ndarray] = []  # (E, ncontrol) of every env step of the last env block
 
-    def env_block() -> float:
+    def env_block() -> np.ndarray:
         start_states.clear()
         controls.clear()
         start_states.extend(env.sim.physics_state())
         cm.surface_contact_model_batch = timed
-        dt = 0.0
+        dt = np.zeros(2)
         for a in acts:
-            t0 = time.perf_counter()
+            t0 = _clock()
             vec.step(a)
-            dt += time.perf_counter() - t0
+            dt += _clock() - t0
             contacts.append(env.frame.contact_valid.sum(axis=1).mean())
             controls.append(env.sim.control_vector())
         cm.surface_contact_model_batch = orig
@@ -171,28 +181,28 @@ def main() -> None:
             mujoco.mj_setState(m, d, c, cspec)
             mujoco.mj_step(m, d, n_sub)
 
-    def raw_block(pool) -> float:
+    def raw_block(pool) -> np.ndarray:
         """Bare mj_step x n_substeps: the env block's start states and controls replayed."""
         for d, x in zip(datas, start_states, strict=True):
             mujoco.mj_setState(m, d, x, spec)
-        dt = 0.0
+        dt = np.zeros(2)
         for c in controls:
             jobs = [(ch, c[a:b]) for ch, a, b in zip(chunks, bounds[:-1], bounds[1:], strict=True)]
-            t0 = time.perf_counter()
+            t0 = _clock()
             list(pool.map(run, jobs))
-            dt += time.perf_counter() - t0
+            dt += _clock() - t0
         return dt
 
-    def rollout_block(ro, rd) -> float:
+    def rollout_block(ro, rd) -> np.ndarray:
         """The same with mujoco.rollout (ctrl + xfrc_applied as the control vector)."""
         state = np.stack(start_states)
         out = None
-        dt = 0.0
+        dt = np.zeros(2)
         for c in controls:
             ctrl = np.repeat(c[:, None], n_sub, axis=1)
-            t0 = time.perf_counter()
+            t0 = _clock()
             out, _ = ro.rollout(m, rd, state, ctrl, control_spec=cspec, state=out)
-            dt += time.perf_counter() - t0
+            dt += _clock() - t0
             state = out[:, -1].copy()
         return dt
 
@@ -207,7 +217,8 @@ def main() -> None:
             t_env.append(env_block())
             t_raw.append(raw_block(pool))
             t_roll.append(rollout_block(ro, rd))
-    t_env, t_raw, t_roll = map(np.asarray, (t_env, t_raw, t_roll))
+    c_env, c_raw, c_roll = (np.asarray(x)[:, 1] for x in (t_env, t_raw, t_roll))  # CPU seconds
+    t_env, t_raw, t_roll = (np.asarray(x)[:, 0] for x in (t_env, t_raw, t_roll))  # wall seconds
     n = steps * args.envs
     env_sps = float(np.median(n / t_env))
     pool_sps = float(np.median(n / t_raw))
@@ -217,6 +228,8 @@ def main() -> None:
     raw_sps = float(np.median(n / t_best))
     ratio = float(np.median(t_best / t_env))
     pool_vs_roll = float(np.median(t_roll / t_raw))
+    c_best = np.minimum(c_raw, c_roll)
+    cpu_ratio = float(np.median(c_best / c_env))
 
     qp_us, osqp_us = qp_medians(200 if args.quick else 2000)
     res = {
@@ -224,12 +237,16 @@ def main() -> None:
         "env_samples_per_s_per_core": env_sps / threads,
         "raw_policy_steps_per_s": raw_sps,
         "env_vs_raw_ratio": ratio,
+        "env_cpu_us_per_sample": float(np.median(c_env) / n * 1e6),
+        "raw_cpu_us_per_sample": float(np.median(c_best) / n * 1e6),
+        "env_vs_raw_cpu_ratio": cpu_ratio,
         "raw_thread_pool_policy_steps_per_s": pool_sps,
         "rollout_policy_steps_per_s": roll_sps,
         "thread_pool_vs_rollout": pool_vs_roll,
         "qp_median_us_100vars": qp_us,
         "osqp_median_us_100vars": osqp_us,
         "qp_share_of_step": qp_time[0] / float(t_env.sum()),
+        "load_average_1min": os.getloadavg()[0],
         "mem_mb_per_env": mem_per_env,
         "num_envs": float(args.envs),
         "threads": float(threads),

@@ -118,6 +118,19 @@ class SimFrame:
         moving = (self.contact_valid & ~self.contact_support)[..., None]
         return np.where(moving, v, 0.0), np.where(moving, cv[..., :3], 0.0)
 
+    def contact_relative_velocity(self, e: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For the contacts (env ``e``, slot ``k``) (flat index arrays, n,): velocity of the
+        object's material point minus the other body's at the contact point (n, 3) and the
+        object's angular velocity minus the other body's (n, 3), world frame."""
+        p = self.contact_pos[e, k]
+        moving = (~self.contact_support[e, k])[:, None]
+        cv = self.body_cvel[e, self.contact_hand_body[e, k]]
+        v_other = np.where(moving, cv[:, 3:] + np.cross(cv[:, :3], p - self.hand_com[e]), 0.0)
+        w_other = np.where(moving, cv[:, :3], 0.0)
+        oc = self.object_cvel[e]
+        v_obj = oc[:, 3:] + np.cross(oc[:, :3], p - self.object_com[e])
+        return v_obj - v_other, oc[:, :3] - w_other
+
     def object_point_velocity(self, points: np.ndarray) -> np.ndarray:
         """World velocity (E, K, 3) of the object's material points ``points`` (E, K, 3)."""
         r = points - self.object_com[:, None]
@@ -189,6 +202,10 @@ class BatchSim:
             self._rollout = rollout.Rollout(nthread=self.num_threads if self.num_threads > 1 else 0)
             self._rollout_datas = [mujoco.MjData(model) for _ in range(self.num_threads)]
             self._state = np.zeros((num_envs, mujoco.mj_stateSize(model, _STATE)))
+            prefix = (
+                mujoco.mjtState.mjSTATE_TIME | mujoco.mjtState.mjSTATE_QPOS | mujoco.mjtState.mjSTATE_QVEL
+            )
+            assert mujoco.mj_stateSize(model, prefix) == 1 + model.nq + model.nv  # state layout
             self._control = np.zeros((num_envs, 1, mujoco.mj_stateSize(model, _CONTROL)))
             self._trajectory = None
             self._rejected = np.zeros(num_envs, bool)
@@ -311,13 +328,36 @@ class BatchSim:
         # MuJoCo resets a diverging simulation (bad qacc) to qpos0 and time 0 and goes on
         dt = m.opt.timestep
         reset = ~(self._state[:, 0] > t0 + (n - 0.5) * dt) | ~np.isfinite(self._state).all(axis=1)
-        d = self._datas[0]
+        # the new states' kinematics, contacts and cvel, one env after the other in the scratch
+        # data (hot loop: locals only; qpos/qvel come straight from the state vectors, which
+        # begin with time, qpos, qvel; ctrl and xfrc_applied do not enter mj_step1)
+        r, d, state = self._raw, self._datas[0], self._state
+        nq, nv = m.nq, m.nv
+        r.qpos[:] = state[:, 1 : 1 + nq]
+        r.qvel[:] = state[:, 1 + nq : 1 + nq + nv]
+        set_state, step1 = mujoco.mj_setState, mujoco.mj_step1
+        xpos, xmat, xipos, cvel, sub, site = r.xpos, r.xmat, r.xipos, r.cvel, r.subtree_com, r.site_xpos
+        ncon, geom, pos, normal, dist = r.ncon, r.geom, r.pos, r.normal, r.dist
+        palm, cap = self._palm, self._raw_capacity
         for e in range(self.num_envs):
-            self._load(e, d)
-            d.warning[_BAD[1]].number = d.warning[_BAD[2]].number = 0
-            mujoco.mj_step1(m, d)
-            self._gather(e, d)
-        self._raw.unstable |= reset | self._rejected
+            set_state(m, d, state[e], _STATE)
+            step1(m, d)
+            xpos[e] = d.xpos
+            xmat[e] = d.xmat
+            xipos[e] = d.xipos
+            cvel[e] = d.cvel
+            sub[e] = d.subtree_com[palm]
+            site[e] = d.site_xpos
+            nc = d.ncon
+            ncon[e] = nc
+            if nc:
+                k = min(nc, cap)
+                con = d.contact
+                geom[e, :k] = con.geom[:k]
+                pos[e, :k] = con.pos[:k]
+                normal[e, :k] = con.frame[:k, :3]
+                dist[e, :k] = con.dist[:k]
+        r.unstable[:] = reset | self._rejected
 
     def _run(self, envs: range) -> None:
         m, n, obj = self.model, self.index.n_substeps, self._obj

@@ -57,19 +57,12 @@ class RewardWiring:
         ok = valid[:, None] & fr.contact_valid
         e_idx, k_idx = np.nonzero(ok)
         points = fr.contact_pos[e_idx, k_idx]
-        v_other, w_other = fr.contact_other_velocity()
-        v_obj = fr.object_point_velocity(fr.contact_pos)
-        rel_vel = (v_obj - v_other)[e_idx, k_idx]
-        rel_w = (fr.object_cvel[:, None, :3] - w_other)[e_idx, k_idx]
+        rel_vel, rel_w = fr.contact_relative_velocity(e_idx, k_idx)
         R = fr.object_rot
         zero = ~valid[:, None]
         com = np.where(zero, 0.0, fr.object_com)
-        inertia = np.einsum(
-            "eij,jk,elk->eil",
-            np.where(zero[..., None], np.eye(3), R),
-            self.index.inertia_local,
-            np.where(zero[..., None], np.eye(3), R),
-        )
+        R = np.where(zero[..., None], np.eye(3), R)
+        inertia = R @ self.index.inertia_local @ np.swapaxes(R, -1, -2)  # world inertia R I R^T
         return dict(
             contact_env=e_idx,
             points=points,

@@ -96,11 +96,12 @@ def observation(
     E = root_pos.shape[0]
     Rt = np.swapaxes(root_rot, -1, -2)  # world -> root
 
-    def vec(v):  # (E, ..., 3) world vectors -> root frame
-        return np.einsum("eij,e...j->e...i", Rt, v)
+    # matmul, not einsum: einsum's generic loops cost more than the rest of the state together
+    def vec(v):  # (E, ..., 3) world vectors -> root frame: rows v R_t = (R_t^T v)^T
+        return (v.reshape(E, -1, 3) @ root_rot).reshape(v.shape)
 
     def rel(Rw):  # (E, ..., 3, 3) world rotations -> R_t^T R (root frame)
-        return np.einsum("eij,e...jk->e...ik", Rt, Rw)
+        return (Rt[:, None] @ Rw.reshape(E, -1, 3, 3)).reshape(Rw.shape)
 
     if root_rotation == "gravity":
         root = vec(np.broadcast_to(GRAVITY_DIR, (E, 3)))
@@ -109,8 +110,8 @@ def observation(
     else:
         raise ValueError(f"root_rotation must be 'gravity' or 'world_6d', got {root_rotation!r}")
     # rotation taking the current object orientation to the future one, seen in the root frame
-    obj_delta = np.einsum("enij,ekj->enik", ref_object_rot, object_rot)  # R_ref R_cur^T (world)
-    obj_delta = np.einsum("eij,enjk,elk->enil", Rt, obj_delta, Rt)
+    obj_delta = ref_object_rot @ np.swapaxes(object_rot, -1, -2)[:, None]  # R_ref R_cur^T (world)
+    obj_delta = Rt[:, None] @ obj_delta @ root_rot[:, None]
     parts = [
         root,
         finger_q,
@@ -164,14 +165,18 @@ def action_to_control(
     """
     a = np.clip(np.nan_to_num(action, nan=0.0), -1.0, 1.0)
     ctrl = np.empty_like(ref_pose)
-    ctrl[:, :3] = ref_pose[:, :3] + root_pos_scale * np.einsum("eij,ej->ei", root_rot, a[:, :3])
+
+    def world(v):  # (E, 3) along the root axes -> world
+        return (root_rot @ v[..., None])[..., 0]
+
+    ctrl[:, :3] = ref_pose[:, :3] + root_pos_scale * world(a[:, :3])
     # target rotation = exp(delta_world) * R_ref, delta given about the current root axes
-    delta = root_rot_scale * np.einsum("eij,ej->ei", root_rot, a[:, 3:6])
+    delta = root_rot_scale * world(a[:, 3:6])
     target = geometry.rotvec_to_mat(delta) @ geometry.rotvec_to_mat(ref_pose[:, 3:6])
     ctrl[:, 3:6] = geometry.mat_to_rotvec(target)
     ctrl[:, 6:] = ref_pose[:, 6:] + finger_scale * finger_half_range * a[:, 6:26]
     wrench = np.zeros((a.shape[0], 6))
     if compensation:
-        wrench[:, :3] = force_scale * np.einsum("eij,ej->ei", root_rot, a[:, 26:29])
-        wrench[:, 3:] = torque_scale * np.einsum("eij,ej->ei", root_rot, a[:, 29:32])
+        wrench[:, :3] = force_scale * world(a[:, 26:29])
+        wrench[:, 3:] = torque_scale * world(a[:, 29:32])
     return ctrl, wrench, a

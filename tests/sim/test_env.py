@@ -120,6 +120,12 @@ def test_contact_normals_and_point_velocities(ref):
     m, d = env.model, env.sim.env_data(0)
     v_other, _ = fr.contact_other_velocity()
     v_obj = fr.object_point_velocity(fr.contact_pos)
+    # the flat form the reward uses: object point minus other body, table static
+    ks = np.flatnonzero(valid)
+    rel, rel_w = fr.contact_relative_velocity(np.zeros(len(ks), int), ks)
+    np.testing.assert_allclose(rel, v_obj[0, ks] - v_other[0, ks], atol=1e-12)
+    w_hand = np.where(fr.contact_support[0, ks, None], 0.0, fr.body_cvel[0, fr.contact_hand_body[0, ks], :3])
+    np.testing.assert_allclose(rel_w, fr.object_cvel[0, :3] - w_hand, atol=1e-12)
     for k in np.flatnonzero(hand_c):
         body = env.index.hand_bodies[fr.contact_hand_body[0, k]]
         np.testing.assert_allclose(v_other[0, k], _point_vel(m, d, body, fr.contact_pos[0, k]), atol=1e-9)
