@@ -18,6 +18,7 @@ Adapters for learners: ``hoic.sim.vec_env.HOIVecEnv`` (rsl-rl) and ``hoic.sim.ve
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -30,6 +31,12 @@ from hoic.sim.scene import SceneIndex, build_scene
 
 ACTION_DEFAULTS = {"root_position": 0.1, "root_rotation": 0.3, "finger": 1.2, "force": 2.5, "torque": 0.125}
 TERMINATION_DEFAULTS = {"object_position": 0.1, "object_rotation": 1.0, "hand_joint": 0.1}
+
+
+@lru_cache(maxsize=1)
+def _kinematics() -> hand.HandKinematics:
+    """The hand's numpy forward kinematics (built once: set_reference may be called per frame)."""
+    return hand.HandKinematics()
 
 
 @dataclass
@@ -134,8 +141,7 @@ class ImitationEnv:
     # ---------------------------------------------------------------------------- reference
     def _precompute_reference(self) -> None:
         r = self.ref
-        kin = hand.HandKinematics()
-        fk = kin.forward(r.hand_pose)
+        fk = _kinematics().forward(r.hand_pose)
         self.ref_body_pos = fk.body_pos  # (F, 16, 3)
         self.ref_body_rot = fk.body_rot
         self.ref_tip_pos = fk.tip_pos
