@@ -6,10 +6,13 @@ points, world-aligned axes). ``build_object``:
 1. takes the capture whose own TSDF surface has the most points as the reference;
 2. registers every other capture's surface to it (``register_clouds``: FPFH + RANSAC and
    principal-axis candidates, each refined by point-to-plane ICP; the best fit wins);
-3. fuses the key frames of all captures into one TSDF in the reference frame;
-4. extracts and cleans the mesh (``reconstruction.clean_mesh``), puts the canonical frame on the
-   mesh's principal axes with the origin at its bounding-box centre (``principal_frame``),
-   re-registers each capture's surface to the final mesh by ICP;
+3. fuses the object pixels of all captures' key frames into one TSDF in the reference frame, whose
+   surface puts the canonical frame on the object's principal axes with the origin at its
+   bounding-box centre (``principal_frame``);
+4. fuses the key frames again in the canonical frame with free-space carving
+   (``reconstruction.CarvedVolume``: closed where the object was never seen), cleans the mesh
+   (``reconstruction.clean_mesh``), re-centres the frame on it and re-registers each capture's
+   surface to the final mesh by ICP;
 5. builds the CoACD collision model inside the mesh and the object MJCF
    (``hoic.object_model``), with ``frames.json`` (canonical_from_local per capture) beside it.
 
@@ -30,7 +33,7 @@ import trimesh
 
 from hoic import geometry, object_model
 from hoic.capture import CaptureError, save_npz
-from hoic.tracking.reconstruction import ObjectVolume, clean_mesh, decimate
+from hoic.tracking.reconstruction import CarvedVolume, ObjectVolume, clean_mesh, decimate, largest_component
 
 log = logging.getLogger(__name__)
 
@@ -231,31 +234,41 @@ def build_object(
         )
         ref_from_local[c], fitness[c] = T, fit
         log.info("%s: %s -> %s registered, fitness %.2f, rmse %.1f mm", meta["name"], c, ref, fit, rmse * 1e3)
-    # fuse the key frames of every well-registered capture in the reference frame
+    # 1) object pixels of every well-registered capture in one TSDF (reference frame): a first
+    #    surface that fixes the canonical frame and the box the carved volume covers
     K = usable[ref]["K_proc"]
     h, w = usable[ref]["depth"].shape[1:]
     vol = ObjectVolume(K, w, h, voxel_m=voxel_m, sdf_trunc_m=sdf_trunc_m)
-    n_frames = 0
+    fused = []
     for c, f in usable.items():
         if fitness[c] < min_registration_fitness:
-            log.warning(
-                "%s: capture %s left out of the fusion (registration fitness %.2f < %.2f)",
-                meta["name"],
-                c,
-                fitness[c],
-                min_registration_fitness,
-            )
+            log.warning("%s: capture %s left out of the fusion (registration fitness %.2f < %.2f)",
+                        meta["name"], c, fitness[c], min_registration_fitness)
             continue
+        fused.append(c)
         local_from_ref = np.linalg.inv(ref_from_local[c])
-        for d, cam_from_local in zip(f["depth"], f["camera_from_local"], strict=True):
-            vol.integrate(d.astype(np.float32) * 1e-3, cam_from_local @ local_from_ref)
-            n_frames += 1
-    raw = vol.mesh()
-    if len(raw.faces) == 0:
+        for d, m, cam_from_local in zip(f["depth"], f["mask"], f["camera_from_local"], strict=True):
+            vol.integrate(np.where(m, d, 0).astype(np.float32) * 1e-3, cam_from_local @ local_from_ref)
+    first = vol.mesh()
+    if len(first.faces) == 0:
         raise CaptureError([f"{out_dir}: the fused TSDF of {meta['name']} is empty"])
-    mesh = clean_mesh(raw, max_faces=max_faces, smooth_iterations=smooth_iterations)
-    canon_from_ref = principal_frame(mesh)
-    mesh.apply_transform(canon_from_ref)
+    first = largest_component(first)
+    canon_from_ref = principal_frame(first)
+    first.apply_transform(canon_from_ref)
+    # 2) all pixels around the object again, in the canonical frame, carving free space (closed mesh)
+    carved = CarvedVolume(first.bounds[0] - 0.01, first.bounds[1] + 0.01, voxel_m=voxel_m,
+                          sdf_trunc_m=sdf_trunc_m)
+    ref_from_canon = np.linalg.inv(canon_from_ref)
+    for c in fused:
+        f = usable[c]
+        local_from_canon = np.linalg.inv(ref_from_local[c]) @ ref_from_canon
+        for d, m, cam_from_local in zip(f["depth"], f["mask"], f["camera_from_local"], strict=True):
+            carved.integrate(d.astype(np.float64) * 1e-3, m, K, cam_from_local @ local_from_canon)
+    n_frames = carved.frames
+    mesh = clean_mesh(carved.mesh(), max_faces=max_faces, smooth_iterations=smooth_iterations)
+    recentre = principal_frame(mesh)  # the final mesh defines the canonical frame exactly
+    mesh.apply_transform(recentre)
+    canon_from_ref = recentre @ canon_from_ref
     # every capture (also those left out of the fusion) against the final mesh
     surf = mesh.sample(20000, return_index=False) if len(mesh.faces) else mesh.vertices
     canon_from_local, final_fit = {}, {}

@@ -31,7 +31,7 @@ import numpy as np
 
 from hoic import geometry
 from hoic.hand import NUM_DOF
-from hoic.tracking.hand_model import CapsuleHand, HandState
+from hoic.tracking.hand_model import CapsuleHand, HandState, mat_to_rotvec, rotvec_to_mat
 
 # Where the visible points of an open hand in the protocol pose lie, in the hand frame (m):
 # the palm's front (palmar, -z) face and the fingers above it (+y).
@@ -43,8 +43,9 @@ class HandObservation:
     """What the hand fit sees of one frame (processing resolution, world frame).
 
     points (N, 3): observed hand points; depth (H, W) m; dt (H, W): distance (pixels) to the nearest
-    hand-or-unknown pixel; occluder (H, W) bool: pixels of the object (may hide the hand);
-    object_points (M, 3): object model surface points in world (non-penetration), may be empty."""
+    pixel that is or may be hand (hand mask, or no depth with the hand's colour); occluder (H, W)
+    bool: pixels of the object (may hide the hand); object_points (M, 3): object model surface
+    points in world (non-penetration), may be empty."""
 
     points: np.ndarray
     depth: np.ndarray
@@ -113,6 +114,7 @@ class HandTracker:
         )
         self.rng = np.random.default_rng(seed)
         self.pose: np.ndarray | None = None  # last good pose
+        self._before: np.ndarray | None = None  # the good pose of the frame before it
 
     # ---------------------------------------------------------------------------- observation
     def observe(
@@ -121,8 +123,11 @@ class HandTracker:
         hand: np.ndarray,
         occluder: np.ndarray,
         object_points: np.ndarray | None = None,
+        maybe_hand: np.ndarray | None = None,
     ) -> HandObservation:
-        """Build the fit's inputs from a segmented frame (masks and depth at processing size)."""
+        """Build the fit's inputs from a segmented frame (masks and depth at processing size).
+        ``maybe_hand``: pixels that may show the hand without depth (``Segmentation.hand_no_depth``);
+        any other pixel off the hand mask is free space for the model, with or without depth."""
         v, u = np.nonzero(hand & (depth > 0))
         if len(v) > self.num_points:
             pick = self.rng.choice(len(v), self.num_points, replace=False)
@@ -130,20 +135,24 @@ class HandTracker:
         z = depth[v, u].astype(float)
         pc = np.stack([(u - self.K[0, 2]) / self.K[0, 0] * z, (v - self.K[1, 2]) / self.K[1, 1] * z, z], 1)
         pts = geometry.transform_points(self.world_from_camera, pc)
-        src = np.where(hand | (depth <= 0), 0, 255).astype(np.uint8)
+        may = hand if maybe_hand is None else hand | maybe_hand
+        src = np.where(may, 0, 255).astype(np.uint8)
         dt = cv2.distanceTransform(src, cv2.DIST_L2, 3)
         op = np.zeros((0, 3)) if object_points is None else np.asarray(object_points, float)
         return HandObservation(pts, depth, dt, occluder, op)
 
     # ------------------------------------------------------------------------------- residuals
     def _terms(self, st: HandState, obs: HandObservation, prev: np.ndarray | None):
-        """Stacked weighted residuals r (R,) and Jacobian J (R, 26): E = sum r^2."""
+        """Stacked weighted residuals r (R,) and Jacobian J (R, 26), E = sum r^2, and the signed
+        distances (N,) of the observed points to the model."""
         m = self.model
         rs, Js = [], []
         # data: observed points -> model surface, Huber-weighted, far outliers ignored
         p = obs.points
+        d_obs = np.zeros(0)
         if len(p):
             d, k, s, n = m.signed_distance(st, p)
+            d_obs = d
             ok = np.abs(d) < self.outlier
             if ok.any():
                 d, k, s, n = d[ok], k[ok], s[ok], n[ok]
@@ -158,7 +167,10 @@ class HandTracker:
         # non-penetration: object model points must be outside the hand
         o = obs.object_points
         if len(o):
-            near = np.linalg.norm(o - st.box_c, axis=1) < 0.2
+            # only points near the hand can be inside it: a box around the capsules, 1.5 cm wider
+            ends = np.concatenate([st.cap_a, st.cap_b, st.box_c[None] - 0.045, st.box_c[None] + 0.045])
+            lo, hi = ends.min(axis=0) - 0.015, ends.max(axis=0) + 0.015
+            near = np.all((o > lo) & (o < hi), axis=1)
             if near.any():
                 d, k, s, n = m.signed_distance(st, o[near])
                 pen = d < 0
@@ -174,16 +186,14 @@ class HandTracker:
         Js.append(np.sqrt(self.w_limit) * eye * (viol != 0))
         if prev is not None:
             dq = q - prev
-            dq[3:6] = geometry.mat_to_rotvec(
-                geometry.rotvec_to_mat(q[3:6]) @ geometry.rotvec_to_mat(prev[3:6]).T
-            )
+            dq[3:6] = mat_to_rotvec(rotvec_to_mat(q[3:6]) @ rotvec_to_mat(prev[3:6]).T)
             wt = np.sqrt(self.w_temporal)
             rs.append(wt * dq)
             Js.append(np.diag(wt))
         wp = np.sqrt(self.w_prior)
         rs.append(wp * q[6:])
         Js.append(wp * eye[6:])
-        return np.concatenate(rs), np.concatenate(Js)
+        return np.concatenate(rs), np.concatenate(Js), d_obs
 
     def _free_space(self, st: HandState, obs: HandObservation):
         m = self.model
@@ -207,7 +217,7 @@ class HandTracker:
         Zi = Z[idx]
         # (a) off the silhouette, with the measured surface behind the model: pull into the silhouette
         occluded = obs.occluder[vi, ui] & (D < Zi + self.free_margin)
-        off = (dtv > 0) & (D > 0) & ~occluded
+        off = (dtv > 0) & ~occluded
         # (b) on the silhouette but in front of the measured depth: push back
         ahead = (dtv == 0) & (D > 0) & (Zi < D - self.free_margin)
         R_cw = self.cam_from_world[:3, :3]
@@ -264,7 +274,7 @@ class HandTracker:
         m = self.model
         q = m.apply_step(np.asarray(pose0, float), np.zeros(NUM_DOF))
         st = m.forward(q)
-        r, J = self._terms(st, obs, prev)
+        r, J, d_obs = self._terms(st, obs, prev)
         E = float(r @ r)
         lam = 1e-3
         for _ in range(iterations):
@@ -285,19 +295,18 @@ class HandTracker:
             q_new = m.apply_step(q, step)
             q_new[6:] = np.clip(q_new[6:], m.lower[6:], m.upper[6:])
             st_new = m.forward(q_new)
-            r_new, J_new = self._terms(st_new, obs, prev)
+            r_new, J_new, d_new = self._terms(st_new, obs, prev)
             E_new = float(r_new @ r_new)
             if E_new < E:
-                q, st, r, J, E = q_new, st_new, r_new, J_new, E_new
+                q, st, r, J, E, d_obs = q_new, st_new, r_new, J_new, E_new, d_new
                 lam = max(lam * 0.3, 1e-6)
+                if np.linalg.norm(step[:3]) < 2e-4 and np.abs(step[3:]).max() < 2e-3:
+                    break  # converged: further iterations would not move the model
             else:
                 lam *= 10.0
-        return self._result(q, st, obs, E)
-
-    def _result(self, q, st, obs, E) -> FitResult:
         if len(obs.points) == 0:
             return FitResult(q, E, np.inf, 0.0, 0)
-        d = np.abs(self.model.signed_distance(st, obs.points)[0])
+        d = np.abs(d_obs)
         return FitResult(q, E, float(np.median(d)), float(np.mean(d < self.outlier)), len(obs.points))
 
     def is_lost(self, fr: FitResult) -> bool:
@@ -345,9 +354,10 @@ class HandTracker:
         """Track one frame. Returns (pose or None if never found, fit, lost)."""
         fr = None
         if self.pose is not None:
-            fr = self.fit(obs, self.pose, self.pose, self.iterations)
+            pred = self.predict()
+            fr = self.fit(obs, pred, pred, self.iterations)
             if not self.is_lost(fr):
-                self.pose = fr.pose
+                self._accept(fr.pose)
                 return fr.pose, fr, False
         hyps = []
         if len(obs.points) >= self.lost_min_points:
@@ -359,8 +369,27 @@ class HandTracker:
                 h[:3] += obs.points.mean(axis=0) - tip_c
                 hyps.append(h)
         fr2 = self.initialize(obs, hyps) if hyps else None
+        self._before = None  # after a loss there is no velocity to extrapolate
         if fr2 is not None and not self.is_lost(fr2):
-            self.pose = fr2.pose
+            self._accept(fr2.pose)
             return fr2.pose, fr2, False
         best = fr2 if fr is None or (fr2 is not None and fr2.energy < fr.energy) else fr
         return self.pose, best, True
+
+    def _accept(self, pose: np.ndarray) -> None:
+        self._before, self.pose = self.pose, pose
+
+    def predict(self) -> np.ndarray:
+        """Constant-velocity prediction from the last two good poses (half the velocity for the
+        fingers, whose motion reverses often): the warm start and the temporal prior's anchor, so
+        the prior penalises acceleration rather than motion."""
+        q = self.pose
+        if self._before is None:
+            return q.copy()
+        p = q.copy()
+        p[:3] += q[:3] - self._before[:3]
+        dR = rotvec_to_mat(q[3:6]) @ rotvec_to_mat(self._before[3:6]).T
+        p[3:6] = mat_to_rotvec(dR @ rotvec_to_mat(q[3:6]))
+        p[6:] += 0.5 * (q[6:] - self._before[6:])
+        p[6:] = np.clip(p[6:], self.model.lower[6:], self.model.upper[6:])
+        return p

@@ -63,6 +63,121 @@ class ObjectVolume:
         return trimesh.Trimesh(np.asarray(m.vertices), np.asarray(m.triangles), process=True)
 
 
+class CarvedVolume:
+    """Dense TSDF with free-space carving over a box of the object frame (the object stage's fusion).
+
+    The tracker's TSDF sees object pixels only, so whatever the camera never saw of the object (its
+    underside, sides always covered by the hand) stays open, and truncation bands at grazing views
+    leave flares. Here each voxel also counts the key frames that see *through* it (a measured
+    non-object surface more than ``carve_margin_m`` behind it: free space) and those that see an
+    object surface in front of it (hidden). At extraction a voxel is free when enough frames saw
+    through it, compared with those it was hidden in (a few badly tracked frames must not carve the
+    object's inside); else it keeps its TSDF where the object's surface was measured; else it is
+    inside when it lies inside the convex hull of the observed surface and was hidden behind the
+    object in some frames. The mesh thus closes where the object was never seen (a box's underside)
+    without growing into space the hand always covered, while observed free space keeps
+    concavities (the inside of a banana's curve) open.
+
+    Args:
+        lo, hi: (3,) corners of the box (object frame, m); voxel_m, sdf_trunc_m as ``ObjectVolume``;
+        carve_margin_m: how far in front of a non-object surface a voxel must be to count as seen
+            through (beyond pose and depth noise).
+    """
+
+    def __init__(self, lo: np.ndarray, hi: np.ndarray, *, voxel_m: float = 0.002, sdf_trunc_m: float = 0.005,
+                 carve_margin_m: float = 0.008):
+        import open3d.core as o3c
+
+        self.voxel, self.trunc, self.margin = float(voxel_m), float(sdf_trunc_m), float(carve_margin_m)
+        block = 8 * self.voxel
+        bmin = np.floor(np.asarray(lo) / block).astype(int)
+        bmax = np.ceil(np.asarray(hi) / block).astype(int)
+        axes = [np.arange(a, b) for a, b in zip(bmin, bmax, strict=True)]
+        keys = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3).astype(np.int32)
+        self.grid = o3d.t.geometry.VoxelBlockGrid(
+            attr_names=("tsdf", "weight"), attr_dtypes=(o3c.float32, o3c.float32), attr_channels=((1), (1)),
+            voxel_size=self.voxel, block_resolution=8, block_count=len(keys) + 8, device=o3c.Device("CPU:0"))
+        hm = self.grid.hashmap()
+        hm.activate(o3c.Tensor(keys))
+        buf, _ = hm.find(o3c.Tensor(keys))
+        coords, index = self.grid.voxel_coordinates_and_flattened_indices(buf.to(o3c.int32))
+        self.points = coords.numpy().astype(np.float64)  # (N, 3) voxel positions, object frame
+        self.index = index.numpy()
+        n = len(self.points)
+        self.tsdf = np.zeros(n, np.float32)  # running mean over surface measurements
+        self.weight = np.zeros(n, np.float32)
+        self.seen_through = np.zeros(n, np.float32)
+        self.hidden = np.zeros(n, np.float32)
+        self.frames = 0
+
+    def integrate(self, depth: np.ndarray, mask: np.ndarray, K: np.ndarray,
+                  camera_from_object: np.ndarray) -> None:
+        """One key frame: depth (H, W) m of every pixel (0 = none), mask (H, W) its object pixels."""
+        T = np.asarray(camera_from_object, float)
+        c = self.points @ T[:3, :3].T + T[:3, 3]
+        z = c[:, 2]
+        h, w = depth.shape
+        ok = z > 1e-3
+        zz = np.where(ok, z, 1.0)
+        u = np.round(K[0, 0] * c[:, 0] / zz + K[0, 2]).astype(np.int64)
+        v = np.round(K[1, 1] * c[:, 1] / zz + K[1, 2]).astype(np.int64)
+        ok &= (u >= 0) & (u < w) & (v >= 0) & (v < h)
+        idx = np.flatnonzero(ok)
+        D = depth[v[idx], u[idx]]
+        M = mask[v[idx], u[idx]]
+        sdf = D - z[idx]
+        valid = D > 0
+        surf = M & valid & (np.abs(sdf) < self.trunc)
+        i = idx[surf]
+        wgt = self.weight[i]
+        self.tsdf[i] = (self.tsdf[i] * wgt + sdf[surf] / self.trunc) / (wgt + 1.0)
+        self.weight[i] = wgt + 1.0
+        self.seen_through[idx[~M & valid & (sdf > self.margin)]] += 1.0
+        self.hidden[idx[M & valid & (sdf < -self.trunc)]] += 1.0
+        self.frames += 1
+
+    def field(self, min_weight: float = 2.0, min_seen_through: float = 2.0,
+              hidden_ratio: float = 0.25) -> np.ndarray:
+        """The decided signed field (N,), negative inside (see the class docstring)."""
+        from scipy.spatial import ConvexHull
+
+        surf = self.weight >= min_weight
+        pts = self._largest_cluster(self.points[surf & (np.abs(self.tsdf) < 0.5)])
+        if len(pts) < 10:
+            raise ValueError("too few observed surface voxels to build a mesh")
+        eq = ConvexHull(pts).equations
+        inside_hull = np.all(self.points @ eq[:, :3].T + eq[:, 3] <= 0.5 * self.voxel, axis=1)
+        free = (self.seen_through >= min_seen_through) & (self.seen_through >= hidden_ratio * self.hidden)
+        inside = inside_hull & (self.hidden >= min_weight)  # never measured: behind the object, in its hull
+        return np.where(free, 1.0, np.where(surf, self.tsdf, np.where(inside, -1.0, 1.0))).astype(np.float32)
+
+    def _largest_cluster(self, pts: np.ndarray) -> np.ndarray:
+        """The largest 26-connected cluster of voxel positions: stray surface specks (a few
+        mis-segmented or mis-posed pixels) must not widen the hull."""
+        from scipy import ndimage
+
+        if len(pts) == 0:
+            return pts
+        ijk = np.round((pts - pts.min(axis=0)) / self.voxel).astype(int)
+        occ = np.zeros(ijk.max(axis=0) + 1, bool)
+        occ[tuple(ijk.T)] = True
+        lab, n = ndimage.label(occ, structure=np.ones((3, 3, 3)))
+        if n <= 1:
+            return pts
+        sizes = np.bincount(lab[tuple(ijk.T)])
+        sizes[0] = 0
+        return pts[lab[tuple(ijk.T)] == np.argmax(sizes)]
+
+    def mesh(self) -> trimesh.Trimesh:
+        """Marching cubes (open3d) of ``field``: a closed surface."""
+        ts = self.grid.attribute("tsdf").reshape((-1,)).numpy()
+        wt = self.grid.attribute("weight").reshape((-1,)).numpy()
+        ts[self.index] = self.field()
+        wt[self.index] = 1.0
+        m = self.grid.extract_triangle_mesh(weight_threshold=0.5).to_legacy()
+        return trimesh.Trimesh(np.asarray(m.vertices), np.asarray(m.triangles), process=True)
+
+
 def largest_component(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
     """The connected component with the most faces (TSDF fusion leaves specks of mis-segmented
     pixels around the object)."""

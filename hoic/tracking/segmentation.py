@@ -23,11 +23,13 @@ import numpy as np
 @dataclass
 class Segmentation:
     """Masks (H, W) bool at processing resolution: ``valid`` depth inside the range and above the
-    table, ``hand``, ``object`` (subsets of ``valid``)."""
+    table, ``hand``, ``object`` (subsets of ``valid``); ``hand_no_depth``: pixels without depth whose
+    colour is the hand's (depth dropouts on the hand: unknown, not free space)."""
 
     valid: np.ndarray
     hand: np.ndarray
     object: np.ndarray
+    hand_no_depth: np.ndarray
 
 
 def backproject(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
@@ -146,7 +148,11 @@ class Segmenter:
         obj = self._clean(obj.reshape(h, w))
         hnd = self._clean(hnd.reshape(h, w))
         self._adapt(ch, obj.ravel()[idx], hnd.ravel()[idx], d_obj, d_hand)
-        return Segmentation(valid, hnd, obj)
+        # no depth: the sensor's range ends or it lost the surface; hand-coloured such pixels may be hand
+        hole = np.flatnonzero(depth.ravel() <= 0)
+        nd = np.zeros(h * w, bool)
+        nd[hole] = np.sqrt(((chroma(color.reshape(-1, 3)[hole]) - self.c_hand) ** 2).sum(axis=1)) < self.tol
+        return Segmentation(valid, hnd, obj, nd.reshape(h, w))
 
     def _clean(self, mask: np.ndarray) -> np.ndarray:
         m = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_OPEN, self._kernel)

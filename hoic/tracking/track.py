@@ -12,9 +12,12 @@ Outputs (written atomically with ``hoic.capture.save_npz``):
   is this capture's own object frame (``object_tracker``); fit_residual (T,) m (median distance of the
   observed hand points to the fitted model); hand_lost, object_lost, lost (T,) bool; object_fitness
   (T,); timestamps (T,) s; fps; K (3, 3), width, height of the raw images; world_from_camera (4, 4);
-  world_estimated (bool); track_fps (frames per second of the processing, one process).
+  world_estimated (bool); track_fps: frames per second of the processing (segmentation, object
+  ICP + TSDF, hand fit; image decoding excluded) per second of the process's CPU time (all
+  threads), i.e. on one core whatever else the machine runs; track_fps_wall per wall-clock second.
 * ``fusion.npz``: the key frames the object stage fuses in the canonical frame: depth (F, h, w) uint16
-  mm (object pixels only, processing resolution), camera_from_local (F, 4, 4), frames (F,), K_proc;
+  mm (every pixel of a box around the object, zero outside it; processing resolution), mask (F, h, w)
+  bool object pixels, camera_from_local (F, 4, 4), frames (F,), K_proc;
   and the capture's own TSDF surface: cloud_points / cloud_normals (P, 3), local frame.
 
 Lost frames keep the last good pose (or the first good one, before the hand or object is found) and
@@ -126,16 +129,17 @@ def track_capture(
     hand_lost = np.ones(T, bool)
     obj_lost = np.ones(T, bool)
     zero_depth: list[int] = []
-    fus_depth, fus_pose, fus_frames = [], [], []
-    t_proc = 0.0
+    fus_depth, fus_mask, fus_pose, fus_frames = [], [], [], []
+    t_proc = c_proc = 0.0
     t0 = time.perf_counter()
     for i in range(T):
         color = _downsample(cap.color(i), stride)
         depth = _downsample(cap.depth(i), stride)
-        ts = time.perf_counter()
+        ts, cs = time.perf_counter(), time.process_time()
         if not depth.any():
             zero_depth.append(i)
             t_proc += time.perf_counter() - ts
+            c_proc += time.process_time() - cs
             continue
         s = seg(color, depth)
         of = obj.step(depth, s.object)
@@ -144,26 +148,28 @@ def track_capture(
             obj_lost[i] = of.lost
             fitness[i] = of.fitness
             if not of.lost and i % fusion_every == 0:
-                fus_depth.append(np.round(np.where(s.object, depth, 0) * 1000).astype(np.uint16))
+                fus_depth.append(_roi_depth(depth, s.object))
+                fus_mask.append(s.object)
                 fus_pose.append(np.linalg.inv(world_from_camera) @ of.world_from_object)
                 fus_frames.append(i)
-        obs = ht.observe(depth, s.hand, s.object, obj.model_points_world())
+        obs = ht.observe(depth, s.hand, s.object, obj.model_points_world(), s.hand_no_depth)
         pose, fr, lost = ht.step(obs, allow_protocol=i < init_frames)
         if pose is not None:
             hand_pose[i] = pose
             hand_lost[i] = lost
             residual[i] = fr.residual if fr is not None else np.nan
         t_proc += time.perf_counter() - ts
+        c_proc += time.process_time() - cs
         if (i + 1) % log_every == 0 or i + 1 == T:
             el = time.perf_counter() - t0
             log.info(
-                "%s: frame %d/%d, %.1f frames/s (processing %.1f), ETA %.0f s, hand lost %.1f %%, "
+                "%s: frame %d/%d, %.1f frames/s (processing %.1f per CPU s), ETA %.0f s, hand lost %.1f %%, "
                 "object lost %.1f %%",
                 name,
                 i + 1,
                 T,
                 (i + 1) / el,
-                (i + 1) / max(t_proc, 1e-9),
+                (i + 1) / max(c_proc, 1e-9),
                 el / (i + 1) * (T - i - 1),
                 100 * hand_lost[: i + 1].mean(),
                 100 * obj_lost[: i + 1].mean(),
@@ -196,10 +202,11 @@ def track_capture(
     hand_pose = _fill_held(hand_pose)
     obj_pose = _fill_held(obj_pose)
     lost = hand_lost | obj_lost
-    track_fps = T / max(t_proc, 1e-9)
+    track_fps = T / max(c_proc, 1e-9)
     save_npz(
         out_fusion,
         depth=np.array(fus_depth, np.uint16).reshape(-1, hp, wp),
+        mask=np.array(fus_mask, bool).reshape(-1, hp, wp),
         camera_from_local=np.array(fus_pose).reshape(-1, 4, 4),
         frames=np.array(fus_frames, int),
         K_proc=Kp,
@@ -223,6 +230,7 @@ def track_capture(
         world_from_camera=world_from_camera,
         world_estimated=np.bool_(estimated),
         track_fps=np.float64(track_fps),
+        track_fps_wall=np.float64(T / max(t_proc, 1e-9)),
     )
     summary = {
         "capture": name,
@@ -231,11 +239,28 @@ def track_capture(
         "object_lost_pct": 100 * obj_lost.mean(),
         "lost_pct": 100 * lost.mean(),
         "track_fps": track_fps,
+        "track_fps_wall": T / max(t_proc, 1e-9),
         "fusion_frames": len(fus_frames),
         "median_residual_mm": 1e3 * float(np.nanmedian(residual)),
     }
     log.info("%s: done: %s", name, summary)
     return summary
+
+
+def _roi_depth(depth: np.ndarray, mask: np.ndarray, margin: float = 0.5) -> np.ndarray:
+    """Depth (uint16 mm) of all pixels in the object's bounding box grown by ``margin`` of its size
+    (at least 16 px) on every side, zero elsewhere: the free space around the object that the object
+    stage carves with, at a fraction of the storage of whole frames."""
+    v, u = np.nonzero(mask)
+    out = np.zeros(depth.shape, np.uint16)
+    if len(v) == 0:
+        return out
+    mu = max(16, int(margin * (u.max() - u.min() + 1)))
+    mv = max(16, int(margin * (v.max() - v.min() + 1)))
+    v0, v1 = max(0, v.min() - mv), min(depth.shape[0], v.max() + mv + 1)
+    u0, u1 = max(0, u.min() - mu), min(depth.shape[1], u.max() + mu + 1)
+    out[v0:v1, u0:u1] = np.round(depth[v0:v1, u0:u1] * 1000).astype(np.uint16)
+    return out
 
 
 def _fill_held(x: np.ndarray) -> np.ndarray:

@@ -75,3 +75,35 @@ def test_clean_mesh_keeps_largest_component_and_decimates():
     assert len(m.faces) <= 1000 and m.is_watertight
     assert np.linalg.norm(m.bounds.mean(axis=0)) < 1e-3
     assert len(decimate(big, 50000).faces) == len(big.faces)
+
+
+def test_carved_volume_closes_the_unseen_side_and_keeps_concavities():
+    """A banana turning on the table, seen from above: its underside is never seen, the inside of
+    its curve is. The carved fusion must be closed, on the true surface, with about its volume."""
+    from hoic.tracking.reconstruction import CarvedVolume
+
+    true = make_mesh("banana", (41, 73, 191))
+    intr = camera()
+    r = SceneRenderer(intr, true, object_rgb=BOX_RGB)
+    K = intr.K.copy()
+    K[:2] /= 2
+    vol = CarvedVolume(true.bounds[0] - 0.01, true.bounds[1] + 0.01)
+    rng = np.random.default_rng(0)
+    cam_from_world = np.linalg.inv(intr.world_from_camera)
+    for i in range(24):  # lying on its side (long axis horizontal), a full turn, 15 degrees a frame
+        T = np.eye(4)
+        T[:3, :3] = geometry.rotvec_to_mat(np.array([0.0, 0.0, np.radians(15 * i)])) @ geometry.rotvec_to_mat(
+            np.array([np.pi / 2, 0.0, 0.0]))
+        T[:3, 3] = [0.0, 0.0, 0.0365]
+        f = r.render(None, geometry.mat_to_pose(T))
+        d = add_sensor_noise(f.depth, rng)[::2, ::2]
+        vol.integrate(d, f.object[::2, ::2], K, cam_from_world @ T)
+    r.close()
+    mesh = clean_mesh(vol.mesh(), max_faces=3000, smooth_iterations=10)
+    assert mesh.is_watertight
+    d = np.abs(signed_distance(true, mesh.sample(5000, seed=0)))
+    assert np.median(d) < 0.001 and np.percentile(d, 90) < 0.004, (np.median(d), np.percentile(d, 90))
+    assert abs(mesh.volume / true.volume - 1) < 0.2, mesh.volume / true.volume
+    # the true surface, the inside of the curve included, is reproduced (a hull would miss it by mm)
+    back = np.abs(signed_distance(mesh, true.sample(5000, seed=1)))
+    assert np.percentile(back, 95) < 0.004, np.percentile(back, 95)
