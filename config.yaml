@@ -125,7 +125,8 @@ tracking:
     w_temporal_rot: 1.0e-4
     w_temporal_finger: 3.0e-6
     w_prior: 1.0e-8
-    lost_residual_m: 0.008
+    retry_residual_m: 0.0025  # a fit worse than this tries more iterations and a rigid-first restart
+    lost_residual_m: 0.004
     lost_inlier_frac: 0.7
     lost_min_points: 60
   object:
@@ -140,6 +141,7 @@ tracking:
     min_points: 40
     min_fitness: 0.3
     max_rmse_m: 0.005
+    fuse_fitness: 0.8     # frames fitting worse are tracked but not fused into the model
 
 # Object model (rule object): one canonical mesh per object from all captures' tracking (TSDF
 # fusion, clean-up, decimation), CoACD collision parts inside the visual mesh, object MJCF.
@@ -157,6 +159,7 @@ object_model:
   coacd_time_limit_s: 30          # a CoACD run taking longer is retried at twice the threshold
   registration_voxel_m: 0.004     # capture-to-reference surface registration
   min_registration_fitness: 0.5   # captures registering worse are left out of the fusion
+  keyframe_max_err_m: 0.004       # key frames farther (median) from the first fused surface are left out
 
 # Surface contact model (Sec. 3.2) behind the physics reward; mu is the simulator's (one mu
 # everywhere), so it is not set here.

@@ -170,6 +170,7 @@ properties:
       coacd_time_limit_s: {type: number, minimum: 0, default: 30, description: "a CoACD run on a reconstructed mesh taking longer is stopped and retried at twice the threshold (0 = no limit)"}
       registration_voxel_m: {type: number, exclusiveMinimum: 0, default: 0.004, description: "voxel of the capture-to-reference registration (m)"}
       min_registration_fitness: {type: number, minimum: 0, maximum: 1, default: 0.5, description: "captures registering worse are left out of the fusion"}
+      keyframe_max_err_m: {type: number, exclusiveMinimum: 0, default: 0.004, description: "key frames whose object points lie farther (median, m) from the first fused surface are left out of the carved fusion"}
   tracking:
     type: object
     description: kinematic estimator (rule track, hoic/tracking/track.py)
@@ -211,7 +212,8 @@ properties:
           w_temporal_rot: {type: number, minimum: 0, default: 0.0001, description: "temporal prior on the root rotation (per rad^2)"}
           w_temporal_finger: {type: number, minimum: 0, default: 3.0e-06, description: "temporal prior on finger angles (per rad^2)"}
           w_prior: {type: number, minimum: 0, default: 1.0e-08, description: "weak open-hand prior on finger angles (per rad^2)"}
-          lost_residual_m: {type: number, exclusiveMinimum: 0, default: 0.008, description: "median point-to-model distance above which the fit is lost (m)"}
+          retry_residual_m: {type: number, exclusiveMinimum: 0, default: 0.0025, description: "median point-to-model distance above which a frame's fit is retried (more iterations, rigid-first restart) (m)"}
+          lost_residual_m: {type: number, exclusiveMinimum: 0, default: 0.004, description: "median point-to-model distance above which the fit is lost (m)"}
           lost_inlier_frac: {type: number, minimum: 0, default: 0.7, description: "share of observed points within outlier_m below which the fit is lost"}
           lost_min_points: {type: integer, minimum: 1, default: 60, description: "fewer observed hand points than this: lost"}
       object:
@@ -231,6 +233,7 @@ properties:
           min_points: {type: integer, minimum: 1, default: 40, description: "fewer object points than this: object lost in the frame"}
           min_fitness: {type: number, minimum: 0, default: 0.3, description: "ICP fitness below which the frame is lost (not fused)"}
           max_rmse_m: {type: number, exclusiveMinimum: 0, default: 0.005, description: "ICP inlier RMSE above which the frame is lost (m)"}
+          fuse_fitness: {type: number, minimum: 0, maximum: 1, default: 0.8, description: "ICP fitness below which a tracked frame is not fused into the model"}
   contact_model:
     type: object
     description: surface contact model behind the physics reward (hoic/sim/contact_model.py)

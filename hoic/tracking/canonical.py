@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import open3d as o3d
 import trimesh
+from scipy.spatial import cKDTree
 
 from hoic import geometry, object_model
 from hoic.capture import CaptureError, save_npz
@@ -171,6 +172,20 @@ def principal_frame(mesh: trimesh.Trimesh) -> np.ndarray:
     return T
 
 
+def _keyframe_error(depth: np.ndarray, mask: np.ndarray, K: np.ndarray, camera_from_canon: np.ndarray,
+                    tree: cKDTree, n: int = 300) -> float:
+    """Median distance (m) of a key frame's object points (at most n) to a surface (k-d tree of its
+    points, canonical frame); inf without object pixels."""
+    v, u = np.nonzero(mask & (depth > 0))
+    if len(v) == 0:
+        return np.inf
+    step = max(1, len(v) // n)
+    v, u = v[::step], u[::step]
+    z = depth[v, u] * 1e-3
+    pc = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z], 1)
+    return float(np.median(tree.query(geometry.transform_points(np.linalg.inv(camera_from_canon), pc))[0]))
+
+
 def _load_fusion(path: Path) -> dict:
     try:
         with np.load(path) as z:
@@ -194,6 +209,7 @@ def build_object(
     coacd_time_limit_s: float = 30.0,
     registration_voxel_m: float = 0.004,
     min_registration_fitness: float = 0.5,
+    keyframe_max_err_m: float = 0.004,
     coacd_threshold: float = 0.02,
     max_convex_hull: int = 16,
     max_ch_vertex: int = 48,
@@ -255,15 +271,27 @@ def build_object(
     first = largest_component(first)
     canon_from_ref = principal_frame(first)
     first.apply_transform(canon_from_ref)
-    # 2) all pixels around the object again, in the canonical frame, carving free space (closed mesh)
+    # 2) all pixels around the object again, in the canonical frame, carving free space (closed mesh);
+    #    key frames whose object pixels disagree with the first surface (a mis-tracked stretch of a
+    #    capture) are left out, or they would carve through the object
     carved = CarvedVolume(first.bounds[0] - 0.01, first.bounds[1] + 0.01, voxel_m=voxel_m,
                           sdf_trunc_m=sdf_trunc_m)
     ref_from_canon = np.linalg.inv(canon_from_ref)
+    tree = cKDTree(first.sample(20000, seed=seed))
+    rejected = {}
     for c in fused:
         f = usable[c]
         local_from_canon = np.linalg.inv(ref_from_local[c]) @ ref_from_canon
+        rejected[c] = 0
         for d, m, cam_from_local in zip(f["depth"], f["mask"], f["camera_from_local"], strict=True):
-            carved.integrate(d.astype(np.float64) * 1e-3, m, K, cam_from_local @ local_from_canon)
+            cam_from_canon = cam_from_local @ local_from_canon
+            if _keyframe_error(d, m, K, cam_from_canon, tree) > keyframe_max_err_m:
+                rejected[c] += 1
+                continue
+            carved.integrate(d.astype(np.float64) * 1e-3, m, K, cam_from_canon)
+        if rejected[c]:
+            log.info("%s: %s: %d of %d key frames disagree with the fused surface, left out", meta["name"], c,
+                     rejected[c], len(f["frames"]))
     n_frames = carved.frames
     mesh = clean_mesh(carved.mesh(), max_faces=max_faces, smooth_iterations=smooth_iterations)
     recentre = principal_frame(mesh)  # the final mesh defines the canonical frame exactly
@@ -295,6 +323,7 @@ def build_object(
     )
     frames = {
         "reference": ref,
+        "rejected_key_frames": rejected,
         "canonical_from_local": {c: T.tolist() for c, T in canon_from_local.items()},
         "registration_fitness": final_fit,
         "fused_frames": n_frames,

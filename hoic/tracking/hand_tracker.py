@@ -86,7 +86,8 @@ class HandTracker:
         w_temporal_rot: float = 1e-4,
         w_temporal_finger: float = 3e-6,
         w_prior: float = 1e-8,
-        lost_residual_m: float = 0.008,
+        retry_residual_m: float = 0.0025,
+        lost_residual_m: float = 0.004,
         lost_inlier_frac: float = 0.7,
         lost_min_points: int = 60,
         seed: int = 0,
@@ -107,6 +108,7 @@ class HandTracker:
             np.full(3, w_temporal_trans), np.full(3, w_temporal_rot), np.full(NUM_DOF - 6, w_temporal_finger)
         ]
         self.w_prior = w_prior
+        self.retry_residual = retry_residual_m
         self.lost_residual, self.lost_inlier, self.lost_min_points = (
             lost_residual_m,
             lost_inlier_frac,
@@ -356,6 +358,13 @@ class HandTracker:
         if self.pose is not None:
             pred = self.predict()
             fr = self.fit(obs, pred, pred, self.iterations)
+            if fr.residual > self.retry_residual and len(obs.points) >= self.lost_min_points:
+                # a poor fit (fast motion, a finger in a wrong basin): more iterations from where it
+                # ended, and a fresh fit that first aligns the rigid hand; the lowest energy wins
+                more = self.fit(obs, fr.pose, pred, 2 * self.iterations)
+                rigid = self.fit(obs, pred, pred, self.iterations, rigid=True)
+                fresh = self.fit(obs, rigid.pose, pred, 2 * self.iterations)
+                fr = min((fr, more, fresh), key=lambda f: f.energy)
             if not self.is_lost(fr):
                 self._accept(fr.pose)
                 return fr.pose, fr, False
@@ -363,11 +372,10 @@ class HandTracker:
         if len(obs.points) >= self.lost_min_points:
             if allow_protocol or self.pose is None:
                 hyps.append(self.protocol_pose(obs.points))
-            if self.pose is not None:  # last good pose, moved onto the observed hand
-                h = self.pose.copy()
-                tip_c = self.model.forward(h).body_pos.mean(axis=0)
-                h[:3] += obs.points.mean(axis=0) - tip_c
-                hyps.append(h)
+            if self.pose is not None:  # last good pose and its prediction, moved onto the observed hand
+                for h in (self.pose.copy(), self.predict()):
+                    h[:3] += obs.points.mean(axis=0) - self.model.forward(h).body_pos.mean(axis=0)
+                    hyps.append(h)
         fr2 = self.initialize(obs, hyps) if hyps else None
         self._before = None  # after a loss there is no velocity to extrapolate
         if fr2 is not None and not self.is_lost(fr2):

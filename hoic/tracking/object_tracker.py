@@ -7,10 +7,15 @@ origin at the centroid of its visible points, axes = world axes (z up, against g
 stage later moves every capture's local frame onto the object's one canonical frame.
 
 Per frame: predict the pose with a constant-velocity model, ICP (open3d, point-to-plane, Tukey
-kernel) of the observed object points (camera frame) to the model points (object frame), then fuse
-the frame into the TSDF when the fit is good. The ICP model is the TSDF's zero crossing, refreshed
-every few frames (frame-to-model tracking, not frame-to-frame: drift does not accumulate while the
-model covers the visible side).
+kernel) of the observed object points (camera frame) to the model points (object frame); a failed
+fit is retried with a 3x wider correspondence distance from the prediction and from the last pose.
+Only confident fits are fused into the TSDF, so a bad frame does not corrupt the model. The ICP
+model is the TSDF's zero crossing, refreshed every few frames (frame-to-model tracking, not
+frame-to-frame: drift does not accumulate while the model covers the visible side).
+
+Known limit (measured on the synthetic captures): when the hand leaves only one flat face of a box
+in view, that plane does not fix the pose along itself; ICP can then slide or flip to a wrong pose
+with a good fit, which is reported as tracked (an honest artifact of a geometry-only tracker).
 """
 
 from __future__ import annotations
@@ -55,6 +60,7 @@ class ObjectTracker:
         min_points: int = 40,
         min_fitness: float = 0.3,
         max_rmse_m: float = 0.005,
+        fuse_fitness: float = 0.8,
         seed: int = 0,
     ):
         self.K = np.asarray(K, float)
@@ -70,6 +76,7 @@ class ObjectTracker:
         self.model_refresh = model_refresh
         self.model_voxel = model_voxel_m
         self.min_points, self.min_fitness, self.max_rmse = min_points, min_fitness, max_rmse_m
+        self.fuse_fitness = fuse_fitness
         self.rng = np.random.default_rng(seed)
         self.world_from_object: np.ndarray | None = None
         self._prev: np.ndarray | None = None
@@ -114,37 +121,57 @@ class ObjectTracker:
             self.volume.integrate(masked, self.camera_from_world @ T)
             self._refresh_model()
             return ObjectFit(T.copy(), 1.0, 0.0, n, False)
-        # constant-velocity prediction in the world frame
-        pred = self.world_from_object
-        if self._prev is not None:
-            pred = self.world_from_object @ np.linalg.inv(self._prev) @ self.world_from_object
-            pred = _orthonormalise(pred)
+        pred = self.predict()
         if n < self.min_points or self.model is None:
             return ObjectFit(self.world_from_object.copy(), 0.0, np.inf, n, True)
         src = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
-        object_from_camera0 = np.linalg.inv(pred) @ self.world_from_camera
-        res = o3d.pipelines.registration.registration_icp(
-            src, self.model, self.max_dist, object_from_camera0, self.estimation, self.criteria
-        )
-        ok = res.fitness >= self.min_fitness and res.inlier_rmse <= self.max_rmse
-        if not ok:
+        res, wide = self._icp(src, pred, self.max_dist), False
+        if not self._ok(res):
+            # the prediction outside ICP's basin (a fast turn under occlusion): a 3x wider pass from
+            # the prediction and from the last pose, then the fine one; the better fit wins
+            for start in (pred, self.world_from_object):
+                coarse = self._icp(src, start, 3 * self.max_dist)
+                r = self._icp(src, self.world_from_camera @ np.linalg.inv(np.asarray(coarse.transformation)),
+                              self.max_dist)
+                if (r.fitness, -r.inlier_rmse) > (res.fitness, -res.inlier_rmse):
+                    res, wide = r, True
+        if not self._ok(res):
             return ObjectFit(self.world_from_object.copy(), res.fitness, res.inlier_rmse, n, True)
         T = self.world_from_camera @ np.linalg.inv(np.asarray(res.transformation))
         self._prev, self.world_from_object = self.world_from_object, T
-        self.volume.integrate(masked, self.camera_from_world @ T)
-        self._since_refresh += 1
-        if self._since_refresh >= self.model_refresh:
-            self._refresh_model()
+        if res.fitness >= self.fuse_fitness and not wide:  # grow the model only from confident fits
+            self.volume.integrate(masked, self.camera_from_world @ T)
+            self._since_refresh += 1
+            if self._since_refresh >= self.model_refresh:
+                self._refresh_model()
         return ObjectFit(T.copy(), res.fitness, res.inlier_rmse, n, False)
 
-    def model_points_world(self, max_points: int = 400) -> np.ndarray:
-        """Model surface points in world at the current pose (for hand-object non-penetration)."""
-        if self.world_from_object is None or len(self._model_pts) == 0:
+    def predict(self) -> np.ndarray:
+        """Constant-velocity prediction of world_from_object (4, 4) for the next frame."""
+        if self._prev is None:
+            return self.world_from_object.copy()
+        return _orthonormalise(self.world_from_object @ np.linalg.inv(self._prev) @ self.world_from_object)
+
+    def _ok(self, res) -> bool:
+        return res.fitness >= self.min_fitness and res.inlier_rmse <= self.max_rmse
+
+    def _icp(self, src: o3d.geometry.PointCloud, world_from_object: np.ndarray, max_dist: float):
+        """Point-to-plane ICP (Tukey kernel) of camera-frame points to the model from a pose guess."""
+        init = np.linalg.inv(world_from_object) @ self.world_from_camera
+        return o3d.pipelines.registration.registration_icp(src, self.model, max_dist, init, self.estimation,
+                                                           self.criteria)
+
+    def model_points_world(self, world_from_object: np.ndarray | None = None,
+                           max_points: int = 400) -> np.ndarray:
+        """Model surface points in world at a pose (default: the current one), for hand-object
+        non-penetration."""
+        W = self.world_from_object if world_from_object is None else world_from_object
+        if W is None or len(self._model_pts) == 0:
             return np.zeros((0, 3))
         p = self._model_pts
         if len(p) > max_points:
             p = p[:: int(np.ceil(len(p) / max_points))]
-        return geometry.transform_points(self.world_from_object, p)
+        return geometry.transform_points(W, p)
 
 
 def _orthonormalise(T: np.ndarray) -> np.ndarray:

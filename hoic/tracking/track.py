@@ -142,6 +142,14 @@ def track_capture(
             c_proc += time.process_time() - cs
             continue
         s = seg(color, depth)
+        # hand first, kept out of the object's model at its predicted pose; then the object
+        obj_pts = obj.model_points_world(obj.predict()) if obj.started else None
+        obs = ht.observe(depth, s.hand, s.object, obj_pts, s.hand_no_depth)
+        pose, fr, lost = ht.step(obs, allow_protocol=i < init_frames)
+        if pose is not None:
+            hand_pose[i] = pose
+            hand_lost[i] = lost
+            residual[i] = fr.residual if fr is not None else np.nan
         of = obj.step(depth, s.object)
         if obj.started:
             obj_pose[i] = geometry.mat_to_pose(of.world_from_object)
@@ -152,12 +160,6 @@ def track_capture(
                 fus_mask.append(s.object)
                 fus_pose.append(np.linalg.inv(world_from_camera) @ of.world_from_object)
                 fus_frames.append(i)
-        obs = ht.observe(depth, s.hand, s.object, obj.model_points_world(), s.hand_no_depth)
-        pose, fr, lost = ht.step(obs, allow_protocol=i < init_frames)
-        if pose is not None:
-            hand_pose[i] = pose
-            hand_lost[i] = lost
-            residual[i] = fr.residual if fr is not None else np.nan
         t_proc += time.perf_counter() - ts
         c_proc += time.process_time() - cs
         if (i + 1) % log_every == 0 or i + 1 == T:
