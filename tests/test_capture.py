@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import write_object_yaml
+from builders import write_object_yaml
 
 from hoic.capture import Capture, CaptureError, validate_object, write_png
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from conftest import write_eval_capture, write_eval_object, write_object_yaml
+from builders import write_eval_capture, write_eval_object, write_object_yaml
 
 from hoic.capture import save_npz, write_json
 from hoic.evaluate import COLUMNS

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import eval_intrinsics, write_eval_capture, write_eval_object
+from builders import eval_intrinsics, write_eval_capture, write_eval_object
 
 from hoic import geometry, hand, metrics
 from hoic.capture import Capture, CaptureError
@@ -182,7 +182,7 @@ def _box_top_rect(intr, centre, extents) -> np.ndarray:
 
 
 def test_iou_of_a_known_render_and_hand_occlusion(tmp_path):
-    from conftest import EVAL_BOX_EXTENTS
+    from builders import EVAL_BOX_EXTENTS
 
     intr = eval_intrinsics()
     centre = np.array([0.0, 0.0, 0.02])

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from conftest import write_eval_capture, write_eval_object
+from builders import write_eval_capture, write_eval_object
 
 from hoic import record
 from hoic.capture import save_npz
