@@ -88,7 +88,7 @@ def bench_object(obj: str, cfg: dict, work: Path, tmp: Path, max_frames: int) ->
     full = _Truncated(capture, T)
     ev = evaluate_trajectory(traj, full, out / "object", method="kinematic",
                              world_from_camera=kin["world_from_camera"],
-                             object_from_true=np.asarray(align["object_from_true"]), **cfg["metrics"])
+                             object_from_true=np.asarray(align["object_from_true_symmetric"]), **cfg["metrics"])
     se, row = ev.series, ev.row
     return {
         "ape_px_median": _median(se["ape_px"]),

@@ -121,13 +121,17 @@ def load_trajectory(path: str | os.PathLike, n_frames: int | None = None) -> dic
 
 
 def load_alignment(path: str | os.PathLike | None) -> np.ndarray | None:
-    """``object_from_true`` (4, 4) from a JSON file {"object_from_true": [[...]]}, or None when the
-    path is None or missing (the object's 3-D errors are then left empty)."""
+    """``object_from_true`` from a JSON file {"object_from_true": [[...]]}: (4, 4), or (K, 4, 4) when
+    the file also lists the alignment under each symmetry of the true shape
+    ("object_from_true_symmetric", see ``hoic.metrics.object_pose_errors``). None when the path is
+    None or missing (the object's 3-D errors are then left empty)."""
     if path is None or not Path(path).is_file():
         return None
-    T = np.asarray(json.loads(Path(path).read_text())["object_from_true"], float)
-    if T.shape != (4, 4):
-        raise CaptureError([f"{path}: object_from_true must be a 4x4 matrix, got shape {T.shape}"])
+    d = json.loads(Path(path).read_text())
+    key = "object_from_true_symmetric" if "object_from_true_symmetric" in d else "object_from_true"
+    T = np.asarray(d[key], float)
+    if T.shape[-2:] != (4, 4) or T.ndim not in (2, 3):
+        raise CaptureError([f"{path}: {key} must be a 4x4 matrix or a list of them, got shape {T.shape}"])
     return T
 
 

@@ -222,18 +222,29 @@ def object_pose_errors(
     of the true mesh's frame. ``object_from_true`` (4, 4) maps true-mesh coordinates into the
     reconstructed frame (x_obj = object_from_true x_true), so the true pose of the reconstructed
     frame is world_from_true @ inv(object_from_true). NaN where the ground truth is NaN.
+
+    ``object_from_true`` may also be (K, 4, 4): the alignment composed with each of the true shape's
+    symmetries (``hoic.tracking.evaluation.shape_symmetries``). A symmetric object's pose is only
+    defined up to its symmetries (a plain box looks the same turned 180 degrees about any axis), so
+    each frame takes the candidate with the smallest rotation error, as the symmetry-aware pose
+    errors of the BOP benchmark do; the position error is measured with that same candidate.
     """
     est = geometry.pose_to_mat(np.asarray(est_pose, float))
     gt = np.asarray(gt_true_pose, float)
+    cands = np.asarray(object_from_true, float).reshape(-1, 4, 4)
     T = len(gt)
     pos, rot = np.full(T, np.nan), np.full(T, np.nan)
     ok = np.isfinite(gt).all(axis=-1) & np.isfinite(est).all(axis=(-1, -2))
     if not ok.any():
         return pos, rot
-    gt_obj = geometry.pose_to_mat(gt[ok]) @ np.linalg.inv(np.asarray(object_from_true, float))
+    # (n, K, 4, 4): true pose of the reconstructed frame under each candidate alignment
+    gt_obj = geometry.pose_to_mat(gt[ok])[:, None] @ np.linalg.inv(cands)[None]
+    ang = geometry.rot_angle_between(est[ok, None, :3, :3], gt_obj[..., :3, :3])
+    best = np.argmin(ang, axis=1)
+    n = np.arange(len(best))
     c = np.append(np.asarray(com_local, float), 1.0)
-    pos[ok] = 1e3 * np.linalg.norm((est[ok] @ c)[:, :3] - (gt_obj @ c)[:, :3], axis=-1)
-    rot[ok] = np.degrees(geometry.rot_angle_between(est[ok, :3, :3], gt_obj[:, :3, :3]))
+    pos[ok] = 1e3 * np.linalg.norm((est[ok] @ c)[:, :3] - (gt_obj[n, best] @ c)[:, :3], axis=-1)
+    rot[ok] = np.degrees(ang[n, best])
     return pos, rot
 
 

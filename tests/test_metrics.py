@@ -243,3 +243,29 @@ def test_labels_of_the_wrong_length_name_the_file(tmp_path):
     labels = {"fingertips_px": np.zeros((3, 5, 2))}  # the capture has 4 frames
     with pytest.raises(CaptureError, match="labels.npz.*fingertips_px.*4 frames"):
         _evaluate(tmp_path, _traj(4, [0.0, 0.0, 0.3]), labels=labels)
+
+
+def test_symmetric_object_rotation_error_is_the_closest_symmetry():
+    # a plain box (D2: identity + three half turns) and a body of revolution (turns about its axis)
+    import trimesh
+
+    from hoic.tracking.evaluation import shape_symmetries
+
+    box = trimesh.creation.box(extents=(0.039, 0.061, 0.106))
+    sym = shape_symmetries(box)
+    assert len(sym) == 4
+    np.testing.assert_allclose(sym[0], np.eye(4))
+    cyl = trimesh.creation.cylinder(radius=0.025, height=0.12, sections=72)
+    assert len(shape_symmetries(cyl)) >= 2 * 72  # every 5 deg about the axis, each also flipped
+    lump = trimesh.convex.convex_hull(np.random.default_rng(0).normal(size=(40, 3)) * [0.02, 0.03, 0.05])
+    assert len(shape_symmetries(lump)) == 1
+
+    # the estimate is the truth turned 180 deg about the box's long axis (indistinguishable) plus 3 deg about x
+    gt = np.array([[0.1, 0.2, 0.3, 1, 0, 0, 0]])
+    half = geometry.pose_to_mat(np.r_[0, 0, 0, geometry.rotvec_to_quat([0, 0, np.pi])])
+    tilt = geometry.pose_to_mat(np.r_[0, 0, 0, geometry.rotvec_to_quat([np.radians(3), 0, 0])])
+    est = geometry.mat_to_pose(geometry.pose_to_mat(gt) @ half @ tilt)
+    _, rot_plain = metrics.object_pose_errors(est, gt, np.eye(4), np.zeros(3))
+    _, rot_sym = metrics.object_pose_errors(est, gt, sym, np.zeros(3))
+    assert rot_plain[0] > 170
+    assert rot_sym[0] == pytest.approx(3.0, abs=1e-6)

@@ -4,6 +4,8 @@ mesh, and mesh distances. Ground truth enters here and nowhere in the tracker.
 ``object_from_true`` (4, 4) maps true-mesh coordinates into the canonical (reconstructed) object
 frame, x_obj = object_from_true @ x_true, as ``hoic.metrics.object_pose_errors`` expects it; it is
 found by registering the true mesh's surface to the reconstructed one (``register_clouds``).
+A symmetric shape registers equally well in several ways, so the alignment is stored with the
+true shape's symmetries (``shape_symmetries``) and the pose errors take the closest of them.
 """
 
 from __future__ import annotations
@@ -35,6 +37,70 @@ def align_to_true(
     return T, fit
 
 
+def _cube_rotations() -> np.ndarray:
+    """The 24 proper rotations that map the coordinate axes onto themselves (signed permutations)."""
+    import itertools
+
+    out = []
+    for perm in itertools.permutations(range(3)):
+        for signs in itertools.product((1.0, -1.0), repeat=3):
+            R = np.zeros((3, 3))
+            R[range(3), perm] = signs
+            if np.linalg.det(R) > 0:
+                out.append(R)
+    return np.array(out)
+
+
+def _axis_rotations(axis: int, step_deg: float) -> np.ndarray:
+    ang = np.radians(np.arange(0.0, 360.0, step_deg))
+    c, s = np.cos(ang), np.sin(ang)
+    i, j = [k for k in range(3) if k != axis]
+    R = np.tile(np.eye(3), (len(ang), 1, 1))
+    R[:, i, i], R[:, i, j], R[:, j, i], R[:, j, j] = c, -s, s, c
+    return R
+
+
+def shape_symmetries(
+    mesh: trimesh.Trimesh, *, step_deg: float = 5.0, tol_mm: float = 0.5, n: int = 3000, seed: int = 0
+) -> np.ndarray:
+    """Rotations about the centre of mass that map the shape onto itself, (K, 4, 4) in the mesh's
+    own frame, identity first.
+
+    Searched on a grid, in the principal frame: the 24 axis-permuting rotations, each composed with
+    turns of ``step_deg`` about every principal axis (a body of revolution is then symmetric on the
+    whole grid about its axis, to half a step). A candidate is a symmetry when the mean distance of
+    the turned surface samples to the surface exceeds the unturned one's by at most ``tol_mm``.
+    Hand-written because no library at hand (trimesh, open3d) finds a mesh's rotation symmetries.
+    """
+    from scipy.spatial import cKDTree
+
+    to_principal = np.asarray(mesh.principal_inertia_transform, float)  # mesh frame -> principal
+    ref, _ = trimesh.sample.sample_surface(mesh, 20 * n, seed=seed)
+    pts, _ = trimesh.sample.sample_surface(mesh, n, seed=seed + 1)
+    ref = trimesh.transform_points(np.asarray(ref), to_principal)
+    pts = trimesh.transform_points(np.asarray(pts), to_principal)
+    tree = cKDTree(ref)
+    turns = np.concatenate([_axis_rotations(a, step_deg) for a in range(3)])
+    cands = (_cube_rotations()[:, None] @ turns[None]).reshape(-1, 3, 3)
+    floor = tree.query(pts)[0].mean()
+    # the composition visits many rotations more than once: one of each
+    _, first = np.unique(np.round(cands.reshape(len(cands), 9), 6), axis=0, return_index=True)
+    cands = cands[np.sort(first)]
+    # a coarse pass on a tenth of the samples rejects most candidates cheaply
+    few = pts[: max(n // 10, 50)]
+    coarse = [R for R in cands if tree.query(few @ R.T)[0].mean() <= floor + 3e-3 * tol_mm]
+    keep = [R for R in coarse if tree.query(pts @ R.T)[0].mean() <= floor + 1e-3 * tol_mm]
+    out = [np.eye(4)]
+    back = np.linalg.inv(to_principal)
+    for R in keep:
+        if np.allclose(R, np.eye(3), atol=1e-9):
+            continue
+        S = np.eye(4)
+        S[:3, :3] = R
+        out.append(back @ S @ to_principal)
+    return np.array(out)
+
+
 def surface_distance(points: np.ndarray, mesh: trimesh.Trimesh) -> np.ndarray:
     """Unsigned distance (m) of points (N, 3) to a triangle mesh's surface (open3d ray casting)."""
     import open3d as o3d
@@ -63,10 +129,14 @@ def write_alignment(
     T, fit = align_to_true(mesh, true, seed=seed)
     aligned = true.copy()
     aligned.apply_transform(T)
-    res = {"object_from_true": T.tolist(), "fitness": fit, "chamfer_mm": chamfer_mm(mesh, aligned, seed=seed)}
+    sym = shape_symmetries(true, seed=seed)
+    res = {"object_from_true": T.tolist(), "fitness": fit, "chamfer_mm": chamfer_mm(mesh, aligned, seed=seed),
+           "symmetries": len(sym), "object_from_true_symmetric": (T @ sym).tolist()}
     write_json(Path(out), res)
     return res
 
 
 def read_alignment(path: str | os.PathLike) -> np.ndarray:
-    return np.asarray(json.loads(Path(path).read_text())["object_from_true"], float)
+    """(K, 4, 4): the alignment under each symmetry of the true shape (K = 1 without symmetries)."""
+    d = json.loads(Path(path).read_text())
+    return np.asarray(d.get("object_from_true_symmetric", [d["object_from_true"]]), float)
