@@ -13,7 +13,9 @@ Keys written to benchmarks/out/refine.json:
     live_fps                 hoic live on a raw capture as fast as it goes: refined frames / wall
                              time, tracker and refiner in two threads (target >= 30 at 320x240
                              processing resolution on 2 cores)
-    live_track_ms            tracker thread per frame (decode + segmentation + object + hand)
+    live_track_ms            tracker thread per frame (segmentation + object + hand)
+    live_decode_ms           the player's decoder thread per frame (PNG -> arrays; a camera would
+                             hand over raw buffers, so it runs ahead, beside the pipeline)
     live_refine_ms           refiner thread per frame
     live_delay_ms            hoic live at the capture's frame rate: mean delay from a frame's
                              capture time to its refined frame (target <= N frames + 35 ms)
@@ -218,6 +220,7 @@ def live(args, cfg, work, policy, xml, tmp, own) -> dict:
     return {
         "live_fps": fast.fps,
         "live_track_ms": fast.track_ms,
+        "live_decode_ms": fast.decode_ms,
         "live_refine_ms": fast.refine_ms,
         "live_delay_ms": rt.delay_ms_mean,
         "live_processing_ms": fast.processing_ms,

@@ -6,8 +6,12 @@ Conventions (one for the whole project):
   * rotation vectors are axis * angle (radians);
   * angular velocities are in the world frame unless a name says ``_body``.
 
-Thin wrappers over ``scipy.spatial.transform.Rotation`` (which is (x, y, z, w)) so that the
-quaternion order is converted in exactly one place.
+Matrix -> quaternion / rotation vector go through ``scipy.spatial.transform.Rotation`` (which is
+(x, y, z, w)), so that the quaternion order is converted in exactly one place. The four maps the
+simulator and the rewards call per step (quaternion / rotation vector -> matrix, and between each
+other) are written out in closed form: scipy's per-call overhead (array-API promotion) cost more
+than the arithmetic for the small batches of a policy step (22 % of a streaming refinement step).
+Tests check them against scipy.
 """
 
 from __future__ import annotations
@@ -51,8 +55,18 @@ def _apply(fn, x: np.ndarray, n_in: int) -> np.ndarray:
 
 
 def quat_to_mat(q: np.ndarray) -> np.ndarray:
-    """(..., 4) wxyz -> (..., 3, 3)."""
-    return _apply(lambda f: Rotation.from_quat(_xyzw(f)).as_matrix(), q, 1)
+    """(..., 4) wxyz (any norm) -> (..., 3, 3)."""
+    q = np.asarray(q, float)
+    w, x, y, z = np.moveaxis(q / np.linalg.norm(q, axis=-1, keepdims=True), -1, 0)
+    xx, yy, zz, xy, xz, yz, wx, wy, wz = x * x, y * y, z * z, x * y, x * z, y * z, w * x, w * y, w * z
+    return np.stack(
+        [
+            np.stack([1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy)], -1),
+            np.stack([2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx)], -1),
+            np.stack([2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)], -1),
+        ],
+        axis=-2,
+    )
 
 
 def mat_to_quat(R: np.ndarray) -> np.ndarray:
@@ -65,9 +79,35 @@ def mat_to_quat(R: np.ndarray) -> np.ndarray:
     return _apply(f, R, 2)
 
 
+def _angle_coeffs(r: np.ndarray):
+    """|r| and the Rodrigues coefficients sin(t)/t, (1 - cos t)/t^2, sin(t/2)/t (series near 0)."""
+    t2 = np.sum(r * r, axis=-1)
+    t = np.sqrt(t2)
+    small = t < 1e-4
+    ts = np.where(small, 1.0, t)
+    a = np.where(small, 1.0 - t2 / 6.0, np.sin(ts) / ts)
+    b = np.where(small, 0.5 - t2 / 24.0, (1.0 - np.cos(ts)) / (ts * ts))
+    h = np.where(small, 0.5 - t2 / 48.0, np.sin(0.5 * ts) / ts)
+    return t, a, b, h
+
+
 def rotvec_to_mat(r: np.ndarray) -> np.ndarray:
-    """(..., 3) axis-angle -> (..., 3, 3)."""
-    return _apply(lambda f: Rotation.from_rotvec(f).as_matrix(), r, 1)
+    """(..., 3) axis-angle -> (..., 3, 3) (Rodrigues: (1 - b t^2) I + b r r^T + a [r]x)."""
+    r = np.asarray(r, float)
+    t, a, b, _ = _angle_coeffs(r)
+    R = b[..., None, None] * (r[..., :, None] * r[..., None, :])
+    d = 1.0 - b * t * t
+    ax, ay, az = a * r[..., 0], a * r[..., 1], a * r[..., 2]
+    R[..., 0, 0] += d
+    R[..., 1, 1] += d
+    R[..., 2, 2] += d
+    R[..., 0, 1] -= az
+    R[..., 1, 0] += az
+    R[..., 0, 2] += ay
+    R[..., 2, 0] -= ay
+    R[..., 1, 2] -= ax
+    R[..., 2, 1] += ax
+    return R
 
 
 def mat_to_rotvec(R: np.ndarray) -> np.ndarray:
@@ -75,15 +115,22 @@ def mat_to_rotvec(R: np.ndarray) -> np.ndarray:
 
 
 def quat_to_rotvec(q: np.ndarray) -> np.ndarray:
-    return _apply(lambda f: Rotation.from_quat(_xyzw(f)).as_rotvec(), q, 1)
+    """(..., 4) wxyz (any norm) -> (..., 3) axis-angle with angle in [0, pi]."""
+    q = np.asarray(q, float)
+    q = q * np.where(q[..., :1] < 0, -1.0, 1.0)
+    w, v = q[..., 0], q[..., 1:]
+    n = np.linalg.norm(v, axis=-1)
+    small = n < 1e-9 * np.maximum(np.abs(w), 1e-300)
+    scale = np.where(small, 2.0 / np.where(small, w, 1.0), 2.0 * np.arctan2(n, w) / np.where(small, 1.0, n))
+    return v * scale[..., None]
 
 
 def rotvec_to_quat(r: np.ndarray) -> np.ndarray:
-    def f(v):
-        q = _wxyz(Rotation.from_rotvec(v).as_quat())
-        return q * np.where(q[:, :1] < 0, -1.0, 1.0)
-
-    return _apply(f, r, 1)
+    """(..., 3) axis-angle -> (..., 4) unit wxyz with w >= 0."""
+    r = np.asarray(r, float)
+    t, _, _, h = _angle_coeffs(r)
+    q = np.concatenate([np.cos(0.5 * t)[..., None], r * h[..., None]], axis=-1)
+    return q * np.where(q[..., :1] < 0, -1.0, 1.0)
 
 
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -119,6 +119,10 @@ class HandKinematics:
                 col = dof_index["root_rot_x"] if kind == "ball" else dof_index[name]
                 js.append((kind, m.jnt_axis[j].copy(), m.jnt_pos[j].copy(), col))
             self._joints.append(js)
+        # every rotating joint's rotation comes from one batched Rodrigues call per forward pass
+        self._hinge_cols = np.array([c for js in self._joints for k, _, _, c in js if k == "hinge"])
+        self._hinge_axes = np.array([a for js in self._joints for k, a, _, _ in js if k == "hinge"])
+        self._ball_col = next(c for js in self._joints for k, _, _, c in js if k == "ball")
         self.tip_body = np.array([local[int(m.site_bodyid[m.site(s).id])] for s in FINGERTIP_SITES])
         self.tip_local = np.stack([m.site_pos[m.site(s).id] for s in FINGERTIP_SITES])
         # Collision capsules: (body index, local end points, radius); the palm boxes separately.
@@ -155,6 +159,10 @@ class HandKinematics:
         pose = np.asarray(pose, float)
         lead = pose.shape[:-1]
         P, R = [], []
+        rv = np.concatenate([pose[..., self._hinge_cols, None] * self._hinge_axes,
+                             pose[..., None, self._ball_col : self._ball_col + 3]], axis=-2)
+        Rjs = geometry.rotvec_to_mat(rv)  # (..., hinges + 1, 3, 3): hinges in order, then the ball
+        hinge = 0
         for i, js in enumerate(self._joints):
             p_par = np.zeros(lead + (3,)) if self._parent[i] < 0 else P[self._parent[i]]
             R_par = np.broadcast_to(np.eye(3), lead + (3, 3)) if self._parent[i] < 0 else R[self._parent[i]]
@@ -165,9 +173,10 @@ class HandKinematics:
                     p = p + (Rb @ axis) * pose[..., col, None]
                     continue
                 if kind == "hinge":
-                    Rj = geometry.rotvec_to_mat(axis * pose[..., col, None])
+                    Rj = Rjs[..., hinge, :, :]
+                    hinge += 1
                 else:
-                    Rj = geometry.rotvec_to_mat(pose[..., col : col + 3])
+                    Rj = Rjs[..., -1, :, :]
                 anchor = p + Rb @ jpos
                 Rb = Rb @ Rj
                 p = anchor - Rb @ jpos

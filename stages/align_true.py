@@ -12,4 +12,4 @@ smk = snakemake  # noqa: F821
 sys.stderr = sys.stdout = open(smk.log[0], "w")
 res = write_alignment(os.path.dirname(smk.input.mesh), smk.input.true_mesh, smk.output[0],
                       seed=smk.params.seed)
-print({k: v for k, v in res.items() if k != "object_from_true"})
+print({k: v for k, v in res.items() if not k.startswith("object_from_true")})
