@@ -186,11 +186,25 @@ def _keyframe_error(depth: np.ndarray, mask: np.ndarray, K: np.ndarray, camera_f
     return float(np.median(tree.query(geometry.transform_points(np.linalg.inv(camera_from_canon), pc))[0]))
 
 
+def _table_in_camera(fusion: dict) -> np.ndarray | None:
+    """The table plane (world z = 0, normal up) in the camera frame, (4,) n . x + d = 0; None for
+    fusion files without world_from_camera."""
+    if "world_from_camera" not in fusion:
+        return None
+    W = np.asarray(fusion["world_from_camera"], float)
+    return np.append(W[2, :3], W[2, 3])  # world z of camera point x: W[2, :3] . x + W[2, 3]
+
+
 def _load_fusion(path: Path) -> dict:
     try:
         with np.load(path) as z:
-            return {k: z[k] for k in z.files}
-    except (OSError, ValueError) as e:
+            f = {k: z[k] for k in z.files}
+        track = Path(path).with_name("track.npz")
+        if "world_from_camera" not in f and track.is_file():  # fusion files of an older tracker
+            with np.load(track) as z:
+                f["world_from_camera"] = z["world_from_camera"]
+        return f
+    except (OSError, ValueError, KeyError) as e:
         raise CaptureError([f"{path}: unreadable fusion file ({e})"]) from None
 
 
@@ -283,12 +297,13 @@ def build_object(
         f = usable[c]
         local_from_canon = np.linalg.inv(ref_from_local[c]) @ ref_from_canon
         rejected[c] = 0
+        table = _table_in_camera(f)
         for d, m, cam_from_local in zip(f["depth"], f["mask"], f["camera_from_local"], strict=True):
             cam_from_canon = cam_from_local @ local_from_canon
             if _keyframe_error(d, m, K, cam_from_canon, tree) > keyframe_max_err_m:
                 rejected[c] += 1
                 continue
-            carved.integrate(d.astype(np.float64) * 1e-3, m, K, cam_from_canon)
+            carved.integrate(d.astype(np.float64) * 1e-3, m, K, cam_from_canon, table)
         if rejected[c]:
             log.info("%s: %s: %d of %d key frames disagree with the fused surface, left out", meta["name"], c,
                      rejected[c], len(f["frames"]))

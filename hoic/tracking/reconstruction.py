@@ -78,17 +78,25 @@ class CarvedVolume:
     without growing into space the hand always covered, while observed free space keeps
     concavities (the inside of a banana's curve) open.
 
+    The table is solid: a voxel that lies below the table plane
+    (``table``: the plane in the camera frame) in a good share of the key frames is outside the
+    object (a share, not any frame: a few mis-tracked frames put the object's top under the table). Without this the never-seen underside of an
+    object resting on the table (whose lowest pixels segmentation gives to the table) closes as a
+    slab that reaches into the table (15 mm on the demo box), which the simulator then pushes out.
+
     Args:
         lo, hi: (3,) corners of the box (object frame, m); voxel_m, sdf_trunc_m as ``ObjectVolume``;
         carve_margin_m: how far in front of a non-object surface a voxel must be to count as seen
             through (beyond pose and depth noise).
+        table_margin_m: how far below the table plane a voxel must be to count as below it.
     """
 
     def __init__(self, lo: np.ndarray, hi: np.ndarray, *, voxel_m: float = 0.002, sdf_trunc_m: float = 0.005,
-                 carve_margin_m: float = 0.008):
+                 carve_margin_m: float = 0.008, table_margin_m: float = 0.001):
         import open3d.core as o3c
 
         self.voxel, self.trunc, self.margin = float(voxel_m), float(sdf_trunc_m), float(carve_margin_m)
+        self.table_margin = float(table_margin_m)
         block = 8 * self.voxel
         bmin = np.floor(np.asarray(lo) / block).astype(int)
         bmax = np.ceil(np.asarray(hi) / block).astype(int)
@@ -108,13 +116,18 @@ class CarvedVolume:
         self.weight = np.zeros(n, np.float32)
         self.seen_through = np.zeros(n, np.float32)
         self.hidden = np.zeros(n, np.float32)
+        self.below_table = np.zeros(n, np.float32)
         self.frames = 0
 
     def integrate(self, depth: np.ndarray, mask: np.ndarray, K: np.ndarray,
-                  camera_from_object: np.ndarray) -> None:
-        """One key frame: depth (H, W) m of every pixel (0 = none), mask (H, W) its object pixels."""
+                  camera_from_object: np.ndarray, table: np.ndarray | None = None) -> None:
+        """One key frame: depth (H, W) m of every pixel (0 = none), mask (H, W) its object pixels;
+        ``table`` (4,) the table plane n . x + d = 0 in the camera frame, n pointing up (optional)."""
         T = np.asarray(camera_from_object, float)
         c = self.points @ T[:3, :3].T + T[:3, 3]
+        if table is not None:
+            pl = np.asarray(table, float)
+            self.below_table[c @ pl[:3] + pl[3] < -self.table_margin] += 1.0
         z = c[:, 2]
         h, w = depth.shape
         ok = z > 1e-3
@@ -137,7 +150,7 @@ class CarvedVolume:
         self.frames += 1
 
     def field(self, min_weight: float = 2.0, min_seen_through: float = 2.0,
-              hidden_ratio: float = 0.25) -> np.ndarray:
+              hidden_ratio: float = 0.25, below_table_share: float = 0.1) -> np.ndarray:
         """The decided signed field (N,), negative inside (see the class docstring)."""
         from scipy.spatial import ConvexHull
 
@@ -148,6 +161,8 @@ class CarvedVolume:
         eq = ConvexHull(pts).equations
         inside_hull = np.all(self.points @ eq[:, :3].T + eq[:, 3] <= 0.5 * self.voxel, axis=1)
         free = (self.seen_through >= min_seen_through) & (self.seen_through >= hidden_ratio * self.hidden)
+        table = self.below_table >= max(min_weight, below_table_share * self.frames)
+        free |= table
         inside = inside_hull & (self.hidden >= min_weight)  # never measured: behind the object, in its hull
         return np.where(free, 1.0, np.where(surf, self.tsdf, np.where(inside, -1.0, 1.0))).astype(np.float32)
 

@@ -17,7 +17,8 @@ Outputs (written atomically with ``hoic.capture.save_npz``):
   threads), i.e. on one core whatever else the machine runs; track_fps_wall per wall-clock second.
 * ``fusion.npz``: the key frames the object stage fuses in the canonical frame: depth (F, h, w) uint16
   mm (every pixel of a box around the object, zero outside it; processing resolution), mask (F, h, w)
-  bool object pixels, camera_from_local (F, 4, 4), frames (F,), K_proc;
+  bool object pixels, camera_from_local (F, 4, 4), frames (F,), K_proc, world_from_camera (the table
+  is world z = 0: the object stage carves the space below it);
   and the capture's own TSDF surface: cloud_points / cloud_normals (P, 3), local frame.
 
 Lost frames keep the last good pose (or the first good one, before the hand or object is found) and
@@ -212,6 +213,7 @@ def track_capture(
         camera_from_local=np.array(fus_pose).reshape(-1, 4, 4),
         frames=np.array(fus_frames, int),
         K_proc=Kp,
+        world_from_camera=world_from_camera,
         cloud_points=np.asarray(obj.volume.point_cloud().points),
         cloud_normals=np.asarray(obj.volume.point_cloud().normals),
     )

@@ -107,3 +107,68 @@ def test_carved_volume_closes_the_unseen_side_and_keeps_concavities():
     # the true surface, the inside of the curve included, is reproduced (a hull would miss it by mm)
     back = np.abs(signed_distance(mesh, true.sample(5000, seed=1)))
     assert np.percentile(back, 95) < 0.004, np.percentile(back, 95)
+
+
+def test_carved_volume_table_rule_frees_the_never_seen_slab_under_the_table():
+    """The decision rule on hand-set evidence: a 4 cm cube observed on its sides and top, and a
+    slab below it with some object-surface evidence (the 15 mm slab of the demo box, which closed
+    as inside) that lies under the table plane in 70 % of the key frames.
+    With the table evidence the slab is outside; voxels under the table in only 5 % of the frames
+    (mis-tracked ones) stay as they were."""
+    from hoic.tracking.reconstruction import CarvedVolume
+
+    vol = CarvedVolume(np.array([-0.03, -0.03, -0.03]), np.array([0.03, 0.03, 0.05]))
+    P = vol.points
+    inner = np.all(np.abs(P[:, :2]) < 0.02, axis=1)
+    shell = inner & (P[:, 2] > 0.0) & (P[:, 2] < 0.04)
+    d_side = 0.02 - np.abs(P[:, :2]).max(axis=1)
+    d = np.minimum(d_side, np.minimum(P[:, 2], 0.04 - P[:, 2]))  # distance inside the cube
+    band = shell & (d < 0.004)
+    vol.tsdf[band] = -d[band] / vol.trunc
+    vol.weight[band] = 5.0
+    slab = inner & (P[:, 2] <= 0.0) & (P[:, 2] > -0.015)
+    vol.hidden[slab | (shell & ~band)] = 10.0
+    vol.tsdf[slab], vol.weight[slab] = -0.2, 3.0
+    vol.frames = 100
+    field = vol.field()
+    assert np.all(field[slab] < 0)  # without table evidence: inside
+    vol.below_table[slab] = 5.0  # a few mis-tracked frames only
+    assert np.all(field[slab] == vol.field()[slab])
+    vol.below_table[slab] = 70.0
+    f2 = vol.field()
+    assert np.all(f2[slab] > 0)
+    assert np.all(f2[band] == field[band])  # the measured cube is untouched
+
+
+def test_carved_volume_keeps_the_object_above_the_table():
+    """A box turning on the table: its underside is never seen and, as the tracker segments, its
+    lowest 8 mm count as table. With the table plane the mesh stays above the table top and ends
+    within the segmentation's margin of it."""
+    from hoic.tracking.reconstruction import CarvedVolume
+
+    true = make_mesh("box", (39, 61, 106))
+    intr = camera()
+    r = SceneRenderer(intr, true, object_rgb=BOX_RGB)
+    K = intr.K.copy()
+    K[:2] /= 2
+    cam_from_world = np.linalg.inv(intr.world_from_camera)
+    W = intr.world_from_camera
+    table = np.append(W[2, :3], W[2, 3])  # world z = 0 in the camera frame
+    vols = {k: CarvedVolume(true.bounds[0] - 0.02, true.bounds[1] + 0.02) for k in ("plain", "table")}
+    rng = np.random.default_rng(0)
+    for i in range(24):
+        T = np.eye(4)
+        T[:3, :3] = geometry.rotvec_to_mat(np.array([0.0, 0.0, np.radians(15 * i)]))
+        T[:3, 3] = [0.0, 0.0, 0.053]
+        f = r.render(None, geometry.mat_to_pose(T))
+        d = add_sensor_noise(f.depth, rng)[::2, ::2]
+        # object pixels less than 8 mm above the table are table (segmentation's table_margin_m)
+        v, u = np.mgrid[: d.shape[0], : d.shape[1]]
+        pts = np.stack([(u - K[0, 2]) / K[0, 0] * d, (v - K[1, 2]) / K[1, 1] * d, d], -1)
+        mask = f.object[::2, ::2] & (pts @ table[:3] + table[3] > 0.008)
+        vols["plain"].integrate(d, mask, K, cam_from_world @ T)
+        vols["table"].integrate(d, mask, K, cam_from_world @ T, table)
+    r.close()
+    low = {k: clean_mesh(v.mesh(), max_faces=3000, smooth_iterations=10).bounds[0, 2] + 0.053
+           for k, v in vols.items()}  # lowest point in the world frame (object frame is at z = 53 mm)
+    assert -0.002 < low["table"] < 0.008 and low["table"] >= low["plain"] - 1e-9, low
