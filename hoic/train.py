@@ -13,7 +13,11 @@ Output folder (``work/<obj>/policy/``)::
                          the running observation normaliser included; clip to [-1, 1] (the env does)
 
 Re-running after a kill resumes from the newest ``model_<it>.pt`` (weights, normaliser,
-optimizer and learning rate), continuing at iteration it + 1 until the profile's budget.
+optimizer and learning rate), continuing at iteration it + 1 until the profile's budget (a larger
+budget continues too). ``run.json`` holds the run's fingerprint (the dataset's bytes and the
+configuration that shapes training, the budget left out): checkpoints of a different run (a new
+dataset after the tracker or object model changed, other rewards or network) are never resumed;
+they are deleted with that run's logs and training starts afresh.
 """
 
 from __future__ import annotations
@@ -110,6 +114,41 @@ def latest_checkpoint(out_dir: str | os.PathLike) -> tuple[Path, int] | None:
     return path, it
 
 
+def run_fingerprint(dataset_path: str | os.PathLike, config: dict, profile: str, seed: int) -> str:
+    """sha256 of the dataset file and of the configuration that shapes a training run; the sample
+    budget and bookkeeping (save_interval, torch_threads) are left out so that a larger budget
+    resumes."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(dataset_path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    tcfg = copy.deepcopy(config["train"])
+    prof = {k: v for k, v in tcfg["profiles"][profile].items() if k != "samples"}
+    for k in ("profiles", "profile", "save_interval", "torch_threads"):
+        tcfg.pop(k, None)
+    env_cfg = {k: v for k, v in config["env"].items() if k not in ("num_threads", "stepper")}
+    shaped = {"seed": seed, "profile": prof, "train": tcfg, "env": env_cfg,
+              "rewards": config.get("rewards"), "contact_model": config.get("contact_model")}
+    h.update(json.dumps(shaped, sort_keys=True, default=str).encode())
+    return h.hexdigest()
+
+
+def _discard_other_run(out: Path, fingerprint: str) -> None:
+    """Delete checkpoints and logs in ``out`` that a different run left (module docstring)."""
+    run = out / "run.json"
+    old = json.loads(run.read_text()).get("fingerprint") if run.is_file() else None
+    stale = [p for p, _ in checkpoints(out)] + list(out.glob("events.out.tfevents.*"))
+    if old != fingerprint and stale:
+        log.warning("%s: %d checkpoint/log files of a different training run (dataset or configuration "
+                    "changed) deleted; training starts afresh", out, len(stale))
+        for p in stale:
+            p.unlink()
+        (out / "summary.json").unlink(missing_ok=True)
+    write_json(run, {"fingerprint": fingerprint})
+
+
 def make_env(
     reference: dataset.Reference,
     num_envs: int,
@@ -191,6 +230,8 @@ def train(
     cores = threads or os.cpu_count() or 1
     torch.set_num_threads(tcfg["torch_threads"] or cores)
     env_cfg = {**config["env"], "num_threads": config["env"]["num_threads"] or cores}
+
+    _discard_other_run(out, run_fingerprint(dataset_path, config, name, seed))
 
     # environment
     ref = dataset.load(dataset_path)

@@ -92,6 +92,17 @@ def test_train_resume_export_round_trip(tiny):
     s3 = train(root / "dataset.npz", out, config=cfg2, threads=1)
     assert s3["resumed_from"] == 4 and s3["samples_this_run"] == 32
 
+    # a new dataset (the tracker or the object model changed) is a new run: never resumed
+    ref2 = demo_reference(root / "object2", frames=24, clips=2)
+    dataset.save(ref2, root / "dataset2.npz")
+    s4 = train(root / "dataset2.npz", out, config=cfg2, threads=1)
+    assert s4["resumed_from"] == 0 and s4["samples_this_run"] == 4 * 8 * 5
+    assert latest_checkpoint(out)[1] == 4 and len(list(out.glob("events.out.tfevents.*"))) == 1
+    # ... and neither are other rewards
+    cfg3 = copy.deepcopy(cfg2)
+    cfg3["rewards"]["weights"]["pose"] = 0.3
+    assert train(root / "dataset2.npz", out, config=cfg3, threads=1)["resumed_from"] == 0
+
 
 def test_rsl_rl_config_matches_the_sections():
     cfg = config_mod.section_defaults("train")
