@@ -78,9 +78,11 @@ class CarvedVolume:
     without growing into space the hand always covered, while observed free space keeps
     concavities (the inside of a banana's curve) open.
 
-    The table is solid: a voxel that lies below the table plane
-    (``table``: the plane in the camera frame) in a good share of the key frames is outside the
-    object (a share, not any frame: a few mis-tracked frames put the object's top under the table). Without this the never-seen underside of an
+    The table is solid: a voxel that lies below the table plane (``table``: the plane in the camera
+    frame) in half the key frames is outside the object, and so is one without a measured surface
+    that lies below it in 30 % of them (a share, not any frame: mis-tracked frames put the object's
+    top or a banana's curved ends under the table; with 10 % the demo banana lost a third of its
+    volume). Without this the never-seen underside of an
     object resting on the table (whose lowest pixels segmentation gives to the table) closes as a
     slab that reaches into the table (15 mm on the demo box), which the simulator then pushes out.
 
@@ -150,7 +152,7 @@ class CarvedVolume:
         self.frames += 1
 
     def field(self, min_weight: float = 2.0, min_seen_through: float = 2.0,
-              hidden_ratio: float = 0.25, below_table_share: float = 0.1) -> np.ndarray:
+              hidden_ratio: float = 0.25, below_table_share: float = 0.3) -> np.ndarray:
         """The decided signed field (N,), negative inside (see the class docstring)."""
         from scipy.spatial import ConvexHull
 
@@ -161,8 +163,12 @@ class CarvedVolume:
         eq = ConvexHull(pts).equations
         inside_hull = np.all(self.points @ eq[:, :3].T + eq[:, 3] <= 0.5 * self.voxel, axis=1)
         free = (self.seen_through >= min_seen_through) & (self.seen_through >= hidden_ratio * self.hidden)
-        table = self.below_table >= max(min_weight, below_table_share * self.frames)
-        free |= table
+        # a voxel under the table in most key frames is outside whatever was measured there (the
+        # slab of a box resting most of the time); one without a measured surface needs only a
+        # share (mis-tracked frames put measured parts, a banana's curved ends, under the table)
+        below = self.below_table
+        free |= below >= max(min_weight, 0.5 * self.frames)
+        free |= ~surf & (below >= max(min_weight, below_table_share * self.frames))
         inside = inside_hull & (self.hidden >= min_weight)  # never measured: behind the object, in its hull
         return np.where(free, 1.0, np.where(surf, self.tsdf, np.where(inside, -1.0, 1.0))).astype(np.float32)
 
