@@ -10,7 +10,6 @@ true shape's symmetries (``shape_symmetries``) and the pose errors take the clos
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
@@ -134,9 +133,3 @@ def write_alignment(
            "symmetries": len(sym), "object_from_true_symmetric": (T @ sym).tolist()}
     write_json(Path(out), res)
     return res
-
-
-def read_alignment(path: str | os.PathLike) -> np.ndarray:
-    """(K, 4, 4): the alignment under each symmetry of the true shape (K = 1 without symmetries)."""
-    d = json.loads(Path(path).read_text())
-    return np.asarray(d.get("object_from_true_symmetric", [d["object_from_true"]]), float)
