@@ -29,7 +29,15 @@ from hoic import config as config_mod
 from hoic.evaluate import COLUMNS as METRIC_COLUMNS
 
 SECTIONS = ("env", "contact_model", "rewards")
-COLUMNS = ("variant", "label", *METRIC_COLUMNS[1:], "refine_reward", "resets", "train_reward")
+# resets is one of the metric columns too: kept in its place here, from the variant's refined.npz
+COLUMNS = (
+    "variant",
+    "label",
+    *(c for c in METRIC_COLUMNS[1:] if c != "resets"),
+    "refine_reward",
+    "resets",
+    "train_reward",
+)
 # the paper's numbers on its own recordings (Table 3: box; Table 1: average reward), for reference
 PAPER = {
     "no_cm": {"ape_px": 13.57, "obj_iou": 75.85, "phys_pct": 73.37},

@@ -12,6 +12,10 @@ Metrics (``hoic.metrics`` has the definitions): APE with the capture's own camer
 hand-occluded render vs the label mask, Phys. by the surface contact model
 (``hoic.sim.contact_model``) on the final motion, penetration of the collision-model contacts into
 the reconstructed mesh, hand / object smoothness, and the 3-D errors where ground truth exists.
+Where the trajectory has them (refined.npz: ``resets``, ``num_resets``, ``compensation_force``),
+also its re-initialisations and the virtual (non-contact) force that held the object, as a
+fraction of its weight: a method that holds the object up by a force no contact explains shows
+there, not only in Phys.
 Tables over all rows: ``hoic.metrics_table``.
 """
 
@@ -46,6 +50,8 @@ COLUMNS = (
     "fingertip_err_mm",
     "obj_pos_err_mm",
     "obj_rot_err_deg",
+    "resets",
+    "comp_pct",
 )
 ROW_KEY = "row_json"
 # per-frame series saved beside the row (all (T,), NaN where undefined)
@@ -62,7 +68,11 @@ SERIES = (
     "fingertip_err_mm",
     "obj_pos_err_mm",
     "obj_rot_err_deg",
+    "resets",
+    "comp_ratio",
 )
+# optional trajectory arrays the metrics read, per-frame shapes (num_resets is a scalar)
+OPTIONAL_SHAPES = {"resets": (), "compensation_force": (3,)}
 
 
 # ground-truth arrays the metrics read (labels.npz), per-frame shapes
@@ -86,8 +96,9 @@ class Evaluation:
 
 
 def load_trajectory(path: str | os.PathLike, n_frames: int | None = None) -> dict[str, np.ndarray]:
-    """Read a trajectory npz and check hand_pose (T, 26) / object_pose (T, 7); errors name the file
-    (and the first frame with a non-finite pose)."""
+    """Read a trajectory npz (every array in it) and check hand_pose (T, 26) / object_pose (T, 7)
+    and, when present, resets (T,), num_resets () and compensation_force (T, 3); errors name the
+    file (and the first frame with a non-finite pose)."""
     path = Path(path)
     if not path.is_file():
         raise CaptureError([f"{path}: trajectory file not found"])
@@ -117,7 +128,24 @@ def load_trajectory(path: str | os.PathLike, n_frames: int | None = None) -> dic
     data["object_pose"] = np.concatenate(
         [data["object_pose"][:, :3], q / np.linalg.norm(q, axis=1, keepdims=True)], 1
     )
+    _check_optional(path, data, T)
     return data
+
+
+def _check_optional(path: Path, data: dict[str, np.ndarray], T: int) -> None:
+    """Shapes of the optional arrays the metrics read (resets, num_resets, compensation_force):
+    a wrong one would otherwise give a silently wrong Resets / Virtual force cell."""
+    for key, shape in OPTIONAL_SHAPES.items():
+        if key in data and data[key].shape != (T, *shape):
+            raise CaptureError([f"{path}: {key!r} has shape {data[key].shape}, expected {(T, *shape)}"])
+    if "resets" in data:
+        if not np.isin(data["resets"], (0, 1)).all():
+            raise CaptureError([f"{path}: 'resets' must be boolean (0 / 1 per frame)"])
+        data["resets"] = data["resets"].astype(bool)
+    if "num_resets" in data:
+        n = data["num_resets"]
+        if n.shape != () or not np.isfinite(n) or n < 0 or n != np.round(n):
+            raise CaptureError([f"{path}: 'num_resets' must be one count >= 0, got {n!r}"])
 
 
 def load_alignment(path: str | os.PathLike | None) -> np.ndarray | None:
@@ -171,7 +199,8 @@ def evaluate_trajectory(
     """All metrics of one trajectory on one capture.
 
     Args:
-        traj: ``load_trajectory`` output (hand_pose (T, 26), object_pose (T, 7), world frame).
+        traj: ``load_trajectory`` output (hand_pose (T, 26), object_pose (T, 7), world frame; when
+            present resets (T,) bool, num_resets (), compensation_force (T, 3) N on the object).
         capture: the raw capture (intrinsics, labels, masks).
         object_dir: work/<obj>/object (object.xml, mesh.obj: the reconstructed model).
         method: row name (kinematic, hoic, an ablation).
@@ -243,6 +272,16 @@ def evaluate_trajectory(
     series["obj_acc"] = 100.0 * metrics.acceleration_magnitude(com, fps)
 
     tip_err, pos_err, rot_err = _errors_3d(labels, fk.tip_pos, op, object_from_true, probe.com_local, series)
+
+    # re-initialisations and the virtual (non-contact) force on the object, where the file has them
+    series["resets"] = traj["resets"].astype(float) if "resets" in traj else np.full(T, np.nan)
+    if "num_resets" in traj:
+        resets = float(traj["num_resets"])
+    else:
+        resets = float(np.sum(series["resets"])) if "resets" in traj else float("nan")
+    series["comp_ratio"] = np.full(T, np.nan)
+    if "compensation_force" in traj:
+        series["comp_ratio"] = metrics.weight_ratio(traj["compensation_force"], probe.mass, probe.gravity)
     row = {
         "method": method,
         "capture": capture.name,
@@ -255,6 +294,8 @@ def evaluate_trajectory(
         "fingertip_err_mm": tip_err,
         "obj_pos_err_mm": pos_err,
         "obj_rot_err_deg": rot_err,
+        "resets": resets,
+        "comp_pct": 100.0 * metrics.nanmean(series["comp_ratio"]),
     }
     log.info(
         "%s / %s: %d frames evaluated in %.1f s (%.0f frames/s)",

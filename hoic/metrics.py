@@ -156,6 +156,15 @@ def moving_frames(
     return (v > rest_speed) | (w > rest_angular_speed)
 
 
+def weight_ratio(force: np.ndarray, mass: float, gravity: np.ndarray) -> np.ndarray:
+    """Per-frame ||f|| / (m ||g||) (T,) of a force (T, 3) in N on an object of ``mass`` kg: the
+    share of the object's weight it could carry (1 = all of it). The virtual-force column uses it
+    on the non-contact force that held the object. NaN where f is, and everywhere without gravity."""
+    weight = float(mass) * float(np.linalg.norm(np.asarray(gravity, float)))
+    f = np.linalg.norm(np.asarray(force, float), axis=-1)
+    return f / weight if weight > 0 else np.full(f.shape, np.nan)
+
+
 # ------------------------------------------------------------------------------- penetration
 
 

@@ -3,9 +3,10 @@
 ``metrics.csv`` has one row per (method, test capture) with exactly ``hoic.evaluate.COLUMNS``;
 an empty cell means "not measurable here" (no labels, no ground truth, no alignment).
 ``metrics.md`` is a markdown table like the paper's Table 2: one column per method (mean over the
-test captures) and, for the paper's objects, the paper's numbers beside them for reference (their
-data, their kinematic tracker: not comparable digit by digit). ``metrics.png`` draws the same
-numbers as bar charts, one panel per metric. All three files are written atomically.
+test captures; ``TABLE2_ORDER`` first, as in the paper, then the others as they come) and, for the
+paper's objects, the paper's numbers beside them for reference (their data, their kinematic
+tracker: not comparable digit by digit); "-" marks a cell we cannot measure. ``metrics.png`` draws
+the same numbers as bar charts, one panel per metric. All three files are written atomically.
 """
 
 from __future__ import annotations
@@ -31,7 +32,12 @@ METRICS = {
     "fingertip_err_mm": ("Fingertip err.", "mm", "lower"),
     "obj_pos_err_mm": ("Obj pos. err.", "mm", "lower"),
     "obj_rot_err_deg": ("Obj rot. err.", "deg", "lower"),
+    # not in the paper: re-initialisations, and the non-contact force that held the object
+    "resets": ("Resets", "count", "lower"),
+    "comp_pct": ("Virtual force", "% of mg", "lower"),
 }
+# the paper's Table 2 reads kinematic tracker, heuristic physics, HOIC from left to right
+TABLE2_ORDER = ("kinematic", "heuristic", "hoic")
 PAPER_METHODS = ("[Zhang 2021] (paper)", "[Hu 2022] (paper)", "HOIC (paper)")
 # Table 2 of the paper (their three test sequences); APE px, IoU %, Phys %, Pen mm, Smo cm/s^2
 PAPER_TABLE2 = {
@@ -70,6 +76,17 @@ def _fmt(x, digits: int = 2) -> str:
     return f"{x:.{digits}f}" if _finite(x) else ""
 
 
+def _cell(x, digits: int = 2) -> str:
+    """A markdown / figure number; "-" where it is not measurable (a CSV cell stays empty)."""
+    return _fmt(x, digits) or "-"
+
+
+def method_order(methods) -> list[str]:
+    """Distinct method names, ``TABLE2_ORDER`` first (those present), the rest as they first come."""
+    names = list(dict.fromkeys(methods))
+    return [m for m in TABLE2_ORDER if m in names] + [m for m in names if m not in TABLE2_ORDER]
+
+
 def _atomic_write(path: Path, data: bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp")
@@ -78,9 +95,10 @@ def _atomic_write(path: Path, data: bytes) -> None:
 
 
 def method_means(rows: list[dict]) -> dict[str, dict[str, float]]:
-    """Method -> metric -> mean over that method's captures (finite values only; NaN if none)."""
+    """Method -> metric -> mean over that method's captures (finite values only; NaN if none), the
+    methods in ``method_order``."""
     out: dict[str, dict[str, float]] = {}
-    for method in dict.fromkeys(r["method"] for r in rows):
+    for method in method_order(r["method"] for r in rows):
         mine = [r for r in rows if r["method"] == method]
         out[method] = {}
         for k in METRICS:
@@ -107,7 +125,8 @@ def markdown_text(obj: str, rows: list[dict]) -> str:
     lines = [
         f"# Metrics: {obj}",
         "",
-        f"Test captures: {', '.join(caps)} (mean over captures); arrows: better direction; bold: our best.",
+        f"Test captures: {', '.join(caps)} (mean over captures); arrows: better direction; bold: our best; "
+        "-: not measurable.",
         "Paper columns: the numbers of the paper's Table 2 on its own recordings, for reference only.",
         "",
         "| " + " | ".join(head) + " |",
@@ -118,16 +137,17 @@ def markdown_text(obj: str, rows: list[dict]) -> str:
         ours = {m: means[m][k] for m in means if _finite(means[m][k])}
         best = (min if better == "lower" else max)(ours, key=ours.get) if len(ours) > 1 else None
         cells = [f"{label} ({unit}) {arrow}"] + [
-            f"**{_fmt(means[m][k])}**" if m == best else _fmt(means[m][k]) for m in means
+            f"**{_fmt(means[m][k])}**" if m == best else _cell(means[m][k]) for m in means
         ]
         if paper:
             cells += [_fmt(v, 3 if v < 1 else 2) for v in paper.get(k, ("",) * 3)] if k in paper else [""] * 3
         lines.append("| " + " | ".join(cells) + " |")
     lines += ["", "Per capture:", "", "| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
-    for r in rows:
+    rank = {m: i for i, m in enumerate(means)}
+    for r in sorted(rows, key=lambda r: rank[r["method"]]):
         lines.append(
             "| "
-            + " | ".join(str(r[c]) if c in ("method", "capture") else _fmt(r.get(c)) for c in COLUMNS)
+            + " | ".join(str(r[c]) if c in ("method", "capture") else _cell(r.get(c)) for c in COLUMNS)
             + " |"
         )
     return "\n".join(lines) + "\n"
@@ -154,7 +174,11 @@ def figure_png(obj: str, rows: list[dict]) -> bytes:
         bars = ax.bar(range(len(names)), np.nan_to_num(vals), color=colours[: len(names)])
         for b, v in zip(bars, vals, strict=True):
             ax.annotate(
-                _fmt(v), (b.get_x() + b.get_width() / 2, b.get_height()), ha="center", va="bottom", fontsize=8
+                _cell(v),
+                (b.get_x() + b.get_width() / 2, b.get_height()),
+                ha="center",
+                va="bottom",
+                fontsize=8,
             )
         ticks = names[:]
         if k in paper:
@@ -184,7 +208,10 @@ def write_metrics(
     """Write metrics.csv, metrics.md and metrics.png (each atomically)."""
     missing = [c for r in rows for c in COLUMNS if c not in r]
     if missing:
-        raise ValueError(f"evaluation rows lack columns {sorted(set(missing))}")
+        raise ValueError(
+            f"evaluation rows lack columns {sorted(set(missing))} (evaluations from an older version: "
+            "re-run the evaluate rule)"
+        )
     _atomic_write(Path(out_csv), csv_text(rows).encode())
     _atomic_write(Path(out_md), markdown_text(obj, rows).encode())
     _atomic_write(Path(out_png), figure_png(obj, rows))

@@ -236,7 +236,9 @@ def train(
     # environment
     ref = dataset.load(dataset_path)
     env = make_env(ref, num_envs, seed, env_cfg, rewards_cfg, config.get("contact_model"))
-    vec = HOIVecEnv(env, cfg=copy.deepcopy(config["env"]), steps_per_iteration=steps)
+    vec = HOIVecEnv(
+        env, cfg=copy.deepcopy(config["env"]), steps_per_iteration=steps, total_iterations=iterations
+    )
     write_json(out / "env_spec.json", {**env_spec(env, ref, config["env"]), "rewards": rewards_cfg})
     _write_yaml(out / "config.yaml", config)
 

@@ -16,7 +16,7 @@ from builders import write_eval_capture, write_eval_object, write_object_yaml
 
 from hoic.capture import save_npz, write_json
 from hoic.evaluate import COLUMNS
-from hoic.metrics_table import markdown_text, read_metrics_csv, write_metrics
+from hoic.metrics_table import PAPER_METHODS, markdown_text, read_metrics_csv, write_metrics
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -74,6 +74,34 @@ def test_tables_have_the_paper_columns_and_numbers(tmp_path):
     assert out[2].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "(paper)" not in markdown_text("mug", rows)  # no paper numbers for other objects
     assert not list(tmp_path.glob(".*tmp"))
+
+
+def test_tables_put_the_methods_in_table2_order(tmp_path):
+    # rows as they may come (per capture, ablations first): columns kinematic, heuristic, hoic, then the rest
+    rows = [
+        _row("ablation_no_cm", "test_000", phys_pct=70.0, resets=3.0, comp_pct=12.0),
+        _row("hoic", "test_000", phys_pct=90.0, resets=1.0, comp_pct=4.0),
+        _row("heuristic", "test_000", phys_pct=80.0),
+        _row("kinematic", "test_000", phys_pct=50.0),
+        _row("ablation_pcm", "test_000", phys_pct=85.0, resets=2.0, comp_pct=6.0),
+        _row("hoic", "test_001", phys_pct=92.0, resets=0.0, comp_pct=2.0),
+    ]
+    out = [tmp_path / f"metrics.{e}" for e in ("csv", "md", "png")]
+    write_metrics("box", rows, *out)
+    md = out[1].read_text().splitlines()
+    order = ["kinematic", "heuristic", "hoic", "ablation_no_cm", "ablation_pcm"]
+    head = next(line for line in md if line.startswith("| box |"))
+    assert head == "| box | " + " | ".join([*order, *PAPER_METHODS]) + " |"
+    resets = next(line for line in md if line.startswith("| Resets (count) ↓"))
+    assert "| - | - | **0.50** | 3.00 | 2.00 |" in resets  # hoic: mean of 1 and 0 resets; no count: "-"
+    virtual = next(line for line in md if line.startswith("| Virtual force (% of mg) ↓"))
+    assert "| - | - | **3.00** | 12.00 | 6.00 |" in virtual
+    per_capture = [line.split(" | ")[0][2:] for line in md[md.index("Per capture:") + 4 :]]
+    assert per_capture == ["kinematic", "heuristic", "hoic", "hoic", "ablation_no_cm", "ablation_pcm"]
+    back = read_metrics_csv(out[0])
+    assert [r["method"] for r in back] == [r["method"] for r in rows]  # the CSV keeps the rows' order
+    assert np.isnan(back[2]["resets"]) and back[1]["comp_pct"] == pytest.approx(4.0)
+    assert out[0].read_text().splitlines()[3].endswith(",,")  # kinematic: resets, comp_pct empty
 
 
 @pytest.mark.slow

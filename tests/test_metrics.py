@@ -239,6 +239,60 @@ def test_bad_trajectory_names_the_file(tmp_path):
         load_trajectory(f)
 
 
+def test_weight_ratio_of_a_force():
+    f = np.array([[0.0, 0.0, 0.1962], [0.0, 0.0, 0.0], [0.3, 0.4, 0.0], [np.nan, 0, 0]])
+    r = metrics.weight_ratio(f, 0.02, [0, 0, -9.81])
+    np.testing.assert_allclose(r, [1.0, 0.0, 0.5 / 0.1962, np.nan])
+    assert np.isnan(metrics.weight_ratio(f, 0.02, np.zeros(3))).all()  # no weight to compare with
+
+
+def _save_trajectory(path, T, **extra):
+    traj = _traj(T, [0.0, 0.0, 0.02 - 0.001])  # the box resting on the table
+    np.savez(path, **traj, **extra)
+    return path
+
+
+def test_refined_resets_and_virtual_force_in_the_row(tmp_path):
+    T = 5
+    resets = np.array([False, False, True, False, True])
+    force = np.array([[0, 0, 0.1], [0.02, 0, 0.05], [0, 0, 0], [0, -0.3, 0], [0.01, 0.01, 0.01]])
+    f = _save_trajectory(
+        tmp_path / "refined.npz", T, resets=resets, num_resets=np.int64(2), compensation_force=force
+    )
+    ev = _evaluate(tmp_path, load_trajectory(f, n_frames=T))
+    weight = 0.02 * 9.81  # the eval box's mass, MuJoCo's default gravity
+    ratio = np.linalg.norm(force, axis=1) / weight
+    assert ev.row["resets"] == 2.0
+    assert ev.row["comp_pct"] == pytest.approx(100.0 * ratio.mean())
+    np.testing.assert_allclose(ev.series["comp_ratio"], ratio)
+    np.testing.assert_array_equal(ev.series["resets"], resets.astype(float))
+    # without num_resets the count is the sum of the per-frame flags
+    f = _save_trajectory(tmp_path / "flags.npz", T, resets=resets.astype(np.uint8))
+    ev = _evaluate(tmp_path / "flags", load_trajectory(f))
+    assert ev.row["resets"] == 2.0 and np.isnan(ev.row["comp_pct"])
+
+
+def test_kinematic_trajectory_has_no_resets_or_virtual_force(tmp_path):
+    f = _save_trajectory(tmp_path / "kinematic.npz", 4, world_from_camera=np.eye(4))
+    ev = _evaluate(tmp_path, load_trajectory(f))
+    assert np.isnan(ev.row["resets"]) and np.isnan(ev.row["comp_pct"])
+    assert np.isnan(ev.series["resets"]).all() and np.isnan(ev.series["comp_ratio"]).all()
+
+
+def test_bad_optional_arrays_name_the_file(tmp_path):
+    f = tmp_path / "refined.npz"
+    for extra, match in (
+        ({"resets": np.zeros((4, 1), bool)}, r"refined\.npz.*'resets'.*\(4, 1\).*\(4,\)"),
+        ({"resets": np.zeros(3, bool)}, r"refined\.npz.*'resets'.*\(3,\).*\(4,\)"),
+        ({"resets": np.array([0, 2, 0, 0])}, r"refined\.npz.*'resets'.*boolean"),
+        ({"compensation_force": np.zeros((4, 2))}, r"refined\.npz.*'compensation_force'.*\(4, 3\)"),
+        ({"num_resets": np.array([1, 2])}, r"refined\.npz.*'num_resets'"),
+    ):
+        _save_trajectory(f, 4, **extra)
+        with pytest.raises(CaptureError, match=match):
+            load_trajectory(f)
+
+
 def test_labels_of_the_wrong_length_name_the_file(tmp_path):
     labels = {"fingertips_px": np.zeros((3, 5, 2))}  # the capture has 4 frames
     with pytest.raises(CaptureError, match="labels.npz.*fingertips_px.*4 frames"):

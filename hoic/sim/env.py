@@ -25,6 +25,7 @@ import numpy as np
 from hoic import config, geometry, hand
 from hoic.dataset import Reference
 from hoic.sim import env_rewards
+from hoic.sim import object_controller as oc
 from hoic.sim import observation as obs_mod
 from hoic.sim.batch import BatchSim, SimFrame
 from hoic.sim.scene import SceneIndex, build_scene
@@ -81,6 +82,9 @@ class ImitationEnv:
         terminate: False disables early termination on deviation (refinement).
         rewards / contact_model: config sections of ``hoic.sim.rewards`` /
             ``hoic.sim.contact_model`` (None = the configuration's defaults).
+        object_controller: the base object controller (``hoic.sim.object_controller``) that the
+            compensation is a residual on; its gain scale follows ``progress`` (the training
+            adapter sets it, 0..1), None = after training: the schedule's floor.
     """
 
     def __init__(
@@ -102,6 +106,7 @@ class ImitationEnv:
         terminate: bool = True,
         rewards: dict | None = None,
         contact_model: dict | None = None,
+        object_controller: dict | None = None,
     ):
         self.ref = reference
         self.num_envs = num_envs
@@ -119,6 +124,8 @@ class ImitationEnv:
         if unknown:
             raise ValueError(f"unknown env keys {sorted(unknown)}")
         self.rng = np.random.default_rng(seed)
+        self.controller = oc.settings(object_controller)
+        self.progress: float | None = None  # training progress 0..1 (HOIVecEnv), None = refinement
 
         self.model = build_scene(reference.object_xml, reference.table_height)
         self.index = SceneIndex.from_model(self.model, reference.fps)
@@ -157,6 +164,12 @@ class ImitationEnv:
         qv[:, 26:29] = r.object_vel[:, :3]
         qv[:, 29:32] = np.einsum("fji,fj->fi", self.ref_object_rot, r.object_vel[:, 3:])
         self.ref_qvel = qv
+        # base object controller targets: the reference centre of mass and its derivatives
+        dt = 1.0 / r.fps
+        self.ref_com = r.object_pose[:, :3] + self.ref_object_rot @ self.index.com_local
+        self.ref_com_vel = oc.clip_gradient(self.ref_com, r.clip_start, r.clip_length, dt)
+        self.ref_com_acc = oc.clip_gradient(self.ref_com_vel, r.clip_start, r.clip_length, dt)
+        self.ref_ang_acc = oc.clip_gradient(r.object_vel[:, 3:], r.clip_start, r.clip_length, dt)
         rng = hand.joint_ranges()
         self.finger_half_range = 0.5 * (rng[6:, 1] - rng[6:, 0])
         # frames a random start may pick: any frame with a successor in its clip
@@ -214,6 +227,8 @@ class ImitationEnv:
             self.action_scales["torque"],
             self.compensation,
         )
+        # the policy's compensation is a residual on the base object controller's wrench
+        wrench = wrench + self.base_wrench(self.frame_idx)
         prev_v, prev_w = fr.object_cvel[:, 3:].copy(), fr.object_cvel[:, :3].copy()
         self.sim.step(ctrl, wrench)
         self.wrench[:] = wrench
@@ -233,6 +248,37 @@ class ImitationEnv:
         )
         residual = self.rewards.residual.copy()
         return StepResult(reward, terminated, truncated, diverged, terms, wrench, residual)
+
+    def controller_scale(self) -> float:
+        """Gain scale of the base object controller now (``hoic.sim.object_controller.scale``)."""
+        return oc.scale(self.progress, self.controller)
+
+    def base_wrench(self, frames: np.ndarray) -> np.ndarray:
+        """(E, 6) base controller wrench towards reference ``frames`` (the frames the envs are at)
+        from the current simulated state; its feed-forward is the reference's acceleration."""
+        s = self.controller_scale()
+        fr = self.sim.frame
+        if s == 0.0:
+            return np.zeros((self.num_envs, 6))
+        c = self.controller
+        return oc.base_wrench(
+            fr.object_com,
+            fr.object_cvel[:, 3:],
+            fr.object_rot,
+            fr.object_angvel,
+            self.ref_com[frames],
+            self.ref_com_vel[frames],
+            self.ref_com_acc[frames],
+            self.ref_object_rot[frames],
+            self.ref.object_vel[frames, 3:],
+            self.ref_ang_acc[frames],
+            self.index.mass,
+            self.index.inertia_local,
+            self.gravity,
+            frequency_hz=c["frequency_hz"],
+            damping_ratio=c["damping_ratio"],
+            s=s,
+        )
 
     def _diverged(self, fr: SimFrame) -> np.ndarray:
         finite = np.isfinite(fr.qpos).all(axis=1) & np.isfinite(fr.qvel).all(axis=1)

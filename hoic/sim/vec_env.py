@@ -32,7 +32,8 @@ class HOIVecEnv(VecEnv):
 
     The reward curriculum follows the PPO iteration, counted here as
     ``first_iteration + steps // steps_per_iteration`` (rsl-rl calls ``step`` exactly
-    ``num_steps_per_env`` times per iteration); set ``first_iteration`` when resuming."""
+    ``num_steps_per_env`` times per iteration); set ``first_iteration`` when resuming. The base
+    object controller's schedule follows ``iteration / total_iterations`` (``env.progress``)."""
 
     def __init__(
         self,
@@ -41,8 +42,10 @@ class HOIVecEnv(VecEnv):
         device: str = "cpu",
         steps_per_iteration: int = 24,
         first_iteration: int = 0,
+        total_iterations: int | None = None,
     ):
         self.env = env
+        self.total_iterations = total_iterations
         self.steps_per_iteration = steps_per_iteration
         self.first_iteration = first_iteration
         self._steps = 0
@@ -66,6 +69,8 @@ class HOIVecEnv(VecEnv):
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         self.env.rewards.iteration = self.iteration
+        if self.total_iterations:
+            self.env.progress = min(self.iteration / self.total_iterations, 1.0)
         self._steps += 1
         res = self.env.step(actions.detach().cpu().numpy().astype(np.float64))
         done = res.terminated | res.truncated

@@ -76,7 +76,8 @@ def test_pd_target_is_the_rewarded_frame(ref):
 
 
 def test_compensation_wrench_in_root_axes_at_com(ref):
-    env = make(ref, 1)
+    # the policy's residual alone: the base object controller is tested apart
+    env = make(ref, 1, object_controller={"enabled": False})
     env.reset_to([0], [0])
     a = np.zeros((1, 32))
     a[0, 26] = 1.0  # force along the root x axis
@@ -96,7 +97,7 @@ def test_compensation_wrench_in_root_axes_at_com(ref):
         env.sim.env_data(0).xfrc_applied[env.index.object_body][:3], 2.5 * R[:, 0], atol=0.1
     )
     # the no-compensation ablation has a 26-D action and never pushes the object
-    env2 = make(ref, 1, compensation=False)
+    env2 = make(ref, 1, compensation=False, object_controller={"enabled": False})
     assert env2.num_actions == 26
     env2.step(np.ones((1, 26)))
     assert not env2.sim.env_data(0).xfrc_applied.any()
@@ -374,3 +375,57 @@ def test_contact_normal_into_the_object_whichever_geom_comes_first(tmp_path):
     assert (fr.contact_normal[0][hand_c][:, 2] < -0.9).all()
     table_c = fr.contact_valid[0] & fr.contact_support[0]
     assert (fr.contact_normal[0][table_c][:, 2] > 0.9).all()
+
+
+def _lifted_reference(tmp_path, frames=90, fps=30.0):
+    """The demo box flying a sine path 10 cm above the table, the hand 30 cm away (no contact)."""
+    from hoic.dataset import Reference
+    from hoic.sim.demo import demo_object
+
+    t = np.arange(frames) / fps
+    hp = np.zeros((frames, 26))
+    hp[:, :3] = [0.3, 0.0, 0.3]
+    op = np.zeros((frames, 7))
+    op[:, 3] = 1.0
+    op[:, 0] = 0.03 * np.sin(2 * np.pi * 0.5 * t)
+    op[:, 2] = 0.1 + 0.04 * np.sin(2 * np.pi * 0.8 * t)
+    return Reference.from_motion(hp, op, fps, str(demo_object(tmp_path)), 0.0), op
+
+
+def test_base_object_controller_holds_an_untouched_object_and_its_wrench_is_reported(tmp_path):
+    ref, op = _lifted_reference(tmp_path)
+    errs = {}
+    for enabled in (True, False):
+        env = make(ref, 1, terminate=False, object_controller={"enabled": enabled, "floor": 1.0})
+        env.reset_to([0], [0])
+        err = []
+        for _ in range(ref.num_frames - 1):
+            res = env.step(np.zeros((1, 32)))
+            err.append(res.terms["object_position_error"][0])
+        errs[enabled] = np.array(err)
+        if enabled:
+            # nothing touches the box: all of its support is the base wrench, reported as such
+            assert res.terms["num_contacts"][0] == 0
+            assert res.wrench[0, 2] > 0.5 * env.index.mass * 9.81
+            # the contact model does not count it as explained: the residual is the box's weight
+            assert res.residual[0, 2] == pytest.approx(env.index.mass * 9.81, rel=0.3)
+        env.close()
+    assert errs[True].max() < 0.01  # follows the flying reference within 1 cm
+    assert errs[False][-1] > 0.05  # without it the box falls to the table
+
+
+def test_base_object_controller_schedule_decays_to_the_floor_used_after_training(tmp_path):
+    ref, _ = _lifted_reference(tmp_path, frames=10)
+    env = make(ref, 2, object_controller={"start": 1.0, "floor": 0.2, "decay_fraction": 0.5})
+    vec = HOIVecEnv(env, steps_per_iteration=1, total_iterations=10)
+    scales = []
+    for _ in range(10):
+        vec.step(torch.zeros((2, 32)))
+        scales.append(env.controller_scale())
+    assert scales[0] == pytest.approx(1.0)
+    assert all(a >= b for a, b in zip(scales, scales[1:], strict=False))
+    assert scales[5:] == pytest.approx([0.2] * 5)
+    env.progress = None  # refinement: the floor
+    assert env.controller_scale() == pytest.approx(0.2)
+    env.controller["enabled"] = False
+    assert env.controller_scale() == 0.0

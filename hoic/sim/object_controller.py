@@ -1,0 +1,108 @@
+"""Base object controller: the wrench that the policy's compensation is a residual on.
+
+A policy trained with a few million samples does not learn to grasp and hold an object from
+tracked references whose fingers hover millimetres off the surface: the simulated object falls
+within a few frames and every early termination costs the sample budget. Newer systems give the
+object a virtual controller that the learned hand takes over from (DexMachina's decaying virtual
+object controller); here it is a PD + feed-forward wrench on the object's centre of mass towards
+the reference object pose, in world frame::
+
+    f   = s m ( wn^2 (c~ - c) + 2 zeta wn (v~ - v) + a~ - g )
+    tau = s ( I ( wn^2 e_R + 2 zeta wn (w~ - w) + alpha~ ) + w x I w ),   e_R = log(R~ R^T)
+
+with the mass m and world inertia I of the object model, so the gains are one natural frequency
+``wn = 2 pi frequency_hz`` and one damping ratio for any object. The scale ``s`` follows a
+schedule over training (``scale``): ``start`` at iteration 0, linear down to ``floor`` at
+``decay_fraction`` of the run, ``floor`` afterwards and at refinement.
+
+Honesty: this wrench is not a contact. The surface contact model never sees it (its residual is
+what the contacts cannot explain of the object's motion), so r_phys and the Phys. metric judge an
+object held by it and not by the hand as implausible; refined.npz reports it (with the policy's
+residual) as ``compensation_force`` / ``compensation_torque`` and metrics.csv as ``comp_pct``.
+
+Pure array functions, batched over a leading axis E.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hoic import geometry
+
+DEFAULTS = {
+    "enabled": True,
+    "frequency_hz": 2.0,
+    "damping_ratio": 1.0,
+    "start": 1.0,
+    "floor": 0.3,
+    "decay_fraction": 0.6,
+}
+
+
+def settings(cfg: dict | None) -> dict:
+    """The ``env.object_controller`` section with defaults filled in (unknown keys are errors)."""
+    cfg = dict(cfg or {})
+    unknown = set(cfg) - set(DEFAULTS)
+    if unknown:
+        raise ValueError(f"env.object_controller: unknown key(s) {sorted(unknown)}")
+    return {**DEFAULTS, **cfg}
+
+
+def scale(progress: float | None, cfg: dict) -> float:
+    """Gain scale s at training progress (0 = first iteration, 1 = last); None = after training
+    (refinement, evaluation): the floor. 0 when the controller is disabled."""
+    if not cfg["enabled"]:
+        return 0.0
+    if progress is None:
+        return float(cfg["floor"])
+    f = float(cfg["decay_fraction"])
+    x = 1.0 if f <= 0 else min(max(progress / f, 0.0), 1.0)
+    return float(cfg["start"] + x * (cfg["floor"] - cfg["start"]))
+
+
+def base_wrench(
+    com: np.ndarray,
+    com_vel: np.ndarray,
+    rot: np.ndarray,
+    ang_vel: np.ndarray,
+    ref_com: np.ndarray,
+    ref_com_vel: np.ndarray,
+    ref_com_acc: np.ndarray,
+    ref_rot: np.ndarray,
+    ref_ang_vel: np.ndarray,
+    ref_ang_acc: np.ndarray,
+    mass: float,
+    inertia_local: np.ndarray,
+    gravity: np.ndarray,
+    *,
+    frequency_hz: float,
+    damping_ratio: float,
+    s: float,
+) -> np.ndarray:
+    """(E, 6) world force (N) and torque about the COM (N m) of the base controller (module
+    docstring). Simulated state: com, com_vel (E, 3), rot (E, 3, 3), ang_vel (E, 3) (world);
+    reference: the same plus ref_com_acc, ref_ang_acc; inertia_local (3, 3) in the object frame."""
+    E = len(com)
+    out = np.zeros((E, 6))
+    if s == 0.0:
+        return out
+    wn = 2.0 * np.pi * float(frequency_hz)
+    kp, kd = wn * wn, 2.0 * float(damping_ratio) * wn
+    lin = kp * (ref_com - com) + kd * (ref_com_vel - com_vel) + ref_com_acc - np.asarray(gravity)[None]
+    out[:, :3] = s * mass * lin
+    e_rot = geometry.mat_to_rotvec(ref_rot @ np.swapaxes(rot, -1, -2))
+    inertia = rot @ inertia_local @ np.swapaxes(rot, -1, -2)
+    ang = kp * e_rot + kd * (ref_ang_vel - ang_vel) + ref_ang_acc
+    Iw = (inertia @ ang_vel[..., None])[..., 0]
+    out[:, 3:] = s * ((inertia @ ang[..., None])[..., 0] + np.cross(ang_vel, Iw))
+    return out
+
+
+def clip_gradient(x: np.ndarray, clip_start: np.ndarray, clip_length: np.ndarray, dt: float) -> np.ndarray:
+    """d/dt of per-frame values x (F, ...) inside each clip (central differences, one-sided at
+    clip ends, zero for a one-frame clip): never across the border of two clips."""
+    out = np.zeros_like(x, dtype=float)
+    for a, n in zip(clip_start, clip_length, strict=True):
+        if n >= 2:
+            out[a : a + n] = np.gradient(x[a : a + n], dt, axis=0)
+    return out
