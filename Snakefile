@@ -174,6 +174,29 @@ rule align_true:
         "stages/align_true.py"
 
 
+# Contact-aware references (hoic/heuristic.py): the kinematic output smoothed, resting on the table,
+# fingers closed onto the held object, contact forces solved. The "heuristic" method of metrics.csv
+# and, with package.source: heuristic, what training and refinement imitate.
+rule heuristic:
+    input:
+        kinematic="work/{obj}/{cap}/kinematic.npz",
+        mesh="work/{obj}/object/mesh.obj",
+        object_xml="work/{obj}/object/object.xml",
+    output:
+        "work/{obj}/{cap}/heuristic.npz",
+    params:
+        heuristic=config["heuristic"],
+        table_height=config["package"]["table_height"],
+    log:
+        "logs/heuristic/{obj}/{cap}.log",
+    benchmark:
+        "logs/heuristic/{obj}/{cap}.benchmark.tsv"
+    conda:
+        "envs/hoic.yaml"
+    script:
+        "stages/heuristic.py"
+
+
 # ---------------------------------------------------------------- reference dataset and policy
 # References: ground truth of synthetic captures (labels.npz, with the true object model) or the
 # kinematic tracker's output (with the reconstructed object model), config package.source.
@@ -183,7 +206,12 @@ PACKAGE_SOURCE = config["package"]["source"]
 def reference_file(obj, cap):
     if PACKAGE_SOURCE == "ground_truth":
         return f"raw/{obj}/{cap}/labels/labels.npz"
-    return f"work/{obj}/{cap}/kinematic.npz"
+    return f"work/{obj}/{cap}/{PACKAGE_SOURCE}.npz"
+
+
+# What refinement follows on a test capture: the contact-aware reference when training used one,
+# else the tracker's output (also for ground-truth training: a test capture has no truth to use).
+REFINE_REFERENCE = "work/{obj}/{cap}/heuristic.npz" if PACKAGE_SOURCE == "heuristic" else "work/{obj}/{cap}/kinematic.npz"
 
 
 def package_inputs(w):
@@ -272,7 +300,7 @@ def refine_params(cfg):
 
 rule refine:
     input:
-        kinematic="work/{obj}/{cap}/kinematic.npz",
+        kinematic=REFINE_REFERENCE,
         policy="work/{obj}/policy/exported/policy.pt",
         object_xml="work/{obj}/object/object.xml",
     output:
@@ -331,7 +359,7 @@ rule train_ablation:
 
 rule refine_ablation:
     input:
-        kinematic="work/{obj}/{cap}/kinematic.npz",
+        kinematic=REFINE_REFERENCE,
         policy="work/{obj}/ablation/{variant}/policy/exported/policy.pt",
         object_xml="work/{obj}/object/object.xml",
     output:
@@ -384,6 +412,7 @@ rule ablation:
 # Ablation variants evaluate through the same rule as methods ablation_<variant> (ablation.csv).
 MAIN_METHODS = {
     "kinematic": "work/{obj}/{cap}/kinematic.npz",
+    "heuristic": "work/{obj}/{cap}/heuristic.npz",
     "hoic": "results/{obj}/{cap}/refined.npz",
 }
 EVAL_METHODS = {

@@ -202,10 +202,33 @@ env:
     object_position: 0.1      # m, object frame origin vs reference
     object_rotation: 1.0      # rad, rotation angle between simulated and reference object
     hand_joint: 0.1           # m, mean distance of the 20 hand points
+  object_controller:          # base object controller: PD + feed-forward wrench towards the reference
+    enabled: true             # object pose; the compensation action is a residual on it (false: ablation)
+    frequency_hz: 2.0         # natural frequency (mass / inertia normalised), critically damped below
+    damping_ratio: 1.0
+    start: 1.0                # gain scale at the first iteration ...
+    floor: 0.3                # ... decaying linearly to this (refinement uses it too) ...
+    decay_fraction: 0.6       # ... over this fraction of the training run
+
+# Contact-aware references (rule heuristic, hoic/heuristic.py): the kinematic output smoothed, set
+# down on the table where it rests, fingers closed onto the held object, contact forces solved.
+# The "heuristic" method of metrics.csv, and (package.source: heuristic) what the policy imitates.
+heuristic:
+  smooth_sigma_frames: 1.5    # Gaussian smoothing of hand and object poses (frames)
+  rest_height_mm: 5.0         # lowest vertex this close to the table and still: resting
+  rest_speed: 0.03            # m/s
+  rest_angular_speed: 0.3     # rad/s
+  close_mm: 10.0              # fingers this close to a held object's surface close onto it
+  pad_depth_mm: 0.5           # ... until their deepest point is this far inside the visual mesh
+  squeeze_mm: 2.0             # the simulation's PD reference presses this much deeper (grip)
+  max_curl_rad: 0.6           # flexion added / removed per joint at most
+  curl_steps: 49
+  curl_sigma_frames: 2.0      # fingers close and open over a few frames
+  contact_margin_mm: 2.0      # as metrics.contact_margin_mm
 
 # Reference dataset (rule package): train captures -> work/<obj>/dataset.npz.
 package:
-  source: kinematic           # kinematic (tracker output, the pipeline) | ground_truth (synthetic labels)
+  source: heuristic           # heuristic (contact-aware tracker output, the pipeline) | kinematic (as tracked) | ground_truth (synthetic labels)
   table_height: 0.0           # world z of the table top (m); null = no table in the scene
   min_clip_frames: 30         # runs of tracked frames shorter than this are not used
   ground_truth_shrink_mm: 0.0 # collision offset of the true object model (synth simulates the mesh itself)

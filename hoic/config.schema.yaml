@@ -344,13 +344,42 @@ properties:
           object_position: {type: number, exclusiveMinimum: 0, default: 0.1, description: "m, object position error"}
           object_rotation: {type: number, exclusiveMinimum: 0, default: 1.0, description: "rad, object rotation error"}
           hand_joint: {type: number, exclusiveMinimum: 0, default: 0.1, description: "m, mean hand point error"}
+      object_controller:
+        type: object
+        description: "base object controller (hoic/sim/object_controller.py): PD + feed-forward wrench towards the reference object pose; the policy's compensation is a residual on it"
+        additionalProperties: false
+        default: {}
+        properties:
+          enabled: {type: boolean, default: true, description: "false = the 'base controller off' ablation"}
+          frequency_hz: {type: number, exclusiveMinimum: 0, default: 2.0, description: "natural frequency of the PD (mass and inertia normalised)"}
+          damping_ratio: {type: number, minimum: 0, default: 1.0, description: "damping ratio of the PD"}
+          start: {type: number, minimum: 0, default: 1.0, description: "gain scale at the first training iteration"}
+          floor: {type: number, minimum: 0, default: 0.3, description: "gain scale at the end of the decay, for the rest of training and at refinement"}
+          decay_fraction: {type: number, minimum: 0, maximum: 1, default: 0.6, description: "fraction of the training run over which the scale decays linearly from start to floor"}
+  heuristic:
+    type: object
+    description: "contact-aware references (hoic/heuristic.py): smoothing, rest on the table, fingers closed onto the object, contact forces; the 'heuristic' method of metrics.csv"
+    additionalProperties: false
+    default: {}
+    properties:
+      smooth_sigma_frames: {type: number, minimum: 0, default: 1.5, description: "Gaussian smoothing of hand and object poses in time (frames)"}
+      rest_height_mm: {type: number, minimum: 0, default: 5.0, description: "an object whose lowest vertex is this close to the table top (and still) rests on it"}
+      rest_speed: {type: number, minimum: 0, default: 0.03, description: "m/s: slower counts as still"}
+      rest_angular_speed: {type: number, minimum: 0, default: 0.3, description: "rad/s: slower counts as still"}
+      close_mm: {type: number, minimum: 0, default: 10.0, description: "fingers within this of the surface close onto a held object"}
+      pad_depth_mm: {type: number, minimum: 0, default: 0.5, description: "a closed finger's deepest point ends this far inside the visual surface (the heuristic method's output)"}
+      squeeze_mm: {type: number, minimum: 0, default: 2.0, description: "the simulation's PD reference presses the closed fingers this much deeper (grip force)"}
+      max_curl_rad: {type: number, exclusiveMinimum: 0, default: 0.6, description: "largest flexion added or removed per joint"}
+      curl_steps: {type: integer, minimum: 3, default: 49, description: "grid of curl values searched per finger and frame"}
+      curl_sigma_frames: {type: number, minimum: 0, default: 2.0, description: "temporal smoothing of the curl (fingers close over a few frames)"}
+      contact_margin_mm: {type: number, minimum: 0, default: 2.0, description: "collision-model distance counted as contact for the contact forces (as metrics.contact_margin_mm)"}
   package:
     type: object
     description: reference dataset stage (hoic/dataset.py)
     additionalProperties: false
     default: {}
     properties:
-      source: {type: string, enum: [ground_truth, kinematic], default: kinematic, description: "references from the kinematic tracker (the pipeline) or from synthetic ground truth"}
+      source: {type: string, enum: [ground_truth, kinematic, heuristic], default: heuristic, description: "references from the kinematic tracker as it is, from its contact-aware correction (hoic/heuristic.py; the pipeline's default; refinement follows the same reference), or from synthetic ground truth"}
       table_height: {type: [number, "null"], default: 0.0, description: "world z of the table top (m), null = no table"}
       min_clip_frames: {type: integer, minimum: 2, default: 30, description: shortest clip kept between lost frames}
       ground_truth_shrink_mm: {type: number, minimum: 0, default: 0.0, description: "inward offset (mm) of the true object's collision parts (rule ground_truth_object); 0: the object synth simulated"}

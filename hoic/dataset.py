@@ -37,7 +37,7 @@ from hoic import geometry, hand
 from hoic.capture import CaptureError, read_intrinsics, save_npz
 
 log = logging.getLogger(__name__)
-SOURCES = ("kinematic", "ground_truth")
+SOURCES = ("kinematic", "heuristic", "ground_truth")
 
 
 @dataclass
@@ -181,7 +181,9 @@ def read_motion(
     """(hand_pose (T, 26), object_pose (T, 7), lost (T,) or None, fps) of one capture.
 
     ``source`` "kinematic": ``path`` = work/<obj>/<cap>/kinematic.npz (hand_pose, object_pose,
-    lost, fps). "ground_truth": ``path`` = raw/<obj>/<cap>/labels/labels.npz (hand_pose,
+    lost, fps). "heuristic": ``path`` = work/<obj>/<cap>/heuristic.npz, the contact-aware
+    correction of the kinematic output (``hoic.heuristic``); its ``reference_hand_pose`` (pads
+    pressed into the object) is the hand to imitate. "ground_truth": ``path`` = raw/<obj>/<cap>/labels/labels.npz (hand_pose,
     object_pose), fps from the capture's intrinsics.json.
     """
     path = Path(path)
@@ -194,17 +196,18 @@ def read_motion(
             arrays = {k: z[k] for k in z.files}
     except Exception as e:  # noqa: BLE001 - any unreadable archive is one finding
         raise CaptureError([f"{path}: unreadable ({e})"]) from None
-    for k in ("hand_pose", "object_pose"):
+    hand_key = "reference_hand_pose" if source == "heuristic" else "hand_pose"
+    for k in (hand_key, "object_pose"):
         if k not in arrays:
             raise CaptureError([f"{path}: no array {k!r}"])
-    h, o = arrays["hand_pose"].astype(float), arrays["object_pose"].astype(float)
+    h, o = arrays[hand_key].astype(float), arrays["object_pose"].astype(float)
     T = len(h)
     if h.shape != (T, 26) or o.shape != (T, 7):
         raise CaptureError(
             [f"{path}: hand_pose {h.shape} / object_pose {o.shape}, expected (T, 26) / (T, 7)"]
         )
     lost = None
-    if source == "kinematic":
+    if source in ("kinematic", "heuristic"):
         if "fps" not in arrays:
             raise CaptureError([f"{path}: no array 'fps'"])
         fps = float(arrays["fps"])
@@ -238,7 +241,7 @@ def package(
     Args:
         train / test: capture name -> reference file (``read_motion``); test ones are listed only.
         object_xml: object MJCF the policy is trained with.
-        source: "kinematic" | "ground_truth".
+        source: "kinematic" | "heuristic" | "ground_truth" (``read_motion``).
         table_height: table top (world z, m) or None.
         min_clip_frames: shorter runs between lost frames are dropped.
     """

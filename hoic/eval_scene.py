@@ -42,7 +42,9 @@ class Contacts:
     frame (K,) frame index; pos (K, 3) MuJoCo's contact point (midway between the surfaces);
     normal (K, 3) unit, pointing into the object (the direction the hand / table pushes it);
     dist (K,) signed surface distance (m, negative = overlap); hand_point (K, 3) the point of the
-    hand (or table) surface deepest towards the object; support (K,) True for object-table contacts.
+    hand (or table) surface deepest towards the object; support (K,) True for object-table contacts;
+    hand_body (K,) index into ``hand.HandKinematics().body_names`` of the touching hand body (-1 =
+    the table).
     """
 
     frame: np.ndarray
@@ -51,6 +53,7 @@ class Contacts:
     dist: np.ndarray
     hand_point: np.ndarray
     support: np.ndarray
+    hand_body: np.ndarray
 
     def __len__(self) -> int:
         return len(self.frame)
@@ -118,12 +121,14 @@ class ContactProbe:
             dist = np.asarray(c.dist[:n])
             # the other surface's point: midpoint moved back by half the distance along the normal
             other = pos - normal * (0.5 * dist)[:, None]
+            body = np.maximum(self.index.geom_hand_body[g[:, 0]], self.index.geom_hand_body[g[:, 1]])
             rows.append(
-                (np.full(keep.sum(), t), pos[keep], normal[keep], dist[keep], other[keep], is_table[keep])
+                (np.full(keep.sum(), t), pos[keep], normal[keep], dist[keep], other[keep], is_table[keep],
+                 np.where(is_table, -1, body)[keep])
             )
         if not rows:
             z = np.zeros((0, 3))
-            return Contacts(np.zeros(0, np.int64), z, z, np.zeros(0), z, np.zeros(0, bool))
+            return Contacts(np.zeros(0, np.int64), z, z, np.zeros(0), z, np.zeros(0, bool), np.zeros(0, np.int64))
         cols = list(zip(*rows, strict=True))
         return Contacts(*(np.concatenate(c) for c in cols))
 

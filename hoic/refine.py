@@ -439,9 +439,10 @@ class StreamingRefiner:
         return out
 
 
-def read_kinematic(path: str | os.PathLike) -> dict[str, np.ndarray]:
+def read_kinematic(path: str | os.PathLike, hand_key: str = "hand_pose") -> dict[str, np.ndarray]:
     """kinematic.npz (``hoic.tracking.canonical.write_kinematic``): hand_pose, object_pose, fps,
-    optional lost and world_from_camera; errors name the file."""
+    optional lost and world_from_camera; errors name the file. ``hand_key``: the array read as
+    ``hand_pose`` (heuristic.npz's ``reference_hand_pose``: the contact-aware PD reference)."""
     path = Path(path)
     if not path.is_file():
         raise CaptureError([f"{path}: kinematic sequence not found (run the track stage)"])
@@ -450,9 +451,10 @@ def read_kinematic(path: str | os.PathLike) -> dict[str, np.ndarray]:
             data = {k: z[k] for k in z.files}
     except Exception as e:  # noqa: BLE001 - any unreadable archive is one finding
         raise CaptureError([f"{path}: unreadable npz ({e})"]) from None
-    for k in ("hand_pose", "object_pose", "fps"):
+    for k in (hand_key, "object_pose", "fps"):
         if k not in data:
             raise CaptureError([f"{path}: missing array {k!r}"])
+    data["hand_pose"] = data[hand_key]
     _check_motion(data["hand_pose"], data["object_pose"], str(path))
     if "lost" in data and data["lost"].shape != (len(data["hand_pose"]),):
         raise CaptureError(
@@ -478,11 +480,20 @@ def refine_file(
     live: dict | None = None,  # noqa: ARG001 - the ``refine`` section's settings of ``hoic live``
 ) -> dict:
     """The refine stage: work/<obj>/<cap>/kinematic.npz -> results/<obj>/<cap>/refined.npz (atomic).
+    ``kinematic`` may be the capture's heuristic.npz instead (``package.source: heuristic``): its
+    contact-aware ``reference_hand_pose`` and object poses are the reference then.
 
     Keyword arguments after ``table_height``: the policy's ``env`` / ``rewards`` /
     ``contact_model`` sections, then config.yaml's ``refine`` section. Returns a summary (frames,
     resets and their frames, frames/s)."""
-    kin = read_kinematic(kinematic)
+    hand_key = "hand_pose"
+    if Path(kinematic).is_file():
+        try:
+            with np.load(kinematic) as z:
+                hand_key = "reference_hand_pose" if "reference_hand_pose" in z.files else hand_key
+        except Exception:  # noqa: BLE001 - read_kinematic names the unreadable file
+            pass
+    kin = read_kinematic(kinematic, hand_key)
     torch.set_num_threads(max(1, int(torch_threads)))
     fps = float(kin["fps"])
     t0 = time.perf_counter()

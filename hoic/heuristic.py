@@ -1,0 +1,366 @@
+"""Contact-aware references, training-free (the paper's "heuristic physics" row, after Hu et al.
+2022): the kinematic estimate corrected so that its contacts can explain the object's motion.
+
+The tracker keeps the fingers a few millimetres off the surface (its non-penetration term) and
+its object pose jitters by a millimetre from frame to frame; neither a physics metric nor a PD
+controller in the simulator can hold an object that way. Per capture, in order:
+
+1. **Smoothing**: hand and object poses low-passed in time (zero-phase Gaussian, inside runs of
+   tracked frames; rotations as sign-aligned quaternions).
+2. **Rest**: runs of frames where the object lies still near the table (lowest vertex within
+   ``rest_height_mm`` of the table top, speeds under ``rest_speed`` / ``rest_angular_speed``)
+   hold one pose, set down on the table top (the tracker's jitter is not motion).
+3. **Closing**: in the other frames (the object is lifted or moving: held), every finger whose
+   surface is within ``close_mm`` of the object's visual mesh curls (its three flexion joints
+   together) until its deepest point is ``pad_depth_mm`` inside the surface; in every frame a
+   finger deeper than that opens until it is not. The curl per finger is smoothed in time so
+   that fingers close and open over a few frames.
+4. **Contact forces**: the collision models placed at the corrected poses (the metric's own
+   ``ContactProbe``), the object's accelerations by finite differences, and the surface contact
+   model's QP (Sec. 3.2) give the per-contact forces and the residual wrench per frame
+   (Newton-Euler: what the contacts cannot explain).
+
+``squeeze_mm`` gives a second hand trajectory, ``reference_hand_pose``, whose pads go that much
+deeper: the PD targets of the simulation, where a finger held at the surface would press with no
+force. Refinement and training imitate it; the ``heuristic`` method's own output is ``hand_pose``.
+
+``work/<obj>/<cap>/heuristic.npz`` (T frames, K contacts; world frame, SI units)::
+
+    hand_pose (T, 26), object_pose (T, 7)     the corrected motion (the ``heuristic`` method)
+    reference_hand_pose (T, 26)               the same with the pads ``squeeze_mm`` deeper
+    rest (T,) bool, closed (T, 5) bool        rest frames; fingers closed onto the object
+    curl (T, 5)                               flexion added per finger (rad; < 0 opens)
+    residual_force / residual_torque (T, 3)   what the contacts cannot explain
+    net_contact_force / net_contact_torque (T, 3)
+    contact_frame, contact_pos, contact_normal, contact_force (on the object), contact_hand_body
+                                              (-1 = table), as in refined.npz
+    fps, lost (T,), world_from_camera (when kinematic.npz has it)
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import trimesh
+from scipy.ndimage import gaussian_filter1d
+
+from hoic import geometry, hand, metrics
+from hoic.capture import CaptureError, save_npz
+from hoic.eval_scene import ContactProbe, MeshSDF
+from hoic.sim import contact_model
+
+log = logging.getLogger(__name__)
+
+DEFAULTS = {
+    "smooth_sigma_frames": 1.5,
+    "rest_height_mm": 5.0,
+    "rest_speed": 0.03,
+    "rest_angular_speed": 0.3,
+    "close_mm": 10.0,
+    "pad_depth_mm": 0.5,
+    "squeeze_mm": 2.0,
+    "max_curl_rad": 0.6,
+    "curl_steps": 49,
+    "curl_sigma_frames": 2.0,
+    "contact_margin_mm": 2.0,
+}
+FINGERS = ("index", "middle", "ring", "little", "thumb")
+SAMPLES_PER_CAPSULE = 5
+
+
+def settings(cfg: dict | None) -> dict:
+    cfg = dict(cfg or {})
+    unknown = set(cfg) - set(DEFAULTS)
+    if unknown:
+        raise ValueError(f"heuristic: unknown key(s) {sorted(unknown)}")
+    return {**DEFAULTS, **cfg}
+
+
+# ------------------------------------------------------------------------------ pure functions
+def runs(ok: np.ndarray) -> list[tuple[int, int]]:
+    """Maximal runs [a, b) of True in ok (T,)."""
+    edges = np.flatnonzero(np.diff(np.r_[0, np.asarray(ok, np.int8), 0]))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+
+
+def smooth_quaternions(q: np.ndarray, sigma: float) -> np.ndarray:
+    """(T, 4) wxyz -> Gaussian-smoothed unit quaternions (signs aligned to the previous frame
+    first, so q and -q do not average to zero; fine for the small angles between frames)."""
+    q = np.array(q, float)
+    for t in range(1, len(q)):
+        if np.dot(q[t], q[t - 1]) < 0:
+            q[t] = -q[t]
+    if sigma > 0 and len(q) > 1:
+        q = gaussian_filter1d(q, sigma, axis=0, mode="nearest")
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+def smooth_motion(
+    hand_pose: np.ndarray, object_pose: np.ndarray, ok: np.ndarray, sigma: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Zero-phase Gaussian smoothing of hand (T, 26) and object (T, 7) poses inside each run of
+    ``ok`` frames; other frames are left as they are."""
+    h, o = np.array(hand_pose, float), np.array(object_pose, float)
+    if sigma <= 0:
+        return h, o
+    for a, b in runs(ok):
+        if b - a < 2:
+            continue
+        seg = h[a:b]
+        seg[:, :3] = gaussian_filter1d(seg[:, :3], sigma, axis=0, mode="nearest")
+        seg[:, 6:] = gaussian_filter1d(seg[:, 6:], sigma, axis=0, mode="nearest")
+        seg[:, 3:6] = geometry.quat_to_rotvec(smooth_quaternions(geometry.rotvec_to_quat(seg[:, 3:6]), sigma))
+        o[a:b, :3] = gaussian_filter1d(o[a:b, :3], sigma, axis=0, mode="nearest")
+        o[a:b, 3:] = smooth_quaternions(o[a:b, 3:], sigma)
+    return h, o
+
+
+def lowest_height(object_pose: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """(T,) world z of the object's lowest vertex (vertices (V, 3) in the object frame)."""
+    R = geometry.quat_to_mat(object_pose[:, 3:7])
+    return (np.einsum("tij,vj->tvi", R, vertices)[..., 2] + object_pose[:, None, 2]).min(axis=1)
+
+
+def rest_frames(
+    object_pose: np.ndarray, vertices: np.ndarray, com_local: np.ndarray, fps: float, table_height: float | None,
+    ok: np.ndarray, height: float, speed: float, angular_speed: float,
+) -> np.ndarray:
+    """(T,) bool: the object lies still on the table (module docstring, step 2)."""
+    T = len(object_pose)
+    if table_height is None or T < 3:
+        return np.zeros(T, bool)
+    com = metrics.object_com_trajectory(object_pose, com_local)
+    v = np.linalg.norm(np.gradient(com, 1.0 / fps, axis=0), axis=1)
+    w = np.linalg.norm(geometry.angular_velocity_world(object_pose[:, 3:7], 1.0 / fps), axis=1)
+    low = lowest_height(object_pose, vertices) - table_height
+    return ok & (np.abs(low) < height) & (v < speed) & (w < angular_speed)
+
+
+def hold_rest(
+    object_pose: np.ndarray, rest: np.ndarray, vertices: np.ndarray, table_height: float | None
+) -> np.ndarray:
+    """Each run of rest frames holds one pose (the run's mean position and rotation), lowered or
+    raised so that its lowest vertex touches the table top."""
+    o = np.array(object_pose, float)
+    for a, b in runs(rest):
+        q = smooth_quaternions(o[a:b, 3:], 0.0)
+        mean_q = q.mean(axis=0)
+        mean_q /= np.linalg.norm(mean_q)
+        pose = np.r_[o[a:b, :3].mean(axis=0), mean_q]
+        if table_height is not None:
+            pose[2] -= lowest_height(pose[None], vertices)[0] - table_height
+        o[a:b] = pose
+    return o
+
+
+def capsule_samples(kin: hand.HandKinematics, fk: hand.FKResult) -> tuple[np.ndarray, np.ndarray]:
+    """Points (..., C, S, 3) along every collision capsule's axis and the radii (C,)."""
+    a, b, r = kin.capsules_world(fk)
+    s = np.linspace(0.0, 1.0, SAMPLES_PER_CAPSULE)
+    pts = a[..., None, :] + (b - a)[..., None, :] * s[:, None]
+    return pts, r
+
+
+def finger_depth(
+    kin: hand.HandKinematics, sdf: MeshSDF, hand_pose: np.ndarray, object_pose: np.ndarray
+) -> np.ndarray:
+    """(T, 5) deepest point of each finger's three capsules inside the object's visual mesh (m;
+    negative: the gap to the surface)."""
+    fk = kin.forward(hand_pose)
+    pts, r = capsule_samples(kin, fk)  # (T, 15, S, 3)
+    T = len(hand_pose)
+    R = geometry.quat_to_mat(object_pose[:, 3:7])
+    local = np.einsum("tji,tcsj->tcsi", R, pts - object_pose[:, None, None, :3])
+    depth = sdf.depth(local.reshape(-1, 3)).reshape(T, 15, SAMPLES_PER_CAPSULE) + r[None, :, None]
+    return depth.max(axis=2).reshape(T, 5, 3).max(axis=2)
+
+
+def curl(hand_pose: np.ndarray, amount: np.ndarray) -> np.ndarray:
+    """Add ``amount`` (T, 5) rad to the three flexion joints (MCP flexion, PIP, DIP) of each
+    finger, clipped to the joint ranges."""
+    h = np.array(hand_pose, float)
+    for f in range(5):
+        cols = 6 + 4 * f + np.arange(1, 4)
+        h[:, cols] += amount[:, f, None]
+    return hand.clip_to_ranges(h)
+
+
+def solve_curl(depth_grid: np.ndarray, grid: np.ndarray, target: float, close: np.ndarray) -> np.ndarray:
+    """Per (frame, finger) the curl of ``grid`` (G,) nearest to 0 that brings the finger's depth
+    (``depth_grid`` (G, T, 5), at each curl) to ``target``: closing (curl > 0) where ``close``
+    (T, 5) and the finger is short of the target, opening (curl < 0) wherever it is deeper;
+    linear interpolation between grid points, 0 where no grid point reaches it."""
+    G, T, F = depth_grid.shape
+    zero = int(np.argmin(np.abs(grid)))
+    d0 = depth_grid[zero]
+    out = np.zeros((T, F))
+    # closing: first grid point above zero with depth >= target
+    pos = np.arange(zero, G)
+    reach = depth_grid[pos] >= target  # (P, T, F)
+    has = reach.any(axis=0) & close & (d0 < target)
+    k = np.argmax(reach, axis=0)
+    i1 = pos[np.maximum(k, 1)]
+    i0 = pos[np.maximum(k, 1) - 1]
+    tt, ff = np.nonzero(has)
+    a, b = depth_grid[i0[tt, ff], tt, ff], depth_grid[i1[tt, ff], tt, ff]
+    frac = np.clip((target - a) / np.where(b > a, b - a, 1.0), 0.0, 1.0)
+    out[tt, ff] = grid[i0[tt, ff]] + frac * (grid[i1[tt, ff]] - grid[i0[tt, ff]])
+    # opening: first grid point below zero with depth <= target
+    neg = np.arange(zero, -1, -1)
+    reach = depth_grid[neg] <= target
+    has = reach.any(axis=0) & (d0 > target)
+    k = np.argmax(reach, axis=0)
+    i1 = neg[np.maximum(k, 1)]
+    i0 = neg[np.maximum(k, 1) - 1]
+    tt, ff = np.nonzero(has)
+    a, b = depth_grid[i0[tt, ff], tt, ff], depth_grid[i1[tt, ff], tt, ff]
+    frac = np.clip((a - target) / np.where(a > b, a - b, 1.0), 0.0, 1.0)
+    out[tt, ff] = grid[i0[tt, ff]] + frac * (grid[i1[tt, ff]] - grid[i0[tt, ff]])
+    return out
+
+
+# ------------------------------------------------------------------------------------- stage
+def correct_motion(
+    hand_pose: np.ndarray,
+    object_pose: np.ndarray,
+    fps: float,
+    mesh: trimesh.Trimesh,
+    probe: ContactProbe,
+    *,
+    table_height: float | None,
+    lost: np.ndarray | None = None,
+    cfg: dict | None = None,
+) -> dict[str, np.ndarray]:
+    """The heuristic correction of one kinematic sequence (module docstring) -> heuristic.npz
+    arrays (without fps / lost / world_from_camera)."""
+    c = settings(cfg)
+    T = len(hand_pose)
+    ok = np.isfinite(hand_pose).all(axis=1) & np.isfinite(object_pose).all(axis=1)
+    if lost is not None:
+        ok &= ~np.asarray(lost, bool)
+    h, o = smooth_motion(hand_pose, object_pose, ok, c["smooth_sigma_frames"])
+    verts = np.asarray(mesh.convex_hull.vertices)
+    rest = rest_frames(o, verts, probe.com_local, fps, table_height, ok, 1e-3 * c["rest_height_mm"],
+                       c["rest_speed"], c["rest_angular_speed"])
+    # a few frames of rest are not a rest: runs shorter than the smoothing window are motion
+    for a, b in runs(rest):
+        if b - a < max(3, int(4 * c["smooth_sigma_frames"])):
+            rest[a:b] = False
+    o = hold_rest(o, rest, verts, table_height)
+    # the transitions between rest and motion are smoothed again (no step in the object's path)
+    _, o = smooth_motion(h, o, ok & ~rest, c["smooth_sigma_frames"])
+
+    kin = hand.HandKinematics()
+    sdf = MeshSDF(mesh)
+    grid = np.linspace(-c["max_curl_rad"], c["max_curl_rad"], int(c["curl_steps"]))
+    grid = np.sort(np.r_[grid, 0.0])
+    grid = grid[np.r_[True, np.diff(grid) > 1e-12]]
+    depth_grid = np.stack([finger_depth(kin, sdf, curl(h, np.full((T, 5), g)), o) for g in grid])
+    zero = int(np.argmin(np.abs(grid)))
+    held = ok & ~rest
+    close = held[:, None] & (depth_grid[zero] > -1e-3 * c["close_mm"])
+
+    def solve(target_mm: float) -> np.ndarray:
+        amount = solve_curl(depth_grid, grid, 1e-3 * target_mm, close)
+        amount[~ok] = 0.0
+        if c["curl_sigma_frames"] > 0:
+            for a, b in runs(ok):
+                amount[a:b] = gaussian_filter1d(amount[a:b], c["curl_sigma_frames"], axis=0, mode="nearest")
+        return amount
+
+    amount = solve(c["pad_depth_mm"])
+    out_h = curl(h, amount)
+    ref_h = curl(h, solve(c["pad_depth_mm"] + c["squeeze_mm"]))
+
+    out = {
+        "hand_pose": out_h,
+        "object_pose": o,
+        "reference_hand_pose": ref_h,
+        "rest": rest,
+        "closed": close & (amount > 0),
+        "curl": amount,
+    }
+    out.update(contact_forces(probe, out_h, o, fps))
+    return out
+
+
+def contact_forces(probe: ContactProbe, hand_pose: np.ndarray, object_pose: np.ndarray, fps: float) -> dict:
+    """Contacts of the collision models at the poses and the surface contact model's forces
+    (Newton-Euler with finite-difference accelerations; no E_rel): heuristic.npz's contact and
+    wrench arrays."""
+    T = len(object_pose)
+    con = probe.contacts(hand_pose, object_pose)
+    com = metrics.object_com_trajectory(object_pose, probe.com_local)
+    acc = np.nan_to_num(metrics.acceleration(com, fps))
+    w, wdot = metrics.angular_motion(object_pose[:, 3:7], fps)
+    w, wdot = np.nan_to_num(w), np.nan_to_num(wdot)
+    R = geometry.quat_to_mat(object_pose[:, 3:7])
+    inertia = R @ probe.inertia_local @ np.swapaxes(R, 1, 2)
+    res = contact_model.surface_contact_model_batch(
+        con.frame, con.pos, con.normal, com, np.full(T, probe.mass), inertia, acc, w, wdot, probe.gravity,
+        mu=probe.mu, is_support=con.support, mode="scm", support_contacts=True,
+    )
+    per = len(res.forces) // max(len(con), 1) if len(con) else 1
+    force = res.forces.reshape(len(con), per, 3).sum(axis=1) if len(con) else np.zeros((0, 3))
+    net_f = np.zeros((T, 3))
+    net_t = np.zeros((T, 3))
+    if len(res.forces):
+        np.add.at(net_f, res.point_env, res.forces)
+        np.add.at(net_t, res.point_env, np.cross(res.points - com[res.point_env], res.forces))
+    return {
+        "residual_force": res.f_res,
+        "residual_torque": res.tau_res,
+        "net_contact_force": net_f,
+        "net_contact_torque": net_t,
+        "contact_frame": con.frame.astype(np.int64),
+        "contact_pos": con.pos,
+        "contact_normal": con.normal,
+        "contact_force": force,
+        "contact_hand_body": con.hand_body.astype(np.int64),
+    }
+
+
+def heuristic_file(
+    kinematic: str | os.PathLike,
+    object_dir: str | os.PathLike,
+    out: str | os.PathLike,
+    *,
+    table_height: float | None,
+    **cfg,
+) -> dict:
+    """The heuristic stage: kinematic.npz + work/<obj>/object/ -> heuristic.npz (atomic)."""
+    from hoic.refine import read_kinematic
+
+    kin = read_kinematic(kinematic)
+    object_dir = Path(object_dir)
+    mesh_path = object_dir / "mesh.obj"
+    if not mesh_path.is_file():
+        raise CaptureError([f"{mesh_path}: object mesh not found (run the object stage)"])
+    mesh = trimesh.load(mesh_path, force="mesh", process=False)
+    c = settings(cfg)
+    t0 = time.perf_counter()
+    probe = ContactProbe(object_dir / "object.xml", table_height, 1e-3 * c["contact_margin_mm"])
+    fps = float(kin["fps"])
+    arrays = correct_motion(
+        kin["hand_pose"], kin["object_pose"], fps, mesh, probe,
+        table_height=table_height, lost=kin.get("lost"), cfg=c,
+    )
+    T = len(arrays["hand_pose"])
+    arrays["fps"] = np.float64(fps)
+    arrays["lost"] = np.asarray(kin.get("lost", np.zeros(T, bool)), bool)
+    if "world_from_camera" in kin:
+        arrays["world_from_camera"] = kin["world_from_camera"]
+    save_npz(out, **arrays)
+    summary = {
+        "frames": T,
+        "rest_frames": int(arrays["rest"].sum()),
+        "closed_finger_frames": int(arrays["closed"].sum()),
+        "mean_residual_force": float(np.linalg.norm(arrays["residual_force"], axis=1).mean()),
+        "seconds": time.perf_counter() - t0,
+    }
+    log.info("%s: %s", out, summary)
+    return summary
