@@ -21,13 +21,16 @@ refined frame t+1.
 Offline (``refine_sequence``, ``refine_file``): one env over the whole sequence as one reference
 clip. Streaming (``StreamingRefiner``): one kinematic frame in, refined frames out with an N-frame
 lookahead (frame t is emitted when frame t + N has arrived, frame 0 with frame N + 1); the env's
-reference is a sliding window [t - 1, t + N + 1] that holds every value the step reads, so the
+reference is a sliding window [t - 2, t + N + 1] that holds every value the step reads (the base
+object controller's feed-forward is a second difference), so the
 output equals the offline one exactly (tests/test_refine.py checks it bit for bit).
 
 ``results/<obj>/<cap>/refined.npz`` (T frames, K contacts over all frames; world frame, SI units)::
 
     hand_pose (T, 26), object_pose (T, 7)          refined motion (CONTRIBUTING.md layouts)
     resets (T,) bool, num_resets ()                re-initialisations (frame 0 is not one)
+    reset_reason (T,) str                          why ("diverged" or the deviations past
+                                                   env.termination), "" where no reset
     reward (T,)                                    r_t of the step that reached frame t (NaN at 0)
     compensation_force / compensation_torque (T, 3)  the policy's wrench on the object (N, N m)
     residual_force / residual_torque (T, 3)        what the contacts cannot explain (Sec. 3.2)
@@ -82,6 +85,7 @@ class RefinedFrame:
     contact_normal: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     contact_force: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     contact_hand_body: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    reset_reason: str = ""
 
 
 class Policy:
@@ -176,7 +180,9 @@ class _Stepper:
         env = self.env
         res = env.step(self.policy(env.observe()))
         if res.terminated[0]:  # diverged, or drifted past the termination thresholds
-            return self._frame(index, True, float(res.reward[0]), None, reset_to=int(env.frame_idx[0]))
+            frame = self._frame(index, True, float(res.reward[0]), None, reset_to=int(env.frame_idx[0]))
+            frame.reset_reason = reset_reason(res, env.thresholds)
+            return frame
         return self._frame(index, False, float(res.reward[0]), res)
 
     def _frame(
@@ -214,6 +220,20 @@ class _Stepper:
         return frame
 
 
+def reset_reason(res, thresholds: dict) -> str:
+    """Why env 0 of a step result was re-initialised: "diverged" or the deviations past the
+    termination thresholds, e.g. "object_position 0.112 > 0.1"."""
+    if res.diverged[0]:
+        return "diverged"
+    out = []
+    for key, term in (("object_position", "object_position_error"), ("object_rotation", "object_rotation_error"),
+                      ("hand_joint", "hand_joint_error")):
+        v = float(res.terms[term][0])
+        if not np.isfinite(v) or v > thresholds[key]:
+            out.append(f"{key} {v:.3g} > {thresholds[key]:g}")
+    return ", ".join(out) or "deviation"
+
+
 def stack_frames(frames: list[RefinedFrame]) -> dict[str, np.ndarray]:
     """Refined frames (in order) -> the refined.npz arrays (module docstring)."""
     idx = [f.index for f in frames]
@@ -228,6 +248,7 @@ def stack_frames(frames: list[RefinedFrame]) -> dict[str, np.ndarray]:
     for k in WRENCH_KEYS:
         out[k] = np.stack([f.wrench[k] for f in frames])
     out["num_resets"] = np.int64(out["resets"].sum())
+    out["reset_reason"] = np.array([f.reset_reason for f in frames])
     n = [len(f.contact_pos) for f in frames]
     out["contact_frame"] = np.repeat(np.arange(len(frames)), n)
     for k in ("contact_pos", "contact_normal", "contact_force"):
@@ -291,7 +312,8 @@ def refine_sequence(
         for t in range(1, T):
             frames.append(stepper.advance(t))
             if frames[-1].reset:
-                log.warning("%s: frame %d: simulation re-initialised from the kinematic pose", name, t)
+                log.warning("%s: frame %d: simulation re-initialised from the kinematic pose (%s)", name, t,
+                            frames[-1].reset_reason)
             if log_every and (t % log_every == 0 or t == T - 1):
                 el = time.perf_counter() - t0
                 log.info(
@@ -406,9 +428,10 @@ class StreamingRefiner:
         self._stepper.env.close()
 
     def _window(self, t: int, last: int | None) -> tuple[Reference, int]:
-        """Reference frames [t - 1, t + N + 1] (clamped to what exists) and t's index in it; frames
-        before t - 1 are no longer needed and are dropped."""
-        s = max(t - 1, 0)
+        """Reference frames [t - 2, t + N + 1] (clamped to what exists) and t's index in it; frames
+        before t - 2 are no longer needed and are dropped (the acceleration at t needs velocities
+        at t - 1 and t + 1, the velocity at t - 1 needs frame t - 2)."""
+        s = max(t - 2, 0)
         drop = s - self._base
         if drop > 0:
             del self._hand[:drop], self._obj[:drop]
@@ -433,7 +456,8 @@ class StreamingRefiner:
         frame = self._stepper.advance(t + 1)
         if frame.reset:
             self.num_resets += 1
-            log.warning("%s: frame %d: simulation re-initialised from the kinematic pose", self.name, t + 1)
+            log.warning("%s: frame %d: simulation re-initialised from the kinematic pose (%s)", self.name, t + 1,
+                        frame.reset_reason)
         self._t = t + 1
         out.append(frame)
         return out
@@ -524,6 +548,7 @@ def refine_file(
         "frames": T,
         "resets": int(arrays["num_resets"]),
         "reset_frames": np.flatnonzero(arrays["resets"]).tolist(),
+        "reset_reasons": sorted(set(arrays["reset_reason"][arrays["resets"]].tolist())),
         "refine_fps": T / max(seconds, 1e-9),
         "mean_reward": float(np.nanmean(arrays["reward"])),
         "mean_residual_force": float(np.linalg.norm(arrays["residual_force"], axis=1).mean()),
