@@ -191,6 +191,7 @@ env:
   max_contacts: 32            # object contacts kept per env and step
   num_threads: 0              # stepping threads, 0 = one per CPU core
   stepper: rollout            # rollout (mujoco.rollout, C++ threads) | threads (Python thread pool)
+  pd_lead: true               # PD targets lead the reference by kv/kp along its velocity (no servo lag)
   max_qvel: 200.0             # |qvel| beyond this counts as a diverging simulation (m/s, rad/s)
   action:                     # scales of the [-1, 1] action (METHOD.md)
     root_position: 0.1        # m, residual around the reference root position (root axes)

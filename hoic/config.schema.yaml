@@ -323,6 +323,7 @@ properties:
       max_contacts: {type: integer, minimum: 1, default: 32, description: object contacts kept per env and step}
       num_threads: {type: integer, minimum: 0, default: 0, description: "stepping threads (0 = one per CPU core)"}
       stepper: {type: string, enum: [rollout, threads], default: rollout, description: "batched stepping: mujoco.rollout or a Python thread pool of mj_step (benchmarks/env.py compares)"}
+      pd_lead: {type: boolean, default: true, description: "PD targets lead the reference by kv/kp along its velocity (no servo lag at the zero action)"}
       max_qvel: {type: number, exclusiveMinimum: 0, default: 200.0, description: "|qvel| (m/s, rad/s) beyond which the simulation counts as diverged"}
       action:
         type: object

@@ -82,6 +82,9 @@ class ImitationEnv:
         terminate: False disables early termination on deviation (refinement).
         rewards / contact_model: config sections of ``hoic.sim.rewards`` /
             ``hoic.sim.contact_model`` (None = the configuration's defaults).
+        pd_lead: the PD targets lead the reference by each actuator's kv / kp along its velocity
+            (``hoic.sim.observation.action_to_control``), so that the zero action follows a
+            moving reference instead of lagging 0.1 s behind it.
         object_controller: the base object controller (``hoic.sim.object_controller``) that the
             compensation is a residual on; its gain scale follows ``progress`` (the training
             adapter sets it, 0..1), None = after training: the schedule's floor.
@@ -107,6 +110,7 @@ class ImitationEnv:
         rewards: dict | None = None,
         contact_model: dict | None = None,
         object_controller: dict | None = None,
+        pd_lead: bool = True,
     ):
         self.ref = reference
         self.num_envs = num_envs
@@ -130,6 +134,8 @@ class ImitationEnv:
         self.model = build_scene(reference.object_xml, reference.table_height)
         self.index = SceneIndex.from_model(self.model, reference.fps)
         self.sim = BatchSim(self.model, self.index, num_envs, max_contacts, num_threads, stepper)
+        m = self.model  # position actuators: gain kp = gainprm[0], bias -kv = biasprm[2]
+        self.pd_lead = -m.actuator_biasprm[:26, 2] / m.actuator_gainprm[:26, 0] if pd_lead else None
         self.dt = 1.0 / reference.fps
         self.gravity = self.model.opt.gravity.copy()
         # None: the configuration's defaults
@@ -226,6 +232,8 @@ class ImitationEnv:
             self.action_scales["force"],
             self.action_scales["torque"],
             self.compensation,
+            ref_vel=self.ref.hand_vel[target],
+            lead=self.pd_lead,
         )
         # the policy's compensation is a residual on the base object controller's wrench
         wrench = wrench + self.base_wrench(self.frame_idx)

@@ -148,6 +148,8 @@ def action_to_control(
     force_scale: float = 2.5,
     torque_scale: float = 0.125,
     compensation: bool = True,
+    ref_vel: np.ndarray | None = None,
+    lead: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Map policy actions to PD targets and the compensation wrench (Eq. 3 and Sec. 3.1).
 
@@ -157,6 +159,10 @@ def action_to_control(
             the reward compares with (the public code's PD target lagged one frame).
         root_rot: (E, 3, 3) current root rotation (residual axes).
         finger_half_range: (20,) half of each finger joint's range (rad).
+        ref_vel, lead: the reference's velocity (E, 26: root linear, world angular, finger rates)
+            and per-DoF lead times (26,) s: the PD target is moved ``lead`` ahead along the
+            reference (kv / kp of each actuator: a position servo tracking a moving target lags
+            by kv / kp times its speed, 0.1 s for this hand, which the lead cancels). None: no lead.
 
     Returns:
         ctrl (E, 26) PD targets (root position, root rotation vector, finger angles),
@@ -169,12 +175,19 @@ def action_to_control(
     def world(v):  # (E, 3) along the root axes -> world
         return (root_rot @ v[..., None])[..., 0]
 
-    ctrl[:, :3] = ref_pose[:, :3] + root_pos_scale * world(a[:, :3])
+    ref_R = geometry.rotvec_to_mat(ref_pose[:, 3:6])
+    base = ref_pose
+    if lead is not None and ref_vel is not None:
+        base = ref_pose.copy()
+        base[:, :3] += lead[:3] * ref_vel[:, :3]
+        base[:, 6:] += lead[6:] * ref_vel[:, 6:]
+        ref_R = geometry.rotvec_to_mat(lead[3:6] * ref_vel[:, 3:6]) @ ref_R
+    ctrl[:, :3] = base[:, :3] + root_pos_scale * world(a[:, :3])
     # target rotation = exp(delta_world) * R_ref, delta given about the current root axes
     delta = root_rot_scale * world(a[:, 3:6])
-    target = geometry.rotvec_to_mat(delta) @ geometry.rotvec_to_mat(ref_pose[:, 3:6])
+    target = geometry.rotvec_to_mat(delta) @ ref_R
     ctrl[:, 3:6] = geometry.mat_to_rotvec(target)
-    ctrl[:, 6:] = ref_pose[:, 6:] + finger_scale * finger_half_range * a[:, 6:26]
+    ctrl[:, 6:] = base[:, 6:] + finger_scale * finger_half_range * a[:, 6:26]
     wrench = np.zeros((a.shape[0], 6))
     if compensation:
         wrench[:, :3] = force_scale * world(a[:, 26:29])

@@ -61,7 +61,7 @@ def test_determinism_with_seed(ref):
 
 
 def test_pd_target_is_the_rewarded_frame(ref):
-    env = make(ref, 2)
+    env = make(ref, 2, pd_lead=False)
     env.reset_to([0, 1], [3, 25])
     env.step(np.zeros((2, 32)))
     # zero action: the PD target is exactly the reference of the frame the reward compares with
@@ -429,3 +429,33 @@ def test_base_object_controller_schedule_decays_to_the_floor_used_after_training
     assert env.controller_scale() == pytest.approx(0.2)
     env.controller["enabled"] = False
     assert env.controller_scale() == 0.0
+
+
+def test_pd_lead_removes_the_servo_lag_of_a_moving_reference(tmp_path):
+    """A hand sweeping through free space at 0.3 m/s while curling its fingers: without the lead
+    the position servo trails by kv / kp x speed (3 cm); with it the zero action keeps up."""
+    from hoic.dataset import Reference
+    from hoic.sim.demo import demo_object
+
+    T, fps = 45, 30.0
+    t = np.arange(T) / fps
+    hp = np.zeros((T, 26))
+    hp[:, :3] = np.stack([0.3 * t - 0.2, 0 * t, 0.3 + 0 * t], 1)
+    hp[:, 6 + 1 :: 4] = np.minimum(1.5 * t, 1.2)[:, None]  # MCP flexion of every finger
+    op = np.tile([0.3, 0.3, 0.05, 1.0, 0.0, 0.0, 0.0], (T, 1))
+    ref = Reference.from_motion(hp, op, fps, str(demo_object(tmp_path)), 0.0)
+    err = {}
+    for lead in (False, True):
+        env = make(ref, 1, terminate=False, pd_lead=lead)
+        env.reset_to([0], [0])
+        e = []
+        for _ in range(30):
+            env.step(np.zeros((1, 32)))
+            f = env.frame_idx[0]
+            e.append((np.linalg.norm(env.hand_pose()[0, :3] - hp[f, :3]),
+                      np.abs(env.hand_pose()[0, 7::4] - hp[f, 7::4]).mean()))
+        err[lead] = np.array(e)[10:].mean(axis=0)  # after the start-up transient
+        env.close()
+    assert err[False][0] > 0.02
+    assert err[True][0] < 0.3 * err[False][0]
+    assert err[True][1] < 0.5 * err[False][1]
