@@ -149,7 +149,7 @@ object_model:
   coacd_threshold: 0.02
   max_convex_hull: 16
   max_ch_vertex: 48
-  shrink_mm: 1.5
+  shrink_mm: 0.5                  # collision parts this far inside the visual mesh (a touching hand penetrates it by this)
   voxel_m: 0.002                  # canonical TSDF voxel
   sdf_trunc_m: 0.005
   max_faces: 4000                 # decimation budget of the visual mesh
@@ -157,6 +157,8 @@ object_model:
   coacd_max_faces: 1000           # CoACD runs on a copy decimated to this many faces
   coacd_threshold_reconstructed: 0.05  # CoACD threshold for reconstructed (noisy) meshes
   coacd_time_limit_s: 30          # a CoACD run taking longer is retried at twice the threshold
+  convex_volume_ratio: 0.95       # a reconstructed mesh filling this much of its convex hull is that hull (no CoACD)
+  protrusion_quantile: 0.95       # parts are offset in until this quantile of their surface is inside the mesh
   registration_voxel_m: 0.004     # capture-to-reference surface registration
   min_registration_fitness: 0.5   # captures registering worse are left out of the fusion
   keyframe_max_err_m: 0.004       # key frames farther (median) from the first fused surface are left out
@@ -220,10 +222,10 @@ heuristic:
   rest_speed: 0.03            # m/s
   rest_angular_speed: 0.3     # rad/s
   close_mm: 10.0              # fingers this close to a held object's surface close onto it
-  pad_depth_mm: 0.5           # ... until their deepest point is this far inside the visual mesh
+  pad_depth_mm: 0.2           # ... until they reach this far into its collision model (a contact)
   squeeze_mm: 2.0             # the simulation's PD reference presses this much deeper (grip)
   max_curl_rad: 0.6           # flexion added / removed per joint at most
-  curl_steps: 49
+  curl_steps: 25
   curl_sigma_frames: 2.0      # fingers close and open over a few frames
   contact_margin_mm: 2.0      # as metrics.contact_margin_mm
 
@@ -307,3 +309,4 @@ ablation:
     n1:     {label: "N = 1", overrides: {env: {future_frames: 1}}}
     n5:     {label: "N = 5", overrides: {env: {future_frames: 5}}}
     n10:    {label: "N = 10", overrides: {env: {future_frames: 10}}}
+    no_base_controller: {label: "base controller off", overrides: {env: {object_controller: {enabled: false}}}}

@@ -160,7 +160,7 @@ properties:
       coacd_threshold: {type: number, exclusiveMinimum: 0, default: 0.02, description: "CoACD concavity threshold (0.02 keeps parts inside the mesh after the inward offset)"}
       max_convex_hull: {type: integer, minimum: 1, default: 16, description: cap on the number of convex parts}
       max_ch_vertex: {type: integer, minimum: 8, default: 48, description: cap on vertices per convex part}
-      shrink_mm: {type: number, minimum: 0, default: 1.5, description: inward offset of every part (mm)}
+      shrink_mm: {type: number, minimum: 0, default: 0.5, description: "inward offset of every part (mm): a hand touching the collision model penetrates the visual mesh by this"}
       voxel_m: {type: number, exclusiveMinimum: 0, default: 0.002, description: "canonical TSDF voxel edge (m)"}
       sdf_trunc_m: {type: number, exclusiveMinimum: 0, default: 0.005, description: "canonical TSDF truncation (m)"}
       max_faces: {type: integer, minimum: 100, default: 4000, description: "decimation budget of the visual mesh (faces)"}
@@ -168,6 +168,8 @@ properties:
       coacd_max_faces: {type: integer, minimum: 100, default: 1000, description: "CoACD runs on a copy of the mesh decimated to this many faces"}
       coacd_threshold_reconstructed: {type: number, exclusiveMinimum: 0, default: 0.05, description: "CoACD concavity threshold for reconstructed meshes (coacd_threshold is for true meshes; lower values split on sensor noise for minutes)"}
       coacd_time_limit_s: {type: number, minimum: 0, default: 30, description: "a CoACD run on a reconstructed mesh taking longer is stopped and retried at twice the threshold (0 = no limit)"}
+      convex_volume_ratio: {type: number, minimum: 0, maximum: 1, default: 0.95, description: "a reconstructed closed mesh that fills at least this fraction of its convex hull is modelled by the hull alone (0 = always CoACD)"}
+      protrusion_quantile: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.95, description: "a part is offset inwards until this quantile of its surface points lies inside the mesh (1 = all)"}
       registration_voxel_m: {type: number, exclusiveMinimum: 0, default: 0.004, description: "voxel of the capture-to-reference registration (m)"}
       min_registration_fitness: {type: number, minimum: 0, maximum: 1, default: 0.5, description: "captures registering worse are left out of the fusion"}
       keyframe_max_err_m: {type: number, exclusiveMinimum: 0, default: 0.004, description: "key frames whose object points lie farther (median, m) from the first fused surface are left out of the carved fusion"}
@@ -367,11 +369,11 @@ properties:
       rest_height_mm: {type: number, minimum: 0, default: 5.0, description: "an object whose lowest vertex is this close to the table top (and still) rests on it"}
       rest_speed: {type: number, minimum: 0, default: 0.03, description: "m/s: slower counts as still"}
       rest_angular_speed: {type: number, minimum: 0, default: 0.3, description: "rad/s: slower counts as still"}
-      close_mm: {type: number, minimum: 0, default: 10.0, description: "fingers within this of the surface close onto a held object"}
-      pad_depth_mm: {type: number, minimum: 0, default: 0.5, description: "a closed finger's deepest point ends this far inside the visual surface (the heuristic method's output)"}
+      close_mm: {type: number, minimum: 0, default: 10.0, description: "fingers within this of the collision model close onto a held object"}
+      pad_depth_mm: {type: number, minimum: 0, default: 0.2, description: "a closed finger reaches this far into the collision model (the heuristic method's output)"}
       squeeze_mm: {type: number, minimum: 0, default: 2.0, description: "the simulation's PD reference presses the closed fingers this much deeper (grip force)"}
       max_curl_rad: {type: number, exclusiveMinimum: 0, default: 0.6, description: "largest flexion added or removed per joint"}
-      curl_steps: {type: integer, minimum: 3, default: 49, description: "grid of curl values searched per finger and frame"}
+      curl_steps: {type: integer, minimum: 3, default: 25, description: "grid of curl values searched per finger and frame"}
       curl_sigma_frames: {type: number, minimum: 0, default: 2.0, description: "temporal smoothing of the curl (fingers close over a few frames)"}
       contact_margin_mm: {type: number, minimum: 0, default: 2.0, description: "collision-model distance counted as contact for the contact forces (as metrics.contact_margin_mm)"}
   package:

@@ -87,6 +87,19 @@ class ContactProbe:
         self.com_local = self.index.com_local
         self.inertia_local = self.index.inertia_local
 
+    def collision_vertices(self) -> np.ndarray:
+        """(V, 3) vertices of the object's collision parts in the object frame."""
+        m, out = self.model, []
+        for g in np.flatnonzero(self.index.geom_class == sim_scene.OBJECT):
+            if m.geom_type[g] != mujoco.mjtGeom.mjGEOM_MESH:
+                continue
+            k = m.geom_dataid[g]
+            v = m.mesh_vert[m.mesh_vertadr[k] : m.mesh_vertadr[k] + m.mesh_vertnum[k]]
+            out.append(v @ geometry.quat_to_mat(m.geom_quat[g]).T + m.geom_pos[g])
+        if not out:
+            raise ValueError("the object model has no mesh collision parts")
+        return np.concatenate(out)
+
     def contacts(self, hand_pose: np.ndarray, object_pose: np.ndarray) -> Contacts:
         """Contacts for every frame of hand_pose (T, 26) and object_pose (T, 7)."""
         m, d, cls = self.model, self.data, self.index.geom_class

@@ -9,11 +9,14 @@ controller in the simulator can hold an object that way. Per capture, in order:
    tracked frames; rotations as sign-aligned quaternions).
 2. **Rest**: runs of frames where the object lies still near the table (lowest vertex within
    ``rest_height_mm`` of the table top, speeds under ``rest_speed`` / ``rest_angular_speed``)
-   hold one pose, set down on the table top (the tracker's jitter is not motion).
+   hold one pose (the tracker's jitter is not motion): the run's mean pose with its collision
+   model set down on the table top and let settle there in the simulator, so that it rests on a
+   face and the table's contacts carry it.
 3. **Closing**: in the other frames (the object is lifted or moving: held), every finger whose
-   surface is within ``close_mm`` of the object's visual mesh curls (its three flexion joints
-   together) until its deepest point is ``pad_depth_mm`` inside the surface; in every frame a
-   finger deeper than that opens until it is not. The curl per finger is smoothed in time so
+   capsules are within ``close_mm`` of the object's collision model (MuJoCo's own distances: what
+   the simulation and the metrics' contacts see) curls (its three flexion joints together) until
+   it reaches ``pad_depth_mm`` into it; in every frame a finger deeper than that opens until it
+   is not. The curl per finger is smoothed in time so
    that fingers close and open over a few frames.
 4. **Contact forces**: the collision models placed at the corrected poses (the metric's own
    ``ContactProbe``), the object's accelerations by finite differences, and the surface contact
@@ -45,12 +48,11 @@ import time
 from pathlib import Path
 
 import numpy as np
-import trimesh
 from scipy.ndimage import gaussian_filter1d
 
 from hoic import geometry, hand, metrics
 from hoic.capture import CaptureError, save_npz
-from hoic.eval_scene import ContactProbe, MeshSDF
+from hoic.eval_scene import ContactProbe
 from hoic.sim import contact_model
 
 log = logging.getLogger(__name__)
@@ -61,10 +63,10 @@ DEFAULTS = {
     "rest_speed": 0.03,
     "rest_angular_speed": 0.3,
     "close_mm": 10.0,
-    "pad_depth_mm": 0.5,
+    "pad_depth_mm": 0.2,
     "squeeze_mm": 2.0,
     "max_curl_rad": 0.6,
-    "curl_steps": 49,
+    "curl_steps": 25,
     "curl_sigma_frames": 2.0,
     "contact_margin_mm": 2.0,
 }
@@ -140,11 +142,39 @@ def rest_frames(
     return ok & (np.abs(low) < height) & (v < speed) & (w < angular_speed)
 
 
+def settle(object_xml: str | os.PathLike, pose: np.ndarray, table_height: float, seconds: float = 0.6) -> np.ndarray:
+    """The pose (7,) the object's collision model comes to rest in when let go at ``pose`` on the
+    table (MuJoCo, the hand out of the way): a tracked resting pose a few degrees off its face
+    touches the table with one edge, which cannot carry the weight without a torque."""
+    import mujoco
+
+    from hoic.sim import scene as sim_scene
+
+    m = sim_scene.build_scene(object_xml, table_height)
+    idx = sim_scene.SceneIndex.from_model(m, fps=1.0 / m.opt.timestep)
+    d = mujoco.MjData(m)
+    d.qpos[:3] = [0.0, 0.0, table_height + 1.0]  # the hand a metre above the table, held there
+    d.ctrl[:3] = d.qpos[:3]
+    oq = idx.object_qpos
+    d.qpos[oq : oq + 7] = pose
+    d.qpos[oq + 2] += 1e-4  # let go just above the table
+    for _ in range(int(round(seconds / m.opt.timestep))):
+        mujoco.mj_step(m, d)
+    out = d.qpos[oq : oq + 7].copy()
+    out[3:] /= np.linalg.norm(out[3:])
+    return out
+
+
 def hold_rest(
-    object_pose: np.ndarray, rest: np.ndarray, vertices: np.ndarray, table_height: float | None
+    object_pose: np.ndarray,
+    rest: np.ndarray,
+    vertices: np.ndarray,
+    table_height: float | None,
+    object_xml: str | os.PathLike | None = None,
 ) -> np.ndarray:
-    """Each run of rest frames holds one pose (the run's mean position and rotation), lowered or
-    raised so that its lowest vertex touches the table top."""
+    """Each run of rest frames holds one pose: the run's mean position and rotation, lowered or
+    raised so that its lowest vertex touches the table top, then (``object_xml`` given) settled
+    on the table by the simulator (``settle``)."""
     o = np.array(object_pose, float)
     for a, b in runs(rest):
         q = smooth_quaternions(o[a:b, 3:], 0.0)
@@ -153,6 +183,8 @@ def hold_rest(
         pose = np.r_[o[a:b, :3].mean(axis=0), mean_q]
         if table_height is not None:
             pose[2] -= lowest_height(pose[None], vertices)[0] - table_height
+            if object_xml is not None:
+                pose = settle(object_xml, pose, table_height)
         o[a:b] = pose
     return o
 
@@ -165,18 +197,17 @@ def capsule_samples(kin: hand.HandKinematics, fk: hand.FKResult) -> tuple[np.nda
     return pts, r
 
 
-def finger_depth(
-    kin: hand.HandKinematics, sdf: MeshSDF, hand_pose: np.ndarray, object_pose: np.ndarray
-) -> np.ndarray:
-    """(T, 5) deepest point of each finger's three capsules inside the object's visual mesh (m;
-    negative: the gap to the surface)."""
-    fk = kin.forward(hand_pose)
-    pts, r = capsule_samples(kin, fk)  # (T, 15, S, 3)
+def finger_depth(probe: ContactProbe, hand_pose: np.ndarray, object_pose: np.ndarray) -> np.ndarray:
+    """(T, 5) how deep each finger's three capsules reach into the object's collision model (m;
+    negative: the gap; -inf: farther than the probe's margin). MuJoCo's own collision distances,
+    so a finger closed to depth d >= 0 is a contact of the simulation and of the metrics."""
     T = len(hand_pose)
-    R = geometry.quat_to_mat(object_pose[:, 3:7])
-    local = np.einsum("tji,tcsj->tcsi", R, pts - object_pose[:, None, None, :3])
-    depth = sdf.depth(local.reshape(-1, 3)).reshape(T, 15, SAMPLES_PER_CAPSULE) + r[None, :, None]
-    return depth.max(axis=2).reshape(T, 5, 3).max(axis=2)
+    out = np.full((T, 5), -np.inf)
+    con = probe.contacts(hand_pose, object_pose)
+    hand_c = con.hand_body > 0  # phalanges (body 0 is the palm, -1 the table)
+    finger = (con.hand_body[hand_c] - 1) // 3
+    np.maximum.at(out, (con.frame[hand_c], finger), -con.dist[hand_c])
+    return out
 
 
 def curl(hand_pose: np.ndarray, amount: np.ndarray) -> np.ndarray:
@@ -228,8 +259,7 @@ def correct_motion(
     hand_pose: np.ndarray,
     object_pose: np.ndarray,
     fps: float,
-    mesh: trimesh.Trimesh,
-    probe: ContactProbe,
+    object_xml: str | os.PathLike,
     *,
     table_height: float | None,
     lost: np.ndarray | None = None,
@@ -239,27 +269,31 @@ def correct_motion(
     arrays (without fps / lost / world_from_camera)."""
     c = settings(cfg)
     T = len(hand_pose)
+    # distances out to close_mm (the closing search), contacts at the metric's margin (the forces)
+    probe = ContactProbe(object_xml, table_height, 1e-3 * max(c["close_mm"], c["contact_margin_mm"]) + 0.005)
+    contact_probe = ContactProbe(object_xml, table_height, 1e-3 * c["contact_margin_mm"])
     ok = np.isfinite(hand_pose).all(axis=1) & np.isfinite(object_pose).all(axis=1)
     if lost is not None:
         ok &= ~np.asarray(lost, bool)
     h, o = smooth_motion(hand_pose, object_pose, ok, c["smooth_sigma_frames"])
-    verts = np.asarray(mesh.convex_hull.vertices)
+    # rest on the table is decided and set with the collision model, which the simulation and
+    # the metric's contacts use (the visual mesh's lowest vertex can sit mm below it)
+    verts = probe.collision_vertices()
     rest = rest_frames(o, verts, probe.com_local, fps, table_height, ok, 1e-3 * c["rest_height_mm"],
                        c["rest_speed"], c["rest_angular_speed"])
     # a few frames of rest are not a rest: runs shorter than the smoothing window are motion
     for a, b in runs(rest):
         if b - a < max(3, int(4 * c["smooth_sigma_frames"])):
             rest[a:b] = False
-    o = hold_rest(o, rest, verts, table_height)
+    o = hold_rest(o, rest, verts, table_height, object_xml)
     # the transitions between rest and motion are smoothed again (no step in the object's path)
     _, o = smooth_motion(h, o, ok & ~rest, c["smooth_sigma_frames"])
 
-    kin = hand.HandKinematics()
-    sdf = MeshSDF(mesh)
     grid = np.linspace(-c["max_curl_rad"], c["max_curl_rad"], int(c["curl_steps"]))
     grid = np.sort(np.r_[grid, 0.0])
     grid = grid[np.r_[True, np.diff(grid) > 1e-12]]
-    depth_grid = np.stack([finger_depth(kin, sdf, curl(h, np.full((T, 5), g)), o) for g in grid])
+    depth_grid = np.stack([finger_depth(probe, curl(h, np.full((T, 5), g)), o) for g in grid])
+    depth_grid = np.maximum(depth_grid, -1.0)  # beyond the probe's margin: far (finite for the search)
     zero = int(np.argmin(np.abs(grid)))
     held = ok & ~rest
     close = held[:, None] & (depth_grid[zero] > -1e-3 * c["close_mm"])
@@ -284,7 +318,7 @@ def correct_motion(
         "closed": close & (amount > 0),
         "curl": amount,
     }
-    out.update(contact_forces(probe, out_h, o, fps))
+    out.update(contact_forces(contact_probe, out_h, o, fps))
     return out
 
 
@@ -337,16 +371,14 @@ def heuristic_file(
 
     kin = read_kinematic(kinematic)
     object_dir = Path(object_dir)
-    mesh_path = object_dir / "mesh.obj"
-    if not mesh_path.is_file():
-        raise CaptureError([f"{mesh_path}: object mesh not found (run the object stage)"])
-    mesh = trimesh.load(mesh_path, force="mesh", process=False)
+    xml = object_dir / "object.xml"
+    if not xml.is_file():
+        raise CaptureError([f"{xml}: object model not found (run the object stage)"])
     c = settings(cfg)
     t0 = time.perf_counter()
-    probe = ContactProbe(object_dir / "object.xml", table_height, 1e-3 * c["contact_margin_mm"])
     fps = float(kin["fps"])
     arrays = correct_motion(
-        kin["hand_pose"], kin["object_pose"], fps, mesh, probe,
+        kin["hand_pose"], kin["object_pose"], fps, xml,
         table_height=table_height, lost=kin.get("lost"), cfg=c,
     )
     T = len(arrays["hand_pose"])

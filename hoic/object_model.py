@@ -174,11 +174,12 @@ class _InsideTest:
                                        o3d.utility.Vector3iVector(np.asarray(mesh.faces, np.int32)))
         self.scene.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(tm))
 
-    def protrusion(self, part: trimesh.Trimesh, samples: int = 400) -> float:
-        """How far (m) the part's vertices and surface points stand out of the mesh (0 if inside)."""
+    def protrusion(self, part: trimesh.Trimesh, samples: int = 400, quantile: float = 1.0) -> float:
+        """How far (m) the part's vertices and surface points stand out of the mesh (0 if inside):
+        the ``quantile`` of their signed distances (1 = the farthest)."""
         pts = np.concatenate([part.vertices, part.sample(samples, seed=0)]).astype(np.float32)
         sd = self.scene.compute_signed_distance(self._o3d.core.Tensor(pts)).numpy()
-        return float(max(sd.max(), 0.0))
+        return float(max(np.quantile(sd, quantile), 0.0))
 
 
 def convex_parts(
@@ -189,21 +190,35 @@ def convex_parts(
     shrink_mm: float = 1.5,
     seed: int = 0,
     time_limit_s: float = 0.0,
+    convex_volume_ratio: float = 0.0,
+    protrusion_quantile: float = 1.0,
 ) -> list[trimesh.Trimesh]:
     """CoACD decomposition, capped in hull count and vertices per hull for MuJoCo speed,
     each hull offset inwards by ``shrink_mm`` so the collision model sits inside the mesh, then
     capped again to ``max_ch_vertex`` vertices (``cap_vertices``: the offset adds vertices).
     For a closed mesh, a part that still stands out of the surface (CoACD's concavity tolerance)
     is offset further by the amount it stands out. ``time_limit_s`` > 0 bounds each CoACD run (see
-    ``_run_coacd_limited``)."""
+    ``_run_coacd_limited``).
+
+    ``convex_volume_ratio`` > 0: a closed mesh filling at least that fraction of its convex hull
+    is its own hull (one part, no CoACD): a reconstructed box or can is convex up to noise, and
+    CoACD splits such a surface into thin slabs that shrink far inside it. ``protrusion_quantile``
+    < 1 lets the farthest few surface points of a part (a hull's sharp corner over a reconstructed
+    rounded edge) stand out instead of pulling the whole part that far in."""
     t0 = time.time()
     v, f = np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int32)
     kw = dict(threshold=threshold, max_convex_hull=max_convex_hull, max_ch_vertex=max_ch_vertex, seed=seed)
-    if time_limit_s <= 0:
+    fill = mesh.volume / mesh.convex_hull.volume if mesh.is_watertight and mesh.convex_hull.volume > 0 else 0.0
+    if convex_volume_ratio > 0 and fill >= convex_volume_ratio:
+        hull = mesh.convex_hull
+        raw = [(np.asarray(hull.vertices), np.asarray(hull.faces))]
+        log.info("convex: the mesh fills %.1f %% of its hull (>= %.1f %%): one part, no CoACD",
+                 100 * fill, 100 * convex_volume_ratio)
+    elif time_limit_s <= 0:
         raw = _run_coacd(v, f, **kw)
     else:
         raw = _run_coacd_limited(v, f, time_limit_s, **kw)
-    log.info("CoACD: %d parts in %.1f s", len(raw), time.time() - t0)
+    log.info("CoACD: %d parts in %.1f s (the mesh fills %.1f %% of its hull)", len(raw), time.time() - t0, 100 * fill)
     inside = _InsideTest(mesh) if mesh.is_watertight else None
     parts = []
     for v, f in raw:
@@ -215,7 +230,7 @@ def convex_parts(
         # CoACD's hulls may stand out of a concave surface by up to its concavity threshold; where a
         # shrunk part still does, offset that part further by what stands out (a few rounds)
         for _ in range(3):
-            out = inside.protrusion(part) if inside is not None else 0.0
+            out = inside.protrusion(part, quantile=protrusion_quantile) if inside is not None else 0.0
             if out <= 1e-4:
                 break
             offset += out + 1e-4

@@ -135,7 +135,10 @@ class ImitationEnv:
         self.index = SceneIndex.from_model(self.model, reference.fps)
         self.sim = BatchSim(self.model, self.index, num_envs, max_contacts, num_threads, stepper)
         m = self.model  # position actuators: gain kp = gainprm[0], bias -kv = biasprm[2]
-        self.pd_lead = -m.actuator_biasprm[:26, 2] / m.actuator_gainprm[:26, 0] if pd_lead else None
+        kv = -m.actuator_biasprm[:26, 2]
+        self.pd_lead = kv / m.actuator_gainprm[:26, 0] if pd_lead else None
+        # the root slides carry the whole hand: its inertia lags a servo by M a / kp as well
+        self._root_mass_over_kv = float(m.body_subtreemass[self.index.palm_body]) / kv[:3]
         self.dt = 1.0 / reference.fps
         self.gravity = self.model.opt.gravity.copy()
         # None: the configuration's defaults
@@ -170,6 +173,12 @@ class ImitationEnv:
         qv[:, 26:29] = r.object_vel[:, :3]
         qv[:, 29:32] = np.einsum("fji,fj->fi", self.ref_object_rot, r.object_vel[:, 3:])
         self.ref_qvel = qv
+        # the velocity the PD targets lead along (pd_lead): the root's includes its acceleration,
+        # so that lead * v_lead = kv/kp v + M/kp a (damping and inertia of the root servo)
+        self.ref_lead_vel = r.hand_vel.copy()
+        self.ref_lead_vel[:, :3] += self._root_mass_over_kv * oc.clip_gradient(
+            r.hand_vel[:, :3], r.clip_start, r.clip_length, 1.0 / r.fps
+        )
         # base object controller targets: the reference centre of mass and its derivatives
         dt = 1.0 / r.fps
         self.ref_com = r.object_pose[:, :3] + self.ref_object_rot @ self.index.com_local
@@ -232,7 +241,7 @@ class ImitationEnv:
             self.action_scales["force"],
             self.action_scales["torque"],
             self.compensation,
-            ref_vel=self.ref.hand_vel[target],
+            ref_vel=self.ref_lead_vel[target],
             lead=self.pd_lead,
         )
         # the policy's compensation is a residual on the base object controller's wrench

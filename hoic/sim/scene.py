@@ -36,6 +36,10 @@ class SceneError(ValueError):
     """The object model cannot be composed into a scene (the message names the file)."""
 
 
+CONTACT_SOLREF = (0.005, 1.0)  # time constant (>= 2 physics steps at 450 Hz), damping ratio
+CONTACT_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
+
+
 def build_scene(object_xml: str | os.PathLike, table_height: float | None = 0.0) -> mujoco.MjModel:
     """Compile hand + object (+ table) into one model.
 
@@ -70,6 +74,11 @@ def build_scene(object_xml: str | os.PathLike, table_height: float | None = 0.0)
         model = spec.compile()
     except Exception as e:
         raise SceneError(f"{path}: scene does not compile ({e})") from None
+    # contacts as stiff as the synthetic world's (config synth.contact): MuJoCo's default
+    # (solref 0.02) lets a gripping finger sink millimetres into the object, which the
+    # penetration metric counts against the refined motion
+    model.geom_solref[:] = CONTACT_SOLREF
+    model.geom_solimp[:] = CONTACT_SOLIMP
     if model.nq != HAND_NQ + 7 or model.nv != HAND_NV + 6:
         raise SceneError(f"{path}: the object must be exactly one free body (scene has nq={model.nq})")
     return model

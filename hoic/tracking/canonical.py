@@ -228,6 +228,8 @@ def build_object(
     max_convex_hull: int = 16,
     max_ch_vertex: int = 48,
     shrink_mm: float = 1.5,
+    convex_volume_ratio: float = 0.95,
+    protrusion_quantile: float = 0.95,
 ) -> dict:
     """Canonical mesh + collision model + MJCF of one object (module docstring) into ``out_dir``.
 
@@ -334,7 +336,8 @@ def build_object(
     parts = object_model.convex_parts(
         decimate(mesh, coacd_max_faces), threshold=coacd_threshold_reconstructed,
         max_convex_hull=max_convex_hull, max_ch_vertex=max_ch_vertex, shrink_mm=shrink_mm, seed=seed,
-        time_limit_s=coacd_time_limit_s,
+        time_limit_s=coacd_time_limit_s, convex_volume_ratio=convex_volume_ratio,
+        protrusion_quantile=protrusion_quantile,
     )
     frames = {
         "reference": ref,
