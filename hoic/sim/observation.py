@@ -177,16 +177,19 @@ def action_to_control(
 
     ref_R = geometry.rotvec_to_mat(ref_pose[:, 3:6])
     base = ref_pose
+    rot_lead = 0.0
     if lead is not None and ref_vel is not None:
         base = ref_pose.copy()
         base[:, :3] += lead[:3] * ref_vel[:, :3]
         base[:, 6:] += lead[6:] * ref_vel[:, 6:]
-        ref_R = geometry.rotvec_to_mat(lead[3:6] * ref_vel[:, 3:6]) @ ref_R
+        # the ball joint's servo compares rotation vectors and damps the body-frame angular
+        # velocity: it lags by kv / kp x that velocity, added in rotation-vector space
+        rot_lead = lead[3:6] * (np.swapaxes(ref_R, -1, -2) @ ref_vel[:, 3:6, None])[..., 0]
     ctrl[:, :3] = base[:, :3] + root_pos_scale * world(a[:, :3])
     # target rotation = exp(delta_world) * R_ref, delta given about the current root axes
     delta = root_rot_scale * world(a[:, 3:6])
     target = geometry.rotvec_to_mat(delta) @ ref_R
-    ctrl[:, 3:6] = geometry.mat_to_rotvec(target)
+    ctrl[:, 3:6] = geometry.mat_to_rotvec(target) + rot_lead
     ctrl[:, 6:] = base[:, 6:] + finger_scale * finger_half_range * a[:, 6:26]
     wrench = np.zeros((a.shape[0], 6))
     if compensation:
