@@ -240,9 +240,16 @@ def solve_curl(depth_grid: np.ndarray, grid: np.ndarray, target: float, close: n
     a, b = depth_grid[i0[tt, ff], tt, ff], depth_grid[i1[tt, ff], tt, ff]
     frac = np.clip((target - a) / np.where(b > a, b - a, 1.0), 0.0, 1.0)
     out[tt, ff] = grid[i0[tt, ff]] + frac * (grid[i1[tt, ff]] - grid[i0[tt, ff]])
-    # opening: first grid point below zero with depth <= target
+    # opening: first grid point below zero with depth <= target; where none gets there (a
+    # proximal phalanx resting in the surface), as far out as opening gets
     neg = np.arange(zero, -1, -1)
     reach = depth_grid[neg] <= target
+    short = ~reach.any(axis=0) & (d0 > target)
+    if short.any():
+        # the least deep grid point (the one nearest zero among equals: argmin takes the first)
+        best = neg[np.argmin(depth_grid[neg] + 1e-9 * np.arange(len(neg))[:, None, None], axis=0)]
+        tt, ff = np.nonzero(short)
+        out[tt, ff] = np.where(depth_grid[best[tt, ff], tt, ff] < d0[tt, ff] - 1e-4, grid[best[tt, ff]], 0.0)
     has = reach.any(axis=0) & (d0 > target)
     k = np.argmax(reach, axis=0)
     i1 = neg[np.maximum(k, 1)]
