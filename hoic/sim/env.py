@@ -176,8 +176,9 @@ class ImitationEnv:
         # the velocity the PD targets lead along (pd_lead): the root's includes its acceleration,
         # so that lead * v_lead = kv/kp v + M/kp a (damping and inertia of the root servo)
         self.ref_lead_vel = r.hand_vel.copy()
+        # (backward differences: the streaming window ends one frame after the step's target)
         self.ref_lead_vel[:, :3] += self._root_mass_over_kv * oc.clip_gradient(
-            r.hand_vel[:, :3], r.clip_start, r.clip_length, 1.0 / r.fps
+            r.hand_vel[:, :3], r.clip_start, r.clip_length, 1.0 / r.fps, backward=True
         )
         # base object controller targets: the reference centre of mass and its derivatives
         dt = 1.0 / r.fps

@@ -98,11 +98,20 @@ def base_wrench(
     return out
 
 
-def clip_gradient(x: np.ndarray, clip_start: np.ndarray, clip_length: np.ndarray, dt: float) -> np.ndarray:
+def clip_gradient(
+    x: np.ndarray, clip_start: np.ndarray, clip_length: np.ndarray, dt: float, backward: bool = False
+) -> np.ndarray:
     """d/dt of per-frame values x (F, ...) inside each clip (central differences, one-sided at
-    clip ends, zero for a one-frame clip): never across the border of two clips."""
+    clip ends, zero for a one-frame clip): never across the border of two clips. ``backward``:
+    (x_t - x_{t-1}) / dt (forward at a clip's first frame), which needs no later frame."""
     out = np.zeros_like(x, dtype=float)
     for a, n in zip(clip_start, clip_length, strict=True):
-        if n >= 2:
-            out[a : a + n] = np.gradient(x[a : a + n], dt, axis=0)
+        if n < 2:
+            continue
+        seg = x[a : a + n]
+        if backward:
+            d = np.diff(seg, axis=0) / dt
+            out[a : a + n] = np.concatenate([d[:1], d])
+        else:
+            out[a : a + n] = np.gradient(seg, dt, axis=0)
     return out
