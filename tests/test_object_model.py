@@ -90,3 +90,29 @@ def test_vertex_cap_after_the_offset_keeps_parts_inside():
     assert signed_distance(part, capped.vertices).max() < 1e-6
     for p in object_model.convex_parts(mesh, shrink_mm=1.5, max_ch_vertex=24):
         assert len(p.vertices) <= 24
+
+
+def test_nearly_convex_reconstruction_is_its_hull_and_parts_stay_near_the_surface():
+    """A box with rounded, noisy edges (a reconstruction) fills almost all of its hull: one part,
+    no CoACD, whose surface lies within about the shrink of the mesh's (the farthest protruding
+    corners may stand out; offsetting by them pulled CoACD slabs millimetres inside)."""
+    import trimesh
+
+    from hoic import object_model
+    from hoic.eval_scene import MeshSDF
+
+    mesh = trimesh.creation.box((0.04, 0.06, 0.10)).subdivide().subdivide().subdivide()
+    mesh = trimesh.smoothing.filter_taubin(mesh, iterations=40)  # rounded edges
+    rng = np.random.default_rng(0)
+    mesh.vertices += rng.normal(0, 2e-4, mesh.vertices.shape)
+    assert mesh.is_watertight and mesh.volume / mesh.convex_hull.volume > 0.95
+    parts = object_model.convex_parts(mesh, shrink_mm=0.5, convex_volume_ratio=0.95, protrusion_quantile=0.95)
+    assert len(parts) == 1
+    pts, _ = trimesh.sample.sample_surface(parts[0], 2000, seed=0)
+    depth = MeshSDF(mesh).depth(pts)
+    assert np.median(depth) < 0.0011  # the part's faces about the shrink inside the mesh's
+    assert np.quantile(depth, 0.05) > -1e-3  # and inside it but for a few corner points
+    # offsetting by the farthest protruding corner instead pulls the faces in by more
+    worst = object_model.convex_parts(mesh, shrink_mm=0.5, convex_volume_ratio=0.95, protrusion_quantile=1.0)
+    pts, _ = trimesh.sample.sample_surface(worst[0], 2000, seed=0)
+    assert np.median(MeshSDF(mesh).depth(pts)) > np.median(depth) + 5e-4
