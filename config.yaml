@@ -188,7 +188,9 @@ rewards:
 env:
   future_frames: 5            # N of Eq. 2 (the paper's choice; 1 and 10 are the ablation)
   root_rotation: gravity      # gravity: heading-free (yaw-invariant) | world_6d: the public code's
-  compensation: true          # false = the "no compensation" ablation (26-D action)
+  compensation: false         # the policy's learned compensation residual (32-D action) on top of the base
+                              # object controller; off: at the demo budget PPO drifted it against the base
+                              # controller (README, "Base object controller")
   max_episode_steps: 300      # time-out (policy steps, 10 s at 30 Hz); clip ends also time out
   max_contacts: 32            # object contacts kept per env and step
   num_threads: 0              # stepping threads, 0 = one per CPU core
@@ -210,7 +212,8 @@ env:
     frequency_hz: 2.0         # natural frequency (mass / inertia normalised), critically damped below
     damping_ratio: 1.0
     start: 1.0                # gain scale at the first iteration ...
-    floor: 0.3                # ... decaying linearly to this (refinement uses it too) ...
+    floor: 1.0                # ... decaying linearly to this (refinement uses it too); at the demo budget
+                              # lower floors let the hand drop the box (README) ...
     decay_fraction: 0.6       # ... over this fraction of the training run
 
 # Contact-aware references (rule heuristic, hoic/heuristic.py): the kinematic output smoothed, set
@@ -248,7 +251,7 @@ train:
     actor_hidden_dims: [256, 128]   # small enough that a PPO update costs less than a rollout on 2 cores
     critic_hidden_dims: [256, 128]
     activation: elu
-    init_std: 0.1             # initial action noise of the hand dims (actions live in [-1, 1])
+    init_std: 0.03            # initial action noise of the hand dims (actions live in [-1, 1]); 0.1 shook grasps loose
     init_std_force: 0.02      # ... of the compensation force (x 2.5 N: a 21 g box weighs 0.2 N)
     init_std_torque: 0.005    # ... of the compensation torque (x 0.125 N m spins a 21 g box fast)
     obs_normalization: true   # running mean/std, saved in checkpoints and the exported policy
@@ -302,11 +305,12 @@ record:
 # configuration equals this file is the main policy itself (no second training).
 ablation:
   variants:
-    no_compensation: {label: "w/o compensation", overrides: {env: {compensation: false}}}
+    no_compensation: {label: "w/o compensation", overrides: {env: {compensation: false, object_controller: {enabled: false}}}}
     no_cm:  {label: "w/o CM", overrides: {contact_model: {mode: none}}}
     pcm:    {label: "PCM", overrides: {contact_model: {mode: pcm}}}
     scm:    {label: "SCM", overrides: {contact_model: {mode: scm}}}
     n1:     {label: "N = 1", overrides: {env: {future_frames: 1}}}
     n5:     {label: "N = 5", overrides: {env: {future_frames: 5}}}
     n10:    {label: "N = 10", overrides: {env: {future_frames: 10}}}
-    no_base_controller: {label: "base controller off", overrides: {env: {object_controller: {enabled: false}}}}
+    no_base_controller: {label: "learned compensation only (base controller off)", overrides: {env: {compensation: true, object_controller: {enabled: false}}}}
+    residual_compensation: {label: "base controller + learned residual", overrides: {env: {compensation: true}}}
