@@ -220,44 +220,41 @@ def curl(hand_pose: np.ndarray, amount: np.ndarray) -> np.ndarray:
     return hand.clip_to_ranges(h)
 
 
-def solve_curl(depth_grid: np.ndarray, grid: np.ndarray, target: float, close: np.ndarray) -> np.ndarray:
-    """Per (frame, finger) the curl of ``grid`` (G,) nearest to 0 that brings the finger's depth
-    (``depth_grid`` (G, T, 5), at each curl) to ``target``: closing (curl > 0) where ``close``
-    (T, 5) and the finger is short of the target, opening (curl < 0) wherever it is deeper;
-    linear interpolation between grid points, 0 where no grid point reaches it."""
-    G, T, F = depth_grid.shape
-    zero = int(np.argmin(np.abs(grid)))
-    d0 = depth_grid[zero]
-    out = np.zeros((T, F))
-    # closing: first grid point above zero with depth >= target
-    pos = np.arange(zero, G)
-    reach = depth_grid[pos] >= target  # (P, T, F)
-    has = reach.any(axis=0) & close & (d0 < target)
-    k = np.argmax(reach, axis=0)
-    i1 = pos[np.maximum(k, 1)]
-    i0 = pos[np.maximum(k, 1) - 1]
+def _first_crossing(depth_grid, grid, order, target, mask, out) -> np.ndarray:
+    """Where ``mask`` (T, F): along grid indices ``order`` (from zero outwards) the first curl
+    whose depth reaches ``target`` (depth >= target), linearly interpolated, written into ``out``;
+    returns where one was found."""
+    reach = depth_grid[order] >= target  # (P, T, F)
+    has = reach.any(axis=0) & mask
+    k = np.maximum(np.argmax(reach, axis=0), 1)
+    i1, i0 = order[k], order[k - 1]
     tt, ff = np.nonzero(has)
     a, b = depth_grid[i0[tt, ff], tt, ff], depth_grid[i1[tt, ff], tt, ff]
     frac = np.clip((target - a) / np.where(b > a, b - a, 1.0), 0.0, 1.0)
     out[tt, ff] = grid[i0[tt, ff]] + frac * (grid[i1[tt, ff]] - grid[i0[tt, ff]])
-    # opening: first grid point below zero with depth <= target; where none gets there (a
-    # proximal phalanx resting in the surface), as far out as opening gets
+    return has
+
+
+def solve_curl(depth_grid: np.ndarray, grid: np.ndarray, target: float, close: np.ndarray) -> np.ndarray:
+    """Per (frame, finger) the curl of ``grid`` (G,) nearest to 0 that brings the finger's depth
+    (``depth_grid`` (G, T, 5), at each curl) to ``target``: closing (curl > 0) where ``close``
+    (T, 5) and the finger is short of the target, opening (curl < 0) wherever it is deeper, or as
+    far out as opening gets where it never gets there (a proximal phalanx resting in the
+    surface); linear interpolation between grid points, 0 where closing cannot reach it."""
+    G, T, F = depth_grid.shape
+    zero = int(np.argmin(np.abs(grid)))
+    d0 = depth_grid[zero]
+    out = np.zeros((T, F))
+    _first_crossing(depth_grid, grid, np.arange(zero, G), target, close & (d0 < target), out)
+    # opening: the same search on the negated depths, towards negative curls
     neg = np.arange(zero, -1, -1)
-    reach = depth_grid[neg] <= target
-    short = ~reach.any(axis=0) & (d0 > target)
+    found = _first_crossing(-depth_grid, grid, neg, -target, d0 > target, out)
+    short = ~found & (d0 > target)
     if short.any():
         # the least deep grid point (the one nearest zero among equals: argmin takes the first)
         best = neg[np.argmin(depth_grid[neg] + 1e-9 * np.arange(len(neg))[:, None, None], axis=0)]
         tt, ff = np.nonzero(short)
         out[tt, ff] = np.where(depth_grid[best[tt, ff], tt, ff] < d0[tt, ff] - 1e-4, grid[best[tt, ff]], 0.0)
-    has = reach.any(axis=0) & (d0 > target)
-    k = np.argmax(reach, axis=0)
-    i1 = neg[np.maximum(k, 1)]
-    i0 = neg[np.maximum(k, 1) - 1]
-    tt, ff = np.nonzero(has)
-    a, b = depth_grid[i0[tt, ff], tt, ff], depth_grid[i1[tt, ff], tt, ff]
-    frac = np.clip((a - target) / np.where(a > b, a - b, 1.0), 0.0, 1.0)
-    out[tt, ff] = grid[i0[tt, ff]] + frac * (grid[i1[tt, ff]] - grid[i0[tt, ff]])
     return out
 
 
