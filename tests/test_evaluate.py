@@ -123,6 +123,7 @@ def test_metrics_and_recording_rules(tmp_path):
         hand_pose=pose,
         object_pose=obj_pose,
         world_from_camera=np.eye(4),
+        fps=np.float64(30.0),
     )
     save_npz(
         tmp_path / "results" / "thing" / "cap_000" / "refined.npz",
@@ -133,6 +134,7 @@ def test_metrics_and_recording_rules(tmp_path):
     shutil.copy(REPO / "config.yaml", tmp_path / "config.yaml")
     cfg = yaml.safe_load((tmp_path / "config.yaml").read_text())
     cfg["record"]["point_stride"] = 8
+    cfg["package"]["source"] = "kinematic"  # refine from kinematic.npz: the refined file above stands
     (tmp_path / "config.yaml").write_text(yaml.safe_dump(cfg))
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     cmd = [
@@ -149,8 +151,13 @@ def test_metrics_and_recording_rules(tmp_path):
     r = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     rows = read_metrics_csv(tmp_path / "results" / "thing" / "metrics.csv")
-    assert [(r["method"], r["capture"]) for r in rows] == [("kinematic", "cap_000"), ("hoic", "cap_000")]
+    assert [(r["method"], r["capture"]) for r in rows] == [
+        ("kinematic", "cap_000"),
+        ("heuristic", "cap_000"),
+        ("hoic", "cap_000"),
+    ]
     assert rows[0]["phys_pct"] == pytest.approx(100.0)  # the box rests on the table, the hand is clear
+    assert rows[1]["phys_pct"] == pytest.approx(100.0)  # and still does, settled, in the heuristic row
     assert rows[0]["obj_pos_err_mm"] == pytest.approx(2.0)
     assert rows[0]["obj_rot_err_deg"] == pytest.approx(0.0)
     assert (tmp_path / "results" / "thing" / "cap_000.rrd").stat().st_size > 0

@@ -85,11 +85,11 @@ def test_bad_config_names_the_key(tmp_path):
 
 
 def test_ablation_target_trains_only_the_variants_that_differ(tmp_path):
-    """results/<obj>/ablation.csv: 7 variants, 5 trainings (SCM and N = 5 are the main policy)."""
+    """results/<obj>/ablation.csv: 9 variants, 7 trainings (SCM and N = 5 are the main policy)."""
     wd = _workdir(tmp_path)
     jobs = _jobs(_run(wd, "-n", "results/box/ablation.csv"))
-    assert jobs["train"] == 1 and jobs["train_ablation"] == 5 and jobs["refine_ablation"] == 5, jobs
-    assert jobs["evaluate"] == 6 and jobs["ablation"] == 1, jobs  # 5 variants + hoic, one test capture
+    assert jobs["train"] == 1 and jobs["train_ablation"] == 7 and jobs["refine_ablation"] == 7, jobs
+    assert jobs["evaluate"] == 8 and jobs["ablation"] == 1, jobs  # 7 variants + hoic, one test capture
     default = _jobs(_run(wd, "-n", "results/box/metrics.csv"))
     assert "train_ablation" not in default and "ablation" not in default  # not part of the main target
 
@@ -154,6 +154,7 @@ def test_tiny_pipeline_demo_and_new_object_killed_and_resumed(tmp_path):
         rows = read_metrics_csv(wd / "results" / obj / "metrics.csv")
         assert [(r["method"], r["capture"]) for r in rows] == [
             ("kinematic", "test_000"),
+            ("heuristic", "test_000"),
             ("hoic", "test_000"),
         ]
         assert all(np.isfinite(r["phys_pct"]) and np.isfinite(r["obj_pos_err_mm"]) for r in rows)
