@@ -200,7 +200,7 @@ def angular_velocity_world(quats: np.ndarray, dt: float) -> np.ndarray:
     """World-frame angular velocity (T, 3) from a quaternion sequence (T, 4) by central differences.
 
     Uses the relative rotation q_{t+1} q_{t-1}^-1 (world frame), never differences of Euler angles
-    (one of the public implementation's mistakes, ../shared/METHOD.md).
+    (the paper's public implementation used Euler-angle rates as angular velocity).
     """
     q = np.asarray(quats, float)
     if len(q) < 2:

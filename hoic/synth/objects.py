@@ -1,7 +1,7 @@
 """Procedural demo objects at the paper's scale (box, bottle, banana), generated, not scanned.
 
 Each mesh is watertight, in metres, with its bounding-box centre at the origin (the canonical
-object frame). Sizes follow ../shared/METHOD.md: box 39 x 61 x 106 mm, bottle 65 x 67 x 131 mm,
+object frame). Sizes are those of the paper's scanned objects: box 39 x 61 x 106 mm, bottle 65 x 67 x 131 mm,
 banana 41 x 73 x 191 mm (x, y, z extents of the axis-aligned bounding box).
 """
 

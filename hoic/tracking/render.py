@@ -7,7 +7,8 @@ hand vs the labelled mask). The camera follows the capture's intrinsics exactly 
 principal point in pixels); frames are OpenCV's (x right, y down, z forward).
 
 ``add_sensor_noise`` imitates an SR300-class depth sensor (axial noise growing with distance,
-Nguyen et al. 2012; edge dropouts; holes; 1 mm quantisation), see ../shared/METHOD.md.
+Nguyen et al. 2012: sigma_z = 0.0012 + 0.0019 (z - 0.4)^2 m; edge dropouts; holes; 1 mm
+quantisation).
 """
 
 from __future__ import annotations
