@@ -74,3 +74,18 @@ def section_defaults(key: str) -> dict:
     data = copy.deepcopy(sub.get("default", {}))
     cls(sub).validate(data)
     return data
+
+
+def with_defaults(path: str, cfg: dict | None) -> dict:
+    """A (sub-)section such as ``"heuristic"`` or ``"env.object_controller"`` with the schema's
+    defaults filled in, for library callers that pass a partial dict; an unknown key is an error
+    naming it."""
+    top, *rest = path.split(".")
+    defaults = section_defaults(top)
+    for key in rest:
+        defaults = defaults[key]
+    cfg = dict(cfg or {})
+    unknown = sorted(set(cfg) - set(defaults))
+    if unknown:
+        raise ConfigError(f"config key {path}: unknown key(s) {unknown}")
+    return {**defaults, **cfg}

@@ -98,6 +98,12 @@ class Reference:
         )
 
 
+def runs(ok: np.ndarray) -> list[tuple[int, int]]:
+    """Maximal runs [a, b) of True in ok (T,)."""
+    edges = np.flatnonzero(np.diff(np.r_[0, np.asarray(ok, np.int8), 0]))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+
+
 def split_clips(
     hand_pose: np.ndarray, object_pose: np.ndarray, lost: np.ndarray | None, min_clip_frames: int
 ) -> list[tuple[int, int]]:
@@ -105,10 +111,7 @@ def split_clips(
     ok = np.isfinite(hand_pose).all(axis=1) & np.isfinite(object_pose).all(axis=1)
     if lost is not None:
         ok &= ~np.asarray(lost, bool)
-    edges = np.flatnonzero(np.diff(np.r_[0, ok.astype(np.int8), 0]))
-    return [
-        (int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True) if b - a >= min_clip_frames
-    ]
+    return [(a, b) for a, b in runs(ok) if b - a >= min_clip_frames]
 
 
 def velocities(hand_pose: np.ndarray, object_pose: np.ndarray, fps: float) -> tuple[np.ndarray, np.ndarray]:

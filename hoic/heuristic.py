@@ -50,52 +50,27 @@ from pathlib import Path
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from hoic import geometry, hand, metrics
+from hoic import config, geometry, hand, metrics
 from hoic.capture import CaptureError, save_npz
+from hoic.dataset import runs
 from hoic.eval_scene import ContactProbe
 from hoic.sim import contact_model
 
 log = logging.getLogger(__name__)
 
-DEFAULTS = {
-    "smooth_sigma_frames": 1.5,
-    "rest_height_mm": 5.0,
-    "rest_speed": 0.03,
-    "rest_angular_speed": 0.3,
-    "close_mm": 10.0,
-    "pad_depth_mm": 0.2,
-    "squeeze_mm": 2.0,
-    "max_curl_rad": 0.6,
-    "curl_steps": 25,
-    "curl_sigma_frames": 2.0,
-    "contact_margin_mm": 2.0,
-}
-FINGERS = ("index", "middle", "ring", "little", "thumb")
-SAMPLES_PER_CAPSULE = 5
-
-
 def settings(cfg: dict | None) -> dict:
-    cfg = dict(cfg or {})
-    unknown = set(cfg) - set(DEFAULTS)
-    if unknown:
-        raise ValueError(f"heuristic: unknown key(s) {sorted(unknown)}")
-    return {**DEFAULTS, **cfg}
+    """The ``heuristic`` section with the schema's defaults filled in."""
+    return config.with_defaults("heuristic", cfg)
 
 
 # ------------------------------------------------------------------------------ pure functions
-def runs(ok: np.ndarray) -> list[tuple[int, int]]:
-    """Maximal runs [a, b) of True in ok (T,)."""
-    edges = np.flatnonzero(np.diff(np.r_[0, np.asarray(ok, np.int8), 0]))
-    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
-
-
 def smooth_quaternions(q: np.ndarray, sigma: float) -> np.ndarray:
     """(T, 4) wxyz -> Gaussian-smoothed unit quaternions (signs aligned to the previous frame
     first, so q and -q do not average to zero; fine for the small angles between frames)."""
     q = np.array(q, float)
-    for t in range(1, len(q)):
-        if np.dot(q[t], q[t - 1]) < 0:
-            q[t] = -q[t]
+    if len(q) > 1:  # flip q_t where it points away from q_{t-1}, accumulated along the sequence
+        flips = np.cumprod(np.where(np.einsum("ti,ti->t", q[1:], q[:-1]) < 0, -1.0, 1.0))
+        q[1:] *= flips[:, None]
     if sigma > 0 and len(q) > 1:
         q = gaussian_filter1d(q, sigma, axis=0, mode="nearest")
     return q / np.linalg.norm(q, axis=1, keepdims=True)
@@ -142,24 +117,22 @@ def rest_frames(
     return ok & (np.abs(low) < height) & (v < speed) & (w < angular_speed)
 
 
-def settle(object_xml: str | os.PathLike, pose: np.ndarray, table_height: float, seconds: float = 0.6) -> np.ndarray:
+def settle(model, pose: np.ndarray, table_height: float, seconds: float = 0.6) -> np.ndarray:
     """The pose (7,) the object's collision model comes to rest in when let go at ``pose`` on the
-    table (MuJoCo, the hand out of the way): a tracked resting pose a few degrees off its face
-    touches the table with one edge, which cannot carry the weight without a torque."""
+    table (``model``: the scene of ``hoic.sim.scene.build_scene``, the hand held out of the way): a
+    tracked resting pose a few degrees off its face touches the table with one edge, which cannot
+    carry the weight without a torque."""
     import mujoco
 
     from hoic.sim import scene as sim_scene
 
-    m = sim_scene.build_scene(object_xml, table_height)
-    idx = sim_scene.SceneIndex.from_model(m, fps=1.0 / m.opt.timestep)
-    d = mujoco.MjData(m)
+    oq = sim_scene.SceneIndex.from_model(model, fps=1.0 / model.opt.timestep).object_qpos
+    d = mujoco.MjData(model)
     d.qpos[:3] = [0.0, 0.0, table_height + 1.0]  # the hand a metre above the table, held there
     d.ctrl[:3] = d.qpos[:3]
-    oq = idx.object_qpos
     d.qpos[oq : oq + 7] = pose
     d.qpos[oq + 2] += 1e-4  # let go just above the table
-    for _ in range(int(round(seconds / m.opt.timestep))):
-        mujoco.mj_step(m, d)
+    mujoco.mj_step(model, d, nstep=int(round(seconds / model.opt.timestep)))
     out = d.qpos[oq : oq + 7].copy()
     out[3:] /= np.linalg.norm(out[3:])
     return out
@@ -176,6 +149,7 @@ def hold_rest(
     raised so that its lowest vertex touches the table top, then (``object_xml`` given) settled
     on the table by the simulator (``settle``)."""
     o = np.array(object_pose, float)
+    model = None
     for a, b in runs(rest):
         q = smooth_quaternions(o[a:b, 3:], 0.0)
         mean_q = q.mean(axis=0)
@@ -184,17 +158,13 @@ def hold_rest(
         if table_height is not None:
             pose[2] -= lowest_height(pose[None], vertices)[0] - table_height
             if object_xml is not None:
-                pose = settle(object_xml, pose, table_height)
+                if model is None:
+                    from hoic.sim.scene import build_scene
+
+                    model = build_scene(object_xml, table_height)
+                pose = settle(model, pose, table_height)
         o[a:b] = pose
     return o
-
-
-def capsule_samples(kin: hand.HandKinematics, fk: hand.FKResult) -> tuple[np.ndarray, np.ndarray]:
-    """Points (..., C, S, 3) along every collision capsule's axis and the radii (C,)."""
-    a, b, r = kin.capsules_world(fk)
-    s = np.linspace(0.0, 1.0, SAMPLES_PER_CAPSULE)
-    pts = a[..., None, :] + (b - a)[..., None, :] * s[:, None]
-    return pts, r
 
 
 def finger_depth(probe: ContactProbe, hand_pose: np.ndarray, object_pose: np.ndarray) -> np.ndarray:

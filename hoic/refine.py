@@ -466,7 +466,8 @@ class StreamingRefiner:
 def read_kinematic(path: str | os.PathLike, hand_key: str = "hand_pose") -> dict[str, np.ndarray]:
     """kinematic.npz (``hoic.tracking.canonical.write_kinematic``): hand_pose, object_pose, fps,
     optional lost and world_from_camera; errors name the file. ``hand_key``: the array read as
-    ``hand_pose`` (heuristic.npz's ``reference_hand_pose``: the contact-aware PD reference)."""
+    ``hand_pose``; "auto": heuristic.npz's ``reference_hand_pose`` (the contact-aware PD reference)
+    where the file has one, else ``hand_pose``."""
     path = Path(path)
     if not path.is_file():
         raise CaptureError([f"{path}: kinematic sequence not found (run the track stage)"])
@@ -475,6 +476,8 @@ def read_kinematic(path: str | os.PathLike, hand_key: str = "hand_pose") -> dict
             data = {k: z[k] for k in z.files}
     except Exception as e:  # noqa: BLE001 - any unreadable archive is one finding
         raise CaptureError([f"{path}: unreadable npz ({e})"]) from None
+    if hand_key == "auto":
+        hand_key = "reference_hand_pose" if "reference_hand_pose" in data else "hand_pose"
     for k in (hand_key, "object_pose", "fps"):
         if k not in data:
             raise CaptureError([f"{path}: missing array {k!r}"])
@@ -510,14 +513,7 @@ def refine_file(
     Keyword arguments after ``table_height``: the policy's ``env`` / ``rewards`` /
     ``contact_model`` sections, then config.yaml's ``refine`` section. Returns a summary (frames,
     resets and their frames, frames/s)."""
-    hand_key = "hand_pose"
-    if Path(kinematic).is_file():
-        try:
-            with np.load(kinematic) as z:
-                hand_key = "reference_hand_pose" if "reference_hand_pose" in z.files else hand_key
-        except Exception:  # noqa: BLE001 - read_kinematic names the unreadable file
-            pass
-    kin = read_kinematic(kinematic, hand_key)
+    kin = read_kinematic(kinematic, hand_key="auto")
     torch.set_num_threads(max(1, int(torch_threads)))
     fps = float(kin["fps"])
     t0 = time.perf_counter()

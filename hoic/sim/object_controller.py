@@ -27,25 +27,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from hoic import geometry
-
-DEFAULTS = {
-    "enabled": True,
-    "frequency_hz": 2.0,
-    "damping_ratio": 1.0,
-    "start": 1.0,
-    "floor": 0.3,
-    "decay_fraction": 0.6,
-}
-
+from hoic import config, geometry
 
 def settings(cfg: dict | None) -> dict:
-    """The ``env.object_controller`` section with defaults filled in (unknown keys are errors)."""
-    cfg = dict(cfg or {})
-    unknown = set(cfg) - set(DEFAULTS)
-    if unknown:
-        raise ValueError(f"env.object_controller: unknown key(s) {sorted(unknown)}")
-    return {**DEFAULTS, **cfg}
+    """The ``env.object_controller`` section with the schema's defaults filled in."""
+    return config.with_defaults("env.object_controller", cfg)
 
 
 def scale(progress: float | None, cfg: dict) -> float:
