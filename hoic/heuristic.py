@@ -58,6 +58,7 @@ from hoic.sim import contact_model
 
 log = logging.getLogger(__name__)
 
+
 def settings(cfg: dict | None) -> dict:
     """The ``heuristic`` section with the schema's defaults filled in."""
     return config.with_defaults("heuristic", cfg)
@@ -103,8 +104,15 @@ def lowest_height(object_pose: np.ndarray, vertices: np.ndarray) -> np.ndarray:
 
 
 def rest_frames(
-    object_pose: np.ndarray, vertices: np.ndarray, com_local: np.ndarray, fps: float, table_height: float | None,
-    ok: np.ndarray, height: float, speed: float, angular_speed: float,
+    object_pose: np.ndarray,
+    vertices: np.ndarray,
+    com_local: np.ndarray,
+    fps: float,
+    table_height: float | None,
+    ok: np.ndarray,
+    height: float,
+    speed: float,
+    angular_speed: float,
 ) -> np.ndarray:
     """(T,) bool: the object lies still on the table (module docstring, step 2)."""
     T = len(object_pose)
@@ -253,8 +261,17 @@ def correct_motion(
     # rest on the table is decided and set with the collision model, which the simulation and
     # the metric's contacts use (the visual mesh's lowest vertex can sit mm below it)
     verts = probe.collision_vertices()
-    rest = rest_frames(o, verts, probe.com_local, fps, table_height, ok, 1e-3 * c["rest_height_mm"],
-                       c["rest_speed"], c["rest_angular_speed"])
+    rest = rest_frames(
+        o,
+        verts,
+        probe.com_local,
+        fps,
+        table_height,
+        ok,
+        1e-3 * c["rest_height_mm"],
+        c["rest_speed"],
+        c["rest_angular_speed"],
+    )
     # a few frames of rest are not a rest: runs shorter than the smoothing window are motion
     for a, b in runs(rest):
         if b - a < max(3, int(4 * c["smooth_sigma_frames"])):
@@ -309,8 +326,20 @@ def contact_forces(probe: ContactProbe, hand_pose: np.ndarray, object_pose: np.n
     R = geometry.quat_to_mat(object_pose[:, 3:7])
     inertia = R @ probe.inertia_local @ np.swapaxes(R, 1, 2)
     res = contact_model.surface_contact_model_batch(
-        con.frame, con.pos, con.normal, com, np.full(T, probe.mass), inertia, acc, w, wdot, probe.gravity,
-        mu=probe.mu, is_support=con.support, mode="scm", support_contacts=True,
+        con.frame,
+        con.pos,
+        con.normal,
+        com,
+        np.full(T, probe.mass),
+        inertia,
+        acc,
+        w,
+        wdot,
+        probe.gravity,
+        mu=probe.mu,
+        is_support=con.support,
+        mode="scm",
+        support_contacts=True,
     )
     per = len(res.forces) // max(len(con), 1) if len(con) else 1
     force = res.forces.reshape(len(con), per, 3).sum(axis=1) if len(con) else np.zeros((0, 3))
@@ -352,8 +381,13 @@ def heuristic_file(
     t0 = time.perf_counter()
     fps = float(kin["fps"])
     arrays = correct_motion(
-        kin["hand_pose"], kin["object_pose"], fps, xml,
-        table_height=table_height, lost=kin.get("lost"), cfg=c,
+        kin["hand_pose"],
+        kin["object_pose"],
+        fps,
+        xml,
+        table_height=table_height,
+        lost=kin.get("lost"),
+        cfg=c,
     )
     T = len(arrays["hand_pose"])
     arrays["fps"] = np.float64(fps)

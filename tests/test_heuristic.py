@@ -26,7 +26,9 @@ def test_held_object_fingers_end_at_pad_depth_and_reference_presses_deeper(scene
     o[:, 2] += 0.05
     before = heuristic.finger_depth(probe, h, o)
     assert before[-1, 1] > 0.001  # the middle finger ends inside the box in the kinematic input
-    out = heuristic.correct_motion(h, o, 30.0, xml, table_height=0.0, cfg={"pad_depth_mm": 0.2, "squeeze_mm": 2.0})
+    out = heuristic.correct_motion(
+        h, o, 30.0, xml, table_height=0.0, cfg={"pad_depth_mm": 0.2, "squeeze_mm": 2.0}
+    )
     after = heuristic.finger_depth(probe, out["hand_pose"], out["object_pose"])
     pressed = heuristic.finger_depth(probe, out["reference_hand_pose"], out["object_pose"])
     touching = before[:, 1:3] > -0.002  # middle and ring: near or in the top face
@@ -77,7 +79,9 @@ def test_resting_object_is_settled_and_held_still_and_its_contacts_explain_it(sc
     assert abs(low) < 2e-4
     # held still on the table: its contacts carry the weight, nothing is left over
     inner = slice(1, -1)
-    res = np.linalg.norm(out["residual_force"][inner], axis=1) + np.linalg.norm(out["residual_torque"][inner], axis=1)
+    res = np.linalg.norm(out["residual_force"][inner], axis=1) + np.linalg.norm(
+        out["residual_torque"][inner], axis=1
+    )
     assert res.max() < 1e-3 * probe.mass * 9.81
     raw = heuristic.contact_forces(ContactProbe(xml, 0.0, 0.002), h, o, 30.0)
     assert np.linalg.norm(raw["residual_force"][inner], axis=1).mean() > 10 * res.mean() + 1e-4

@@ -29,6 +29,7 @@ import numpy as np
 
 from hoic import config, geometry
 
+
 def settings(cfg: dict | None) -> dict:
     """The ``env.object_controller`` section with the schema's defaults filled in."""
     return config.with_defaults("env.object_controller", cfg)
