@@ -4,7 +4,7 @@ from pathlib import Path
 
 from hoic.ablation import is_main, variant_config
 from hoic.capture import list_captures, load_object_yaml
-from hoic.config import validate
+from hoic.config import train_config, validate
 
 configfile: "config.yaml"
 
@@ -84,9 +84,27 @@ rule synth:
         "stages/synth.py"
 
 
+# Every stage reads validated input: a capture is checked (object.yaml, intrinsics, every frame
+# decoded) before it is tracked; the object (its object.yaml, capture list and test captures) before
+# its object model, dataset and metrics.
+rule validate_capture:
+    input:
+        intrinsics="raw/{obj}/{cap}/intrinsics.json",
+        meta="raw/{obj}/object.yaml",
+    output:
+        "work/{obj}/{cap}/validated.txt",
+    log:
+        "logs/validate/{obj}/{cap}.log",
+    conda:
+        "envs/hoic.yaml"
+    script:
+        "stages/validate.py"
+
+
 rule validate_raw:
     input:
-        lambda w: expand("raw/{obj}/{cap}/intrinsics.json", obj=w.obj, cap=captures(w.obj)),
+        meta="raw/{obj}/object.yaml",
+        captures=lambda w: expand("work/{obj}/{cap}/validated.txt", obj=w.obj, cap=captures(w.obj)),
     output:
         "work/{obj}/validated.txt",
     log:
@@ -105,6 +123,7 @@ rule track:
     input:
         intrinsics="raw/{obj}/{cap}/intrinsics.json",
         meta="raw/{obj}/object.yaml",
+        validated="work/{obj}/{cap}/validated.txt",
     output:
         track="work/{obj}/{cap}/track.npz",
         fusion="work/{obj}/{cap}/fusion.npz",
@@ -125,6 +144,7 @@ rule object:
     input:
         fusion=lambda w: expand("work/{obj}/{cap}/fusion.npz", obj=w.obj, cap=captures(w.obj)),
         meta="raw/{obj}/object.yaml",
+        validated="work/{obj}/validated.txt",
     output:
         xml="work/{obj}/object/object.xml",
         mesh="work/{obj}/object/mesh.obj",
@@ -273,7 +293,7 @@ rule train:
         policy="work/{obj}/policy/exported/policy.pt",
         curve="work/{obj}/policy/curve.png",
     params:
-        config=config,
+        config=train_config(config),
     threads: workflow.cores
     log:
         "logs/train/{obj}.log",
@@ -345,7 +365,7 @@ rule train_ablation:
     wildcard_constraints:
         variant="|".join(ABLATION_TRAINED) or "^$",
     params:
-        config=lambda w: ABLATION_CONFIG[w.variant],
+        config=lambda w: train_config(ABLATION_CONFIG[w.variant]),
     threads: workflow.cores
     log:
         "logs/train_ablation/{obj}/{variant}.log",
@@ -481,6 +501,7 @@ rule metrics:
         evaluations=lambda w: expand(
             "results/{obj}/{cap}/eval_{method}.npz", obj=w.obj, cap=test_captures(w.obj), method=list(MAIN_METHODS)
         ),
+        validated="work/{obj}/validated.txt",  # an object with no test capture stops here
         # not read: listed so that the README's one command also writes the recordings
         recordings=lambda w: expand("results/{obj}/{cap}.rrd", obj=w.obj, cap=test_captures(w.obj)),
     output:

@@ -461,6 +461,9 @@ def validate_object(obj_dir: str | os.PathLike, check_pixels: bool = True) -> li
             probs.append(f"{obj / 'object.yaml'}: name {data['name']!r} differs from its folder {obj.name!r}")
         if "mesh" in data and not (obj / data["mesh"]).is_file():
             probs.append(f"{obj / 'object.yaml'}: mesh {data['mesh']!r} not found in {obj}")
+        if not data["test_captures"]:
+            probs.append(f"{obj / 'object.yaml'}: 'test_captures' is empty: name at least one capture to "
+                         "hold out (refinement and metrics run on the test captures)")
         for t in data["test_captures"]:
             if t not in caps:
                 probs.append(f"{obj / 'object.yaml'}: test capture {t!r} is not a capture in {obj}")

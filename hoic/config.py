@@ -89,3 +89,17 @@ def with_defaults(path: str, cfg: dict | None) -> dict:
     if unknown:
         raise ConfigError(f"config key {path}: unknown key(s) {unknown}")
     return {**defaults, **cfg}
+
+
+# Top-level sections that shape a policy (hoic.train reads these and no others). Rule train takes
+# only them, with train.profiles cut to the active profile, so that editing any other key of
+# config.yaml (a recording stride, a metric threshold, another profile) re-trains nothing.
+TRAIN_SECTIONS = ("seed", "env", "rewards", "contact_model", "train")
+
+
+def train_config(config: dict) -> dict:
+    """The part of a validated pipeline configuration that training reads (a new dict)."""
+    out = {k: copy.deepcopy(config[k]) for k in TRAIN_SECTIONS if k in config}
+    profile = out["train"]["profile"]
+    out["train"]["profiles"] = {profile: out["train"]["profiles"][profile]}
+    return out

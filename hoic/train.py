@@ -2,7 +2,7 @@
 
 Output folder (``work/<obj>/policy/``)::
 
-    config.yaml          the unchanged pipeline configuration this policy was trained with
+    config.yaml          the configuration sections this policy was trained with (hoic.config.train_config)
     env_spec.json        what a user of the policy needs: obs/action sizes and layout, fps, paths
     model_<it>.pt        rsl-rl checkpoints (actor, critic with running observation
                          normalisation, optimizer), every ``save_interval`` iterations + the last
