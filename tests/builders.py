@@ -6,12 +6,51 @@ have a conftest.py and ``from conftest import`` would pick whichever was importe
 
 from __future__ import annotations
 
+import os
+import sys
 from pathlib import Path
 
 import numpy as np
 import yaml
 
 from hoic.capture import Intrinsics, write_json, write_png
+
+REPO = Path(__file__).resolve().parents[1]
+TINY_CONFIG = REPO / "tests" / "data" / "tiny_config.yaml"
+SNAKEMAKE_ENV = {**os.environ, "PYTHONPATH": str(REPO)}
+
+
+def snakemake_workdir(root: Path) -> Path:
+    """A fresh checkout-like folder: Snakefile, stages, envs, config.yaml, the demo object.yaml files."""
+    import shutil
+
+    for name in ("Snakefile", "config.yaml"):
+        shutil.copy(REPO / name, root / name)
+    for name in ("stages", "envs"):
+        shutil.copytree(REPO / name, root / name)
+    for obj in yaml.safe_load((REPO / "config.yaml").read_text())["synth"]["objects"]:
+        (root / "raw" / obj).mkdir(parents=True)
+        shutil.copy(REPO / "raw" / obj / "object.yaml", root / "raw" / obj / "object.yaml")
+    return root
+
+
+def snakemake_cmd(wd: Path, *args: str, cores: int = 2) -> list[str]:
+    """The real Snakefile of ``wd`` on the tiny profile (tests/data/tiny_config.yaml)."""
+    return [sys.executable, "-m", "snakemake", *args, "-d", str(wd), "-s", str(wd / "Snakefile"),
+            f"-c{cores}", "--configfile", str(TINY_CONFIG)]  # fmt: skip
+
+
+def dag_jobs(output: str) -> dict[str, int]:
+    """Rule -> job count of a Snakemake run's "Job stats" table."""
+    out, on = {}, False
+    for line in output.splitlines():
+        if line.startswith("Job stats"):
+            on = True
+        elif on and line.startswith("total"):
+            break
+        elif on and len(f := line.split()) == 2 and f[1].isdigit():
+            out[f[0]] = int(f[1])
+    return out
 
 
 def write_tiny_capture(root: Path, n: int = 3, w: int = 64, h: int = 48, seed: int = 0) -> Path:
@@ -62,8 +101,9 @@ def eval_intrinsics(w: int = 160, h: int = 120) -> Intrinsics:
     return Intrinsics(w, h, 150.0, 150.0, w / 2 - 0.5 + 3.0, h / 2 - 0.5 - 2.0, 1000.0, 30.0, T)
 
 
-def write_eval_capture(cap: Path, n: int, labels: dict | None = None, masks: list | None = None,
-                       intr: Intrinsics | None = None) -> Path:
+def write_eval_capture(
+    cap: Path, n: int, labels: dict | None = None, masks: list | None = None, intr: Intrinsics | None = None
+) -> Path:
     """A capture folder of ``n`` frames (flat colour, constant depth) with optional labels.npz and
     label masks (list of (H, W) bool), for the evaluation and recording tests."""
     intr = intr or eval_intrinsics()

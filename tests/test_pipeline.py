@@ -16,44 +16,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from builders import REPO, SNAKEMAKE_ENV, dag_jobs, snakemake_cmd, snakemake_workdir
 
 from hoic.metrics_table import read_metrics_csv
 
-REPO = Path(__file__).resolve().parents[1]
-TINY = REPO / "tests" / "data" / "tiny_config.yaml"
-ENV = {**os.environ, "PYTHONPATH": str(REPO)}
-
-
-def _workdir(root: Path) -> Path:
-    """A fresh checkout-like folder: Snakefile, stages, envs, config.yaml, the demo object.yaml files."""
-    for name in ("Snakefile", "config.yaml"):
-        shutil.copy(REPO / name, root / name)
-    for name in ("stages", "envs"):
-        shutil.copytree(REPO / name, root / name)
-    for obj in yaml.safe_load((REPO / "config.yaml").read_text())["synth"]["objects"]:
-        (root / "raw" / obj).mkdir(parents=True)
-        shutil.copy(REPO / "raw" / obj / "object.yaml", root / "raw" / obj / "object.yaml")
-    return root
-
-
-def _cmd(wd: Path, *args: str) -> list[str]:
-    return [
-        sys.executable,
-        "-m",
-        "snakemake",
-        *args,
-        "-d",
-        str(wd),
-        "-s",
-        str(wd / "Snakefile"),
-        "-c2",
-        "--configfile",
-        str(TINY),
-    ]
-
 
 def _run(wd: Path, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:
-    r = subprocess.run(_cmd(wd, *args), cwd=wd, env=ENV, capture_output=True, text=True, timeout=timeout)
+    r = subprocess.run(
+        snakemake_cmd(wd, *args), cwd=wd, env=SNAKEMAKE_ENV, capture_output=True, text=True, timeout=timeout
+    )
     assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-4000:]
     return r
 
@@ -62,7 +33,7 @@ def test_snakefile_lint_is_clean():
     r = subprocess.run(
         [sys.executable, "-m", "snakemake", "--lint"],
         cwd=REPO,
-        env=ENV,
+        env=SNAKEMAKE_ENV,
         capture_output=True,
         text=True,
         timeout=120,
@@ -71,11 +42,11 @@ def test_snakefile_lint_is_clean():
 
 
 def test_bad_config_names_the_key(tmp_path):
-    wd = _workdir(tmp_path)
+    wd = snakemake_workdir(tmp_path)
     r = subprocess.run(
-        _cmd(wd, "-n", "results/box/metrics.csv", "--config", "refine={'num_threads': 0}"),
+        snakemake_cmd(wd, "-n", "results/box/metrics.csv", "--config", "refine={'num_threads': 0}"),
         cwd=wd,
-        env=ENV,
+        env=SNAKEMAKE_ENV,
         capture_output=True,
         text=True,
         timeout=120,
@@ -86,7 +57,7 @@ def test_bad_config_names_the_key(tmp_path):
 
 def test_ablation_target_trains_only_the_variants_that_differ(tmp_path):
     """results/<obj>/ablation.csv: 9 variants, 7 trainings (SCM and N = 5 are the main policy)."""
-    wd = _workdir(tmp_path)
+    wd = snakemake_workdir(tmp_path)
     jobs = _jobs(_run(wd, "-n", "results/box/ablation.csv"))
     assert jobs["train"] == 1 and jobs["train_ablation"] == 7 and jobs["refine_ablation"] == 7, jobs
     assert jobs["evaluate"] == 8 and jobs["ablation"] == 1, jobs  # 7 variants + hoic, one test capture
@@ -99,21 +70,12 @@ def _mtimes(wd: Path, pattern: str) -> dict[str, float]:
 
 
 def _jobs(r: subprocess.CompletedProcess) -> dict[str, int]:
-    """Rule -> job count of a dry run's "Job stats" table."""
-    out, on = {}, False
-    for line in (r.stdout + r.stderr).splitlines():
-        if line.startswith("Job stats"):
-            on = True
-        elif on and line.startswith("total"):
-            break
-        elif on and len(f := line.split()) == 2 and f[1].isdigit():
-            out[f[0]] = int(f[1])
-    return out
+    return dag_jobs(r.stdout + r.stderr)
 
 
 @pytest.mark.slow
 def test_tiny_pipeline_demo_and_new_object_killed_and_resumed(tmp_path):
-    wd = _workdir(tmp_path)
+    wd = snakemake_workdir(tmp_path)
     # two synthetic box captures first, to make a new, non-demo object out of them
     _run(wd, "raw/box/train_000/intrinsics.json", "raw/box/test_000/intrinsics.json")
     crate = wd / "raw" / "crate"
@@ -129,9 +91,9 @@ def test_tiny_pipeline_demo_and_new_object_killed_and_resumed(tmp_path):
     cold = _jobs(_run(wd, *targets, "-n"))
     made_first = _mtimes(wd, "raw/box/*/intrinsics.json")
     p = subprocess.Popen(
-        _cmd(wd, *targets),
+        snakemake_cmd(wd, *targets),
         cwd=wd,
-        env=ENV,
+        env=SNAKEMAKE_ENV,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
         start_new_session=True,
@@ -168,6 +130,15 @@ def test_tiny_pipeline_demo_and_new_object_killed_and_resumed(tmp_path):
     # nothing left to do
     r = _run(wd, *targets, "-n")
     assert "Nothing to be done" in r.stdout + r.stderr
+    # each rule depends on the config sections that shape its output: an edit elsewhere re-trains nothing
+    for edit, rerun in (
+        ("record={'point_stride': 4}", "record"),
+        ("metrics={'phys_threshold': 0.02}", "evaluate"),
+    ):
+        jobs = _jobs(_run(wd, *targets, "-n", "--config", edit))
+        assert rerun in jobs and "train" not in jobs, (edit, jobs)
+    jobs = _jobs(_run(wd, *targets, "-n", "--config", "rewards={'torque_weight': 5.0}"))
+    assert jobs.get("train") == 2, jobs
 
     # hoic live on the demo capture with the trained policy, as fast as it goes
     r = subprocess.run(
@@ -186,7 +157,7 @@ def test_tiny_pipeline_demo_and_new_object_killed_and_resumed(tmp_path):
             str(wd / "live.json"),
         ],
         cwd=wd,
-        env=ENV,
+        env=SNAKEMAKE_ENV,
         capture_output=True,
         text=True,
         timeout=300,
