@@ -1,5 +1,5 @@
 """A simulated take: the object is moved only through contact (it is held above its start
-height only while the hand touches it), no contact penetrates beyond the rejection threshold,
+height only while the hand touches it), a contact deeper than the rejection threshold rejects the take,
 the labelled contact forces balance the object's weight, and the rejection rules fire."""
 
 from __future__ import annotations
@@ -65,14 +65,14 @@ def _world(tmp_path, cfg, seed=0):
     return take, ctx, pose
 
 
-@pytest.fixture(scope="module")
-def lifted(tmp_path_factory, synth_cfg):
-    """A short take: a power grasp from its stand-off, lift 6 cm, hold still."""
-    take, ctx, pose = _world(tmp_path_factory.mktemp("take"), synth_cfg)
+def _lift(take, ctx, pose, fps, max_penetration=None):
+    """A power grasp from its stand-off, lift 6 cm, hold still; returns the start COM height.
+    ``max_penetration``: the take's rejection threshold from after the grasp was planned."""
     take.reset(programs.start_pose(ctx), pose)
     g, T = programs.plan(ctx, "power")
     far, _ = programs.pre_grasp(ctx, g, T)
     take.reset(far, pose)  # start at the stand-off: the clip stays short
+    take.max_penetration = max_penetration or take.max_penetration
     z0 = take.object_com()[2]
 
     def program():
@@ -81,8 +81,15 @@ def lifted(tmp_path_factory, synth_cfg):
         yield from programs.lift(ctx, 0.06)
         yield from programs.hold(ctx, 0.5)
 
-    take.run(program(), int(4 * synth_cfg["fps"]), until_done=True)
-    return take, z0
+    take.run(program(), int(4 * fps), until_done=True)
+    return z0
+
+
+@pytest.fixture(scope="module")
+def lifted(tmp_path_factory, synth_cfg):
+    """A short take: a power grasp from its stand-off, lift 6 cm, hold still."""
+    take, ctx, pose = _world(tmp_path_factory.mktemp("take"), synth_cfg)
+    return take, _lift(take, ctx, pose, synth_cfg["fps"])
 
 
 def test_object_above_the_table_only_while_touched(lifted):
@@ -97,10 +104,16 @@ def test_object_above_the_table_only_while_touched(lifted):
     assert np.allclose(com, 0.0, atol=1e-6)
 
 
-def test_no_penetration_beyond_threshold(lifted, synth_cfg):
+def test_penetration_beyond_threshold_is_rejected(tmp_path, lifted, synth_cfg):
+    """The lifted take's grip presses into the object, less than the threshold; the same take with
+    the threshold below its deepest contact is rejected for penetration."""
     take, _ = lifted
-    deepest = np.nanmin(np.where(np.isfinite(take.log.min_dist), take.log.min_dist, np.nan))
-    assert deepest > -synth_cfg["max_penetration_mm"] * 1e-3
+    deepest = -np.nanmin(np.where(np.isfinite(take.log.min_dist), take.log.min_dist, np.nan))
+    assert 0 < deepest < synth_cfg["max_penetration_mm"] * 1e-3
+    strict, ctx, pose = _world(tmp_path, synth_cfg)
+    with pytest.raises(Rejected) as e:
+        _lift(strict, ctx, pose, synth_cfg["fps"], max_penetration=0.5 * deepest)
+    assert e.value.reason == "penetration" and "hand-object contact" in str(e.value)
 
 
 def test_contact_labels_carry_the_weight(lifted):
