@@ -90,12 +90,13 @@ def test_compensation_wrench_in_root_axes_at_com(ref):
     np.testing.assert_allclose(x[3:], -0.5 * 0.125 * R[:, 2], atol=1e-12)
     np.testing.assert_allclose(res.wrench[0], x)
     np.testing.assert_allclose(res.terms["compensation_force"], [2.5])
-    # actions are clipped to [-1, 1]
-    a[0, 26] = 5.0
+    # actions are clipped to [-1, 1]: 5 and -3 act as 1 and -1 in the root's axes of the new step
+    a[0, 26], a[0, 31] = 5.0, -3.0
+    R = env.frame.body_rot[0, 0].copy()
     env.step(a)
-    np.testing.assert_allclose(
-        env.sim.env_data(0).xfrc_applied[env.index.object_body][:3], 2.5 * R[:, 0], atol=0.1
-    )
+    x = env.sim.env_data(0).xfrc_applied[env.index.object_body]
+    np.testing.assert_allclose(x[:3], 2.5 * R[:, 0], atol=1e-12)
+    np.testing.assert_allclose(x[3:], -0.125 * R[:, 2], atol=1e-12)
     # the no-compensation ablation has a 26-D action and never pushes the object
     env2 = make(ref, 1, compensation=False, object_controller={"enabled": False})
     assert env2.num_actions == 26
