@@ -45,11 +45,32 @@ def test_tracking_errors_under_thresholds(tracked_clip):
     assert tr["K"].shape == (3, 3) and int(tr["width"]) == 640 and tr["world_from_camera"].shape == (4, 4)
 
 
-def test_fusion_file_holds_key_frames(tracked_clip):
+def test_fusion_key_frames_lie_on_the_object(tracked_clip):
+    """Each key frame's object depth, back-projected with K_proc, lands on the capture's own TSDF
+    surface through its camera_from_local, and on the true mesh through the true pose of its frame."""
+    import trimesh
+    from scipy.spatial import cKDTree
+
     f = load_track(tracked_clip["fusion"])
+    cap = tracked_clip["capture"]
+    true_pose = geometry.pose_to_mat(np.load(cap / "labels" / "labels.npz")["object_pose"])
+    true_surface = cKDTree(trimesh.load(cap.parent / "mesh.obj", force="mesh").sample(20000, seed=0))
     assert f["depth"].dtype == np.uint16 and f["depth"].shape[1:] == (240, 320)
-    assert len(f["frames"]) == len(f["depth"]) == len(f["camera_from_local"]) >= 5
-    assert len(f["cloud_points"]) > 200 and f["cloud_normals"].shape == f["cloud_points"].shape
+    assert len(f["frames"]) == len(f["depth"]) >= 5 and (np.diff(f["frames"]) > 0).all()
+    assert not load_track(tracked_clip["track"])["object_lost"][f["frames"]].any()
+    K, surface = f["K_proc"], cKDTree(f["cloud_points"])
+    rng = np.random.default_rng(0)
+    for k, i in enumerate(f["frames"]):
+        v, u = np.nonzero(f["mask"][k] & (f["depth"][k] > 0))
+        assert len(v) > 100
+        pick = rng.choice(len(v), min(len(v), 300), replace=False)
+        v, u = v[pick], u[pick]
+        z = f["depth"][k][v, u] * 1e-3
+        cam = np.stack([(u - K[0, 2]) * z / K[0, 0], (v - K[1, 2]) * z / K[1, 1], z], axis=1)
+        local = geometry.transform_points(np.linalg.inv(f["camera_from_local"][k]), cam)
+        assert np.median(surface.query(local)[0]) < 0.003, i
+        in_true = geometry.transform_points(np.linalg.inv(true_pose[i]) @ f["world_from_camera"], cam)
+        assert np.median(true_surface.query(in_true)[0]) < 0.003, i
 
 
 @pytest.fixture(scope="module")
