@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+import shutil
 import tomllib
 from pathlib import Path
 
@@ -40,7 +41,33 @@ def test_ci_runs_exactly_the_readme_test_command():
     assert "snakemake -c2 results/box/metrics.csv" in commands[0]
 
 
-def test_package_data_ships_the_mjcf_and_schema():
-    cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())
-    data = cfg["tool"]["setuptools"]["package-data"]["hoic"]
-    assert "assets/*.xml" in data and "*.schema.yaml" in data
+def test_wheel_ships_every_module_the_mjcf_and_schema(tmp_path):
+    """A wheel built from the checkout holds every hoic module and the data files it reads at run
+    time (a user's pip install has no checkout beside it), and nothing of tests/ or stages/."""
+    import subprocess
+    import sys
+    import zipfile
+
+    src = tmp_path / "src"  # a copy: building writes build/ and *.egg-info beside the sources
+    skip = (
+        ".git",
+        ".venv",
+        "raw",
+        "work",
+        "results",
+        "logs",
+        ".snakemake",
+        "build",
+        "*.egg-info",
+        "__pycache__",
+    )
+    shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(*skip))
+    wheel_cmd = [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q"]
+    r = subprocess.run([*wheel_cmd, "-w", str(tmp_path / "dist"), str(src)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    (wheel,) = (tmp_path / "dist").glob("hoic-*.whl")
+    names = set(zipfile.ZipFile(wheel).namelist())
+    modules = {p.relative_to(ROOT).as_posix() for p in (ROOT / "hoic").rglob("*.py")}
+    assert modules <= names, sorted(modules - names)
+    assert {"hoic/assets/hand.xml", "hoic/config.schema.yaml"} <= names
+    assert not any(n.startswith(("tests/", "stages/")) for n in names)
