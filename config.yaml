@@ -223,7 +223,8 @@ heuristic:
   smooth_sigma_frames: 1.5    # Gaussian smoothing of hand and object poses (frames)
   rest_height_mm: 5.0         # lowest vertex this close to the table and still: resting
   rest_speed: 0.03            # m/s
-  rest_angular_speed: 0.3     # rad/s
+  rest_angular_speed: 0.3     # rad/s (a body of revolution: about its other axes; its spin is unobservable)
+  revolution_tol_mm: 1.5      # a mesh matching itself turned about an axis to this (mm) is a body of revolution
   close_mm: 10.0              # fingers this close to a held object's surface close onto it
   pad_depth_mm: 0.2           # ... until they reach this far into its collision model (a contact)
   squeeze_mm: 2.0             # the simulation's PD reference presses this much deeper (grip)

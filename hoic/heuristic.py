@@ -8,7 +8,8 @@ controller in the simulator can hold an object that way. Per capture, in order:
 1. **Smoothing**: hand and object poses low-passed in time (zero-phase Gaussian, inside runs of
    tracked frames; rotations as sign-aligned quaternions).
 2. **Rest**: runs of frames where the object lies still near the table (lowest vertex within
-   ``rest_height_mm`` of the table top, speeds under ``rest_speed`` / ``rest_angular_speed``)
+   ``rest_height_mm`` of the table top, speeds under ``rest_speed`` / ``rest_angular_speed``;
+   a body of revolution's spin about its axis does not count, ``revolution_axis``)
    hold one pose (the tracker's jitter is not motion): the run's mean pose with its collision
    model set down on the table top and let settle there in the simulator, so that it rests on a
    face and the table's contacts carry it.
@@ -103,6 +104,29 @@ def lowest_height(object_pose: np.ndarray, vertices: np.ndarray) -> np.ndarray:
     return (np.einsum("tij,vj->tvi", R, vertices)[..., 2] + object_pose[:, None, 2]).min(axis=1)
 
 
+REVOLUTION_TEST_DEG = (30.0, 60.0, 90.0, 120.0)
+
+
+def revolution_axis(surface: np.ndarray, other: np.ndarray, tol: float) -> np.ndarray | None:
+    """The axis (3,) of a body of revolution, or None. ``surface`` and ``other`` are two independent
+    samples of the object's surface (object frame); the object is one when, turned about one of its
+    principal axes by each of ``REVOLUTION_TEST_DEG``, ``surface`` lies as close to ``other`` as it
+    does unturned (the samples' own spacing) plus ``tol`` (m, mean distance): a tracked bottle
+    spins freely about that axis, since nothing in its depth or colour shows the spin. A box (even
+    with two equal principal moments: a square prism) fails at 45 degrees."""
+    from scipy.spatial import cKDTree
+    from scipy.spatial.transform import Rotation
+
+    centre = surface.mean(axis=0)
+    p, tree = surface - centre, cKDTree(other - centre)
+    spacing = tree.query(p)[0].mean()
+    for axis in np.linalg.eigh(np.cov(p.T))[1].T:
+        turned = (Rotation.from_rotvec(axis * np.radians(a)).apply(p) for a in REVOLUTION_TEST_DEG)
+        if all(tree.query(q)[0].mean() - spacing < tol for q in turned):
+            return axis
+    return None
+
+
 def rest_frames(
     object_pose: np.ndarray,
     vertices: np.ndarray,
@@ -113,14 +137,20 @@ def rest_frames(
     height: float,
     speed: float,
     angular_speed: float,
+    axis: np.ndarray | None = None,
 ) -> np.ndarray:
-    """(T,) bool: the object lies still on the table (module docstring, step 2)."""
+    """(T,) bool: the object lies still on the table (module docstring, step 2). ``axis``: a body of
+    revolution's axis (object frame, ``revolution_axis``); its spin about it is not motion."""
     T = len(object_pose)
     if table_height is None or T < 3:
         return np.zeros(T, bool)
     com = metrics.object_com_trajectory(object_pose, com_local)
     v = np.linalg.norm(np.gradient(com, 1.0 / fps, axis=0), axis=1)
-    w = np.linalg.norm(geometry.angular_velocity_world(object_pose[:, 3:7], 1.0 / fps), axis=1)
+    w = geometry.angular_velocity_world(object_pose[:, 3:7], 1.0 / fps)
+    if axis is not None:
+        a = geometry.quat_to_mat(object_pose[:, 3:7]) @ axis
+        w = w - np.einsum("ti,ti->t", w, a)[:, None] * a
+    w = np.linalg.norm(w, axis=1)
     low = lowest_height(object_pose, vertices) - table_height
     return ok & (np.abs(low) < height) & (v < speed) & (w < angular_speed)
 
@@ -246,9 +276,11 @@ def correct_motion(
     table_height: float | None,
     lost: np.ndarray | None = None,
     cfg: dict | None = None,
+    mesh_surface: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> dict[str, np.ndarray]:
     """The heuristic correction of one kinematic sequence (module docstring) -> heuristic.npz
-    arrays (without fps / lost / world_from_camera)."""
+    arrays (without fps / lost / world_from_camera). ``mesh_surface``: two independent samples of
+    the object's surface (object frame), for ``revolution_axis``; None: no axis is sought."""
     c = settings(cfg)
     T = len(hand_pose)
     # distances out to close_mm (the closing search), contacts at the metric's margin (the forces)
@@ -261,6 +293,11 @@ def correct_motion(
     # rest on the table is decided and set with the collision model, which the simulation and
     # the metric's contacts use (the visual mesh's lowest vertex can sit mm below it)
     verts = probe.collision_vertices()
+    axis = None
+    if mesh_surface is not None:
+        axis = revolution_axis(*mesh_surface, 1e-3 * c["revolution_tol_mm"])
+        if axis is not None:
+            log.info("body of revolution about %s (object frame): its spin is not motion", np.round(axis, 3))
     rest = rest_frames(
         o,
         verts,
@@ -271,6 +308,7 @@ def correct_motion(
         1e-3 * c["rest_height_mm"],
         c["rest_speed"],
         c["rest_angular_speed"],
+        axis,
     )
     # a few frames of rest are not a rest: runs shorter than the smoothing window are motion
     for a, b in runs(rest):
@@ -380,6 +418,12 @@ def heuristic_file(
     c = settings(cfg)
     t0 = time.perf_counter()
     fps = float(kin["fps"])
+    surface = None
+    if (object_dir / "mesh.obj").is_file():
+        import trimesh
+
+        mesh = trimesh.load(object_dir / "mesh.obj", force="mesh")
+        surface = (mesh.sample(4000, seed=0), mesh.sample(4000, seed=1))
     arrays = correct_motion(
         kin["hand_pose"],
         kin["object_pose"],
@@ -388,6 +432,7 @@ def heuristic_file(
         table_height=table_height,
         lost=kin.get("lost"),
         cfg=c,
+        mesh_surface=surface,
     )
     T = len(arrays["hand_pose"])
     arrays["fps"] = np.float64(fps)

@@ -96,3 +96,44 @@ def test_smoothing_keeps_rotations_through_a_quaternion_sign_flip():
     q[::2] *= -1  # the same rotations, alternating signs
     s = heuristic.smooth_quaternions(q, 1.5)
     assert geometry.quat_angle_between(s, true).max() < 0.02
+
+
+def _surface(mesh, noise_mm=0.0):
+    rng = np.random.default_rng(0)
+    a, b = mesh.sample(3000, seed=0), mesh.sample(3000, seed=1)
+    return a + rng.normal(0, 1e-3 * noise_mm, a.shape), b + rng.normal(0, 1e-3 * noise_mm, b.shape)
+
+
+def test_revolution_axis_of_a_noisy_bottle_and_none_for_prisms():
+    import trimesh
+
+    R = geometry.quat_to_mat(np.array([0.9, 0.3, -0.2, 0.25]) / np.linalg.norm([0.9, 0.3, -0.2, 0.25]))
+    bottle = trimesh.creation.cylinder(radius=0.033, height=0.13, sections=48)
+    bottle.apply_transform(np.r_[np.c_[R, [0.01, 0.02, 0.0]], [[0, 0, 0, 1]]])
+    axis = heuristic.revolution_axis(*_surface(bottle, noise_mm=0.5), 1.5e-3)
+    assert axis is not None and abs(axis @ R[:, 2]) > 0.999
+    square_prism = trimesh.creation.box((0.06, 0.06, 0.12))  # two equal principal moments
+    assert heuristic.revolution_axis(*_surface(square_prism), 1.5e-3) is None
+    assert heuristic.revolution_axis(*_surface(trimesh.creation.box((0.05, 0.067, 0.11))), 1.5e-3) is None
+
+
+def test_a_resting_bottle_spinning_about_its_axis_rests():
+    """The tracked pose of a symmetric object at rest spins about its axis (nothing in the image shows
+    the spin): with the axis that is rest, without it motion; a tilt at the same rate is motion."""
+    T, fps = 60, 30.0
+    axis = np.array([0.0, 0.0, 1.0])
+    verts = np.array([[x, y, z] for x in (-0.03, 0.03) for y in (-0.03, 0.03) for z in (-0.065, 0.065)])
+
+    def poses(rate_axis):
+        out = np.zeros((T, 7))
+        out[:, 2] = 0.065
+        for t in range(T):
+            out[t, 3:] = geometry.rotvec_to_quat(np.asarray(rate_axis) * 1.5 * t / fps)
+        return out
+
+    args = (verts, np.zeros(3), fps, 0.0, np.ones(T, bool), 0.005, 0.03, 0.3)
+    spin = poses(axis)
+    assert heuristic.rest_frames(spin, *args, axis=axis)[2:-2].all()
+    assert not heuristic.rest_frames(spin, *args)[2:-2].any()
+    tilt_args = (verts, np.zeros(3), fps, 0.0, np.ones(T, bool), 1.0, 0.03, 0.3)  # any height: rate decides
+    assert not heuristic.rest_frames(poses([1.0, 0.0, 0.0]), *tilt_args, axis=axis)[2:-2].any()
