@@ -4,7 +4,10 @@ Snakefile and the ``hoic`` command line)."""
 from __future__ import annotations
 
 import copy
+import math
+import numbers
 import os
+import re
 from pathlib import Path
 
 import yaml
@@ -16,34 +19,145 @@ class ConfigError(ValueError):
     pass
 
 
-def validate(config: dict) -> dict:
-    """Validate ``config`` in place, filling defaults; raises ConfigError naming the key."""
+def _validator_class():
+    """Draft 2020-12 with the schema's defaults filled in (deep copies) and strict types: an
+    ``integer`` is an int (5.0 is not: jsonschema counts it as one), a ``number`` is finite (NaN
+    and infinities are not numbers of a configuration)."""
     import jsonschema
-    from snakemake.utils import validate as sm_validate
 
-    try:
-        sm_validate(config, str(SCHEMA), set_default=True)
-    except Exception as e:  # snakemake wraps jsonschema's error; recover the key path
-        cause = e.__cause__ if isinstance(e.__cause__, jsonschema.ValidationError) else None
-        if cause is None:
-            for err in jsonschema.Draft202012Validator(yaml.safe_load(SCHEMA.read_text())).iter_errors(config):
-                cause = err
-                break
-        if cause is not None:
-            key = ".".join(str(p) for p in cause.absolute_path) or "(top level)"
-            raise ConfigError(f"config key {key}: {cause.message}") from None
-        raise ConfigError(str(e)) from None
+    base = jsonschema.Draft202012Validator
+    checker = base.TYPE_CHECKER.redefine_many(
+        {
+            "integer": lambda _, x: isinstance(x, numbers.Integral) and not isinstance(x, bool),
+            "number": lambda _, x: (
+                isinstance(x, numbers.Real) and not isinstance(x, bool) and math.isfinite(x)
+            ),
+        }
+    )
+    properties = base.VALIDATORS["properties"]
+
+    def fill(validator, props, instance, schema_):
+        if isinstance(instance, dict):
+            for name, s in props.items():
+                if "default" in s:
+                    instance.setdefault(name, copy.deepcopy(s["default"]))
+        yield from properties(validator, props, instance, schema_)
+
+    return jsonschema.validators.extend(base, {"properties": fill}, type_checker=checker)
+
+
+def _schema() -> dict:
+    return yaml.safe_load(SCHEMA.read_text())
+
+
+def _key(path) -> str:
+    return ".".join(str(p) for p in path) or "(top level)"
+
+
+def _number_text(text: str) -> str | None:
+    """``text`` written so that YAML 1.1 (PyYAML, Snakemake's config loader) reads a float: a
+    decimal point in the mantissa and a signed exponent (1e-3 -> 1.0e-3, 2.5E3 -> 2.5e+3)."""
+    m = re.fullmatch(r"\s*([+-]?)(\d*)(?:\.(\d*))?[eE]([+-]?)(\d+)\s*", text)
+    if not m or not (m.group(2) or m.group(3)):
+        return None
+    sign, whole, frac, esign, exp = m.groups()
+    return f"{sign}{whole or '0'}.{frac or '0'}e{esign or '+'}{exp}"
+
+
+def _message(err) -> str:
+    """jsonschema's message, made specific for the type errors strict typing adds."""
+    x = err.instance
+    if err.validator != "type" or isinstance(x, bool):
+        return err.message
+    types = err.validator_value if isinstance(err.validator_value, list) else [err.validator_value]
+    numeric = [t for t in types if t in ("number", "integer")]
+    if not numeric:
+        return err.message
+    if isinstance(x, numbers.Real) and not math.isfinite(x):
+        return f"must be a finite number, got {x}"
+    if isinstance(x, numbers.Real) and "number" not in types:
+        hint = f" (write {int(x)})" if float(x).is_integer() else ""
+        return f"must be an integer, got {x!r}{hint}"
+    if isinstance(x, str):
+        try:
+            value = float(x)
+        except ValueError:
+            return err.message
+        if not math.isfinite(value):
+            return f"must be a finite number, got the string {x!r}"
+        if "number" not in types:
+            what = "an integer"
+            hint = ""
+            if value.is_integer():
+                hint = (
+                    "; write it without quotes" if x.strip() == str(int(value)) else f"; write {int(value)}"
+                )
+        else:
+            what = "a number"
+            written = _number_text(x)
+            hint = (
+                f"; YAML 1.1 (PyYAML, Snakemake) reads exponent notation as a number only with a "
+                f"decimal point and a signed exponent: write {written}"
+                if written
+                else "; write it without quotes"
+            )
+        return f"must be {what}, got the string {x!r}{hint}"
+    return err.message
+
+
+def _non_finite(data, path=()):
+    """(key path, value) of the first NaN or infinity anywhere in ``data``, or None."""
+    if isinstance(data, dict):
+        items = data.items()
+    elif isinstance(data, (list, tuple)):
+        items = enumerate(data)
+    else:
+        if isinstance(data, numbers.Real) and not isinstance(data, bool) and not math.isfinite(data):
+            return path, data
+        return None
+    for k, v in items:
+        found = _non_finite(v, (*path, k))
+        if found:
+            return found
+    return None
+
+
+def validate(config: dict) -> dict:
+    """Validate ``config`` in place, filling defaults; raises ConfigError naming the key.
+
+    On top of the schema: the configuration is a mapping, every number in it is finite, and an
+    ``integer`` key holds an int (not 5.0)."""
+    if not isinstance(config, dict):
+        raise ConfigError(
+            f"config (top level): must be a mapping of sections (seed:, synth:, env:, ...), "
+            f"got {type(config).__name__}"
+        )
+    found = _non_finite(config)
+    if found:
+        raise ConfigError(f"config key {_key(found[0])}: must be a finite number, got {found[1]}")
+    cls = _validator_class()
+    err = next(iter(cls(_schema()).iter_errors(config)), None)
+    if err is not None:
+        raise ConfigError(f"config key {_key(err.absolute_path)}: {_message(err)}")
     return config
 
 
 def load(path: str | os.PathLike = "config.yaml") -> dict:
+    """Read and validate a configuration file (errors start with the file's name). Read as
+    Snakemake reads ``configfile:`` (YAML 1.1: ``1e-3`` is a string, an error naming the key)."""
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text()) or {}
+        text = path.read_text()
     except FileNotFoundError:
         raise ConfigError(f"{path}: not found") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ConfigError(f"{path}: unreadable ({e})") from None
+    try:
+        data = yaml.safe_load(text)
     except yaml.YAMLError as e:
         raise ConfigError(f"{path}: not valid YAML ({e})") from None
+    if data is None:  # an empty file: every default
+        data = {}
     try:
         return validate(data)
     except ConfigError as e:
@@ -58,21 +172,9 @@ def section(config: dict, key: str) -> dict:
 def section_defaults(key: str) -> dict:
     """The schema's defaults of one top-level section, validated on its own (so that library
     callers get the configured defaults even while another section is being edited)."""
-    import jsonschema
-
-    schema = yaml.safe_load(SCHEMA.read_text())
-    sub = schema["properties"][key]
-
-    def fill(validator, props, instance, schema_):
-        for name, s in props.items():
-            if isinstance(instance, dict) and "default" in s:
-                instance.setdefault(name, copy.deepcopy(s["default"]))
-        base = jsonschema.Draft202012Validator.VALIDATORS["properties"]
-        yield from base(validator, props, instance, schema_)
-
-    cls = jsonschema.validators.extend(jsonschema.Draft202012Validator, {"properties": fill})
+    sub = _schema()["properties"][key]
     data = copy.deepcopy(sub.get("default", {}))
-    cls(sub).validate(data)
+    _validator_class()(sub).validate(data)
     return data
 
 
