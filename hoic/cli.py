@@ -36,22 +36,17 @@ def cmd_validate(args) -> int:
 
 def cmd_object_model(args) -> int:
     """Build the simulator's object model (visual mesh, CoACD parts, MJCF) from a mesh file."""
-    import trimesh
-
     from hoic import object_model
     from hoic.capture import load_object_yaml
 
     cfg = _config(args)["object_model"]
     meta = load_object_yaml(args.object_dir)
-    mesh = trimesh.load(args.mesh, force="mesh")
-    parts = object_model.convex_parts(
-        mesh, threshold=cfg["coacd_threshold"], max_convex_hull=cfg["max_convex_hull"],
+    props, n = object_model.model_from_mesh_file(  # checks the mesh first (CaptureError naming it)
+        args.mesh, args.out, meta["name"], mass=meta.get("mass"), density=meta.get("density"),
+        threshold=cfg["coacd_threshold"], max_convex_hull=cfg["max_convex_hull"],
         max_ch_vertex=cfg["max_ch_vertex"], shrink_mm=cfg["shrink_mm"],
     )
-    props = object_model.write_object_model(
-        args.out, meta["name"], mesh, parts, mass=meta.get("mass"), density=meta.get("density")
-    )
-    print(f"{args.out}: {len(parts)} convex parts, mass {props.mass * 1e3:.1f} g")
+    print(f"{args.out}: {n} convex parts, mass {props.mass * 1e3:.1f} g")
     return 0
 
 

@@ -9,6 +9,11 @@ Files written per object (``write_object_model``)::
 Mass comes from ``mass`` (kg) or ``density`` (kg/m^3). Inertia is computed from a closed volume:
 the visual mesh when it is watertight, else the union of the convex parts (scans and TSDF meshes
 need not be closed, and a shell inertia of an open scan would be wrong).
+
+A mesh file (``model_from_mesh_file``: ``hoic object-model``, the ground-truth object model) is
+checked first (``check_mesh``: a triangle mesh with finite vertices enclosing a volume), and an open
+one is closed before CoACD (``closed_solid``), which takes a minute on an open mesh and crashes on
+an empty one.
 """
 
 from __future__ import annotations
@@ -18,13 +23,16 @@ import os
 import shutil
 import tempfile
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 import trimesh
-from scipy.spatial import ConvexHull, HalfspaceIntersection
+from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
+
+from hoic.capture import CaptureError
 
 log = logging.getLogger(__name__)
 
@@ -43,7 +51,10 @@ class MassProperties:
 
 
 def mass_properties(
-    mesh: trimesh.Trimesh, parts: list[trimesh.Trimesh], mass: float | None = None, density: float | None = None
+    mesh: trimesh.Trimesh,
+    parts: list[trimesh.Trimesh],
+    mass: float | None = None,
+    density: float | None = None,
 ) -> MassProperties:
     """Mass properties of the object volume; exactly one of ``mass`` / ``density`` is given."""
     if (mass is None) == (density is None):
@@ -125,8 +136,13 @@ def _coacd_worker(folder: str) -> None:
 # Fallbacks of a CoACD run that exceeds its time limit: coarser threshold, then a shallower search.
 _COACD_FALLBACKS = (
     {},
-    {"threshold_factor": 2.0, "mcts_iterations": 30, "mcts_nodes": 10, "mcts_max_depth": 2,
-     "resolution": 500},
+    {
+        "threshold_factor": 2.0,
+        "mcts_iterations": 30,
+        "mcts_nodes": 10,
+        "mcts_max_depth": 2,
+        "resolution": 500,
+    },
     {"threshold_factor": 4.0, "mcts_iterations": 10, "mcts_nodes": 5, "mcts_max_depth": 1, "resolution": 300},
 )
 
@@ -149,11 +165,19 @@ def _run_coacd_limited(v: np.ndarray, f: np.ndarray, time_limit_s: float, **kw) 
             code = f"from hoic.object_model import _coacd_worker; _coacd_worker({tmp!r})"
             last = attempt == len(_COACD_FALLBACKS) - 1
             try:
-                r = subprocess.run([sys.executable, "-c", code], timeout=None if last else time_limit_s,
-                                   capture_output=True, text=True)
+                r = subprocess.run(
+                    [sys.executable, "-c", code],
+                    timeout=None if last else time_limit_s,
+                    capture_output=True,
+                    text=True,
+                )
             except subprocess.TimeoutExpired:
-                log.warning("CoACD: not done in %.0f s with %s (attempt %d); trying a coarser decomposition",
-                            time_limit_s, {n: x for n, x in k.items() if n != "seed"}, attempt + 1)
+                log.warning(
+                    "CoACD: not done in %.0f s with %s (attempt %d); trying a coarser decomposition",
+                    time_limit_s,
+                    {n: x for n, x in k.items() if n != "seed"},
+                    attempt + 1,
+                )
                 continue
             if r.returncode != 0:
                 raise RuntimeError(f"CoACD worker failed: {r.stderr.strip().splitlines()[-1:]}")
@@ -170,8 +194,10 @@ class _InsideTest:
 
         self._o3d = o3d
         self.scene = o3d.t.geometry.RaycastingScene()
-        tm = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(np.asarray(mesh.vertices, float)),
-                                       o3d.utility.Vector3iVector(np.asarray(mesh.faces, np.int32)))
+        tm = o3d.geometry.TriangleMesh(
+            o3d.utility.Vector3dVector(np.asarray(mesh.vertices, float)),
+            o3d.utility.Vector3iVector(np.asarray(mesh.faces, np.int32)),
+        )
         self.scene.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(tm))
 
     def protrusion(self, part: trimesh.Trimesh, samples: int = 400, quantile: float = 1.0) -> float:
@@ -208,17 +234,27 @@ def convex_parts(
     t0 = time.time()
     v, f = np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int32)
     kw = dict(threshold=threshold, max_convex_hull=max_convex_hull, max_ch_vertex=max_ch_vertex, seed=seed)
-    fill = mesh.volume / mesh.convex_hull.volume if mesh.is_watertight and mesh.convex_hull.volume > 0 else 0.0
+    fill = (
+        mesh.volume / mesh.convex_hull.volume if mesh.is_watertight and mesh.convex_hull.volume > 0 else 0.0
+    )
     if convex_volume_ratio > 0 and fill >= convex_volume_ratio:
         hull = mesh.convex_hull
         raw = [(np.asarray(hull.vertices), np.asarray(hull.faces))]
-        log.info("convex: the mesh fills %.1f %% of its hull (>= %.1f %%): one part, no CoACD",
-                 100 * fill, 100 * convex_volume_ratio)
+        log.info(
+            "convex: the mesh fills %.1f %% of its hull (>= %.1f %%): one part, no CoACD",
+            100 * fill,
+            100 * convex_volume_ratio,
+        )
     elif time_limit_s <= 0:
         raw = _run_coacd(v, f, **kw)
     else:
         raw = _run_coacd_limited(v, f, time_limit_s, **kw)
-    log.info("CoACD: %d parts in %.1f s (the mesh fills %.1f %% of its hull)", len(raw), time.time() - t0, 100 * fill)
+    log.info(
+        "CoACD: %d parts in %.1f s (the mesh fills %.1f %% of its hull)",
+        len(raw),
+        time.time() - t0,
+        100 * fill,
+    )
     inside = _InsideTest(mesh) if mesh.is_watertight else None
     parts = []
     for v, f in raw:
@@ -241,6 +277,133 @@ def convex_parts(
     return parts
 
 
+# A mesh file of an object: metres, hand-held (a larger one is likely in millimetres), and a solid.
+MAX_EXTENT_M = 2.0
+MIN_VOLUME_M3 = 1e-9  # 1 mm^3: a flat or collapsed mesh encloses (next to) none
+
+
+def _enclosed_volume(mesh: trimesh.Trimesh) -> float:
+    """Volume of a watertight mesh (either orientation), else of its convex hull (0 if flat)."""
+    if mesh.is_watertight:
+        return abs(float(mesh.volume))
+    try:
+        return float(ConvexHull(mesh.vertices).volume)
+    except (QhullError, ValueError):  # coplanar or too few points
+        return 0.0
+
+
+def check_mesh(path: str | os.PathLike) -> tuple[trimesh.Trimesh | None, list[str]]:
+    """Load a mesh file and check that it can be an object model: a format trimesh reads, triangles,
+    finite vertices, a size in metres, a volume. Returns (mesh, problems naming the file)."""
+    path = Path(path)
+    if not path.is_file():
+        return None, [f"{path}: missing"]
+    fmt = path.suffix.lower().lstrip(".")
+    if fmt not in trimesh.available_formats():
+        return None, [f"{path}: not a mesh format trimesh reads ({path.suffix!r}; e.g. .obj, .stl, .ply)"]
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # numpy warnings of trimesh on degenerate input
+            mesh = trimesh.load(path, force="mesh", process=False)  # processing drops NaN vertices
+    except Exception as e:  # noqa: BLE001 - trimesh's parsers raise many kinds on a bad file
+        return None, [f"{path}: not a readable {fmt} mesh ({type(e).__name__}: {e})"]
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        return None, [f"{path}: no triangles in it (not a triangle mesh in {fmt} format)"]
+    if not np.isfinite(mesh.vertices).all():
+        return None, [f"{path}: vertex coordinates are not all finite (NaN or inf)"]
+    mesh.process()  # as trimesh.load does by default: merge duplicate vertices, drop unused ones
+    size = float(np.max(mesh.extents))
+    if size > MAX_EXTENT_M:
+        return None, [
+            f"{path}: {size:g} m across (more than {MAX_EXTENT_M:g} m): meshes are in metres; "
+            "is it in millimetres?"
+        ]
+    vol = _enclosed_volume(mesh)
+    if vol < MIN_VOLUME_M3:
+        return None, [
+            f"{path}: encloses no volume ({vol * 1e9:.3g} mm^3, extents "
+            f"{' x '.join(f'{e * 1e3:.3g}' for e in mesh.extents)} mm): a flat or degenerate mesh "
+            "is no solid object"
+        ]
+    return mesh, []
+
+
+def load_mesh(path: str | os.PathLike) -> trimesh.Trimesh:
+    """``check_mesh`` that raises CaptureError with its problems."""
+    mesh, probs = check_mesh(path)
+    if probs:
+        raise CaptureError(probs)
+    return mesh
+
+
+def closed_solid(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, trimesh.Trimesh, str]:
+    """(visual mesh, closed solid for the collision model and the inertia, what was done) of a
+    checked mesh. A watertight mesh is its own solid (faces turned outwards if they are not). An
+    open one gets its holes filled (trimesh.repair.fill_holes: holes of a few edges); when that does
+    not close it, the solid is its convex hull: one part without CoACD, which on an open mesh runs
+    for a minute and is no better defined. A concave object's hull is larger than the object."""
+    if mesh.is_watertight:
+        if mesh.is_volume:
+            return mesh, mesh, "watertight"
+        mesh = mesh.copy()
+        trimesh.repair.fix_normals(mesh)
+        return mesh, mesh, "watertight, faces inconsistently oriented or inside out: turned outwards"
+    filled = mesh.copy()
+    trimesh.repair.fill_holes(filled)
+    if filled.is_watertight:
+        trimesh.repair.fix_normals(filled)
+        if filled.is_volume:
+            added = len(filled.faces) - len(mesh.faces)
+            return (
+                filled,
+                filled,
+                (
+                    f"not watertight: holes filled with {added} triangles "
+                    "(trimesh.repair.fill_holes); the filled mesh is the visual mesh, "
+                    "collision model (CoACD) and inertia"
+                ),
+            )
+    return (
+        mesh,
+        mesh.convex_hull,
+        (
+            "not watertight and its holes too large to fill: collision model and "
+            "inertia from its convex hull (one part, no CoACD)"
+        ),
+    )
+
+
+def model_from_mesh_file(
+    mesh_path: str | os.PathLike,
+    out_dir: str | os.PathLike,
+    name: str,
+    mass: float | None = None,
+    density: float | None = None,
+    threshold: float = 0.02,
+    max_convex_hull: int = 16,
+    max_ch_vertex: int = 48,
+    shrink_mm: float = 1.5,
+    seed: int = 0,
+) -> tuple[MassProperties, int]:
+    """Object model of a mesh file (checked, closed if open, CoACD, MJCF) written to ``out_dir``;
+    returns (mass properties, number of collision parts). CaptureError naming the file if the
+    mesh cannot be an object; nothing is written then."""
+    mesh = load_mesh(mesh_path)
+    visual, solid, how = closed_solid(mesh)
+    (log.info if how == "watertight" else log.warning)("%s: %s", mesh_path, how)
+    parts = convex_parts(
+        solid,
+        threshold=threshold,
+        max_convex_hull=max_convex_hull,
+        max_ch_vertex=max_ch_vertex,
+        shrink_mm=shrink_mm,
+        seed=seed,
+        convex_volume_ratio=0.0 if solid is visual else 0.999,
+    )
+    props = write_object_model(out_dir, name, visual, parts, mass=mass, density=density, solid=solid)
+    return props, len(parts)
+
+
 def _atomic_dir(out: Path):
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -257,12 +420,14 @@ def write_object_model(
     friction: float = 1.0,
     rgba: tuple[float, float, float, float] = (0.8, 0.3, 0.2, 1.0),
     extra_files: dict[str, str] | None = None,
+    solid: trimesh.Trimesh | None = None,
 ) -> MassProperties:
     """Write mesh.obj, collision/part_*.obj and object.xml into ``out_dir`` atomically
     (a temporary folder renamed into place, so a killed run leaves no half-written model).
-    ``extra_files`` (name -> text) are written into the same folder, inside the same rename."""
+    ``extra_files`` (name -> text) are written into the same folder, inside the same rename.
+    ``solid``: the closed volume of the inertia when it is not ``mesh`` (``closed_solid``)."""
     out = Path(out_dir)
-    props = mass_properties(mesh, parts, mass=mass, density=density)
+    props = mass_properties(mesh if solid is None else solid, parts, mass=mass, density=density)
     tmp = _atomic_dir(out)
     try:
         (tmp / "collision").mkdir()
@@ -305,7 +470,8 @@ def object_mjcf(
         assets.append(f'    <mesh name="part_{i:03d}" file="collision/part_{i:03d}.obj"/>')
         geoms.append(
             f'      <geom name="collision_{i:03d}" type="mesh" mesh="part_{i:03d}" group="3" contype="1" '
-            f'conaffinity="1" condim="3" friction="{friction:g} 0.005 0.0001" mass="0" rgba="0.3 0.6 0.9 0.4"/>'
+            f'conaffinity="1" condim="3" friction="{friction:g} 0.005 0.0001" mass="0" '
+            'rgba="0.3 0.6 0.9 0.4"/>'
         )
     return "\n".join(
         [

@@ -1,25 +1,32 @@
 """Snakemake script: the object's true mesh + object.yaml mass -> work/<obj>/object_gt/ (the object
 model used when training on ground-truth references, ``package.source: ground_truth``)."""
+
 import logging
 import sys
 from pathlib import Path
 
-import trimesh
-
 from hoic import object_model
-from hoic.capture import load_object_yaml
+from hoic.capture import CaptureError, load_object_yaml
 
-sys.stderr = sys.stdout = open(snakemake.log[0], "w")  # noqa: F821
+smk = snakemake  # noqa: F821
+sys.stderr = sys.stdout = open(smk.log[0], "w")
 logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s", stream=sys.stdout)
-cfg = snakemake.params.object_model  # noqa: F821
-meta = load_object_yaml(snakemake.params.object_dir)  # noqa: F821
-mesh = trimesh.load(snakemake.input.mesh, force="mesh")  # noqa: F821
-parts = object_model.convex_parts(
-    mesh, threshold=cfg["coacd_threshold"], max_convex_hull=cfg["max_convex_hull"],
-    max_ch_vertex=cfg["max_ch_vertex"], shrink_mm=cfg["shrink_mm"], seed=snakemake.params.seed,  # noqa: F821
-)
-props = object_model.write_object_model(
-    Path(snakemake.output[0]).parent, meta["name"], mesh, parts, mass=meta.get("mass"),  # noqa: F821
-    density=meta.get("density"),
-)
-print(f"{snakemake.output[0]}: {len(parts)} parts, mass {props.mass * 1e3:.1f} g")  # noqa: F821
+cfg = smk.params.object_model
+try:  # bad input (object.yaml, a mesh that is no solid): one message naming the file, nothing written
+    meta = load_object_yaml(smk.params.object_dir)
+    props, n = object_model.model_from_mesh_file(
+        smk.input.mesh,
+        Path(smk.output[0]).parent,
+        meta["name"],
+        mass=meta.get("mass"),
+        density=meta.get("density"),
+        threshold=cfg["coacd_threshold"],
+        max_convex_hull=cfg["max_convex_hull"],
+        max_ch_vertex=cfg["max_ch_vertex"],
+        shrink_mm=cfg["shrink_mm"],
+        seed=smk.params.seed,
+    )
+except CaptureError as e:
+    print(f"error: {e}")
+    sys.exit(1)
+print(f"{smk.output[0]}: {n} parts, mass {props.mass * 1e3:.1f} g")
