@@ -97,6 +97,7 @@ def cmd_object(args) -> int:
 def cmd_evaluate(args) -> int:
     """The paper's metrics for trajectories of one capture (``method=path.npz`` each); prints the
     rows, optionally writes metrics.csv/md/png and the capture's rerun recording."""
+    import contextlib
     import tempfile
 
     from hoic import evaluate, metrics_table, record
@@ -107,9 +108,13 @@ def cmd_evaluate(args) -> int:
     if kinematic is None:
         print("error: give --kinematic (the tracker's kinematic.npz) or kinematic=<file>", file=sys.stderr)
         return 2
+    if args.record and not args.out:
+        print("error: --record writes <out>/<capture>.rrd: give --out", file=sys.stderr)
+        return 2
     obj = Path(args.object_dir).resolve().parent.name
-    with tempfile.TemporaryDirectory() as scratch:
-        out = Path(args.out) if args.out else Path(scratch)
+    # without --out the evaluation files are scratch (only the printed table is kept)
+    with contextlib.nullcontext(args.out) if args.out else tempfile.TemporaryDirectory() as folder:
+        out = Path(folder)
         rows, evals = [], {}
         for method, path in trajs.items():
             evals[method] = out / f"eval_{method}.npz"

@@ -178,6 +178,108 @@ def assemble(
     )
 
 
+# Per-frame arrays of the sequence files (kinematic.npz, heuristic.npz, refined.npz,
+# labels.npz): key -> trailing shape; each one present must have the frames of hand_pose.
+FRAME_ARRAYS: dict[str, tuple[int, ...]] = {
+    "hand_pose": (hand.NUM_DOF,),
+    "reference_hand_pose": (hand.NUM_DOF,),
+    "object_pose": (7,),
+    "lost": (),
+    "hand_lost": (),
+    "object_lost": (),
+    "kinematic_lost": (),
+    "timestamps": (),
+    "fit_residual": (),
+    "object_fitness": (),
+}
+
+
+def check_fps(value, path: str | os.PathLike, key: str = "fps") -> float:
+    """The frame rate stored in a sequence file: one finite number > 0 (errors name the file and
+    the field)."""
+    a = np.asarray(value)
+    if a.size != 1 or a.dtype.kind not in "iuf":
+        raise CaptureError(
+            [f"{path}: {key!r} must be one frame rate (a number), got {a.dtype} of shape {a.shape}"]
+        )
+    fps = float(a.reshape(()))
+    if not np.isfinite(fps) or fps <= 0:
+        raise CaptureError([f"{path}: {key!r} must be a finite frame rate > 0, got {fps:g}"])
+    return fps
+
+
+def read_sequence(
+    path: str | os.PathLike,
+    hand_key: str = "hand_pose",
+    *,
+    require_fps: bool = True,
+    finite: bool = True,
+    min_frames: int = 1,
+    missing: str = "not found",
+) -> dict[str, np.ndarray]:
+    """Every array of a motion sequence file (kinematic.npz, heuristic.npz, refined.npz,
+    labels.npz), checked; errors (CaptureError) name the file and the field.
+
+    Checks: ``hand_key`` (T, 26) and object_pose (T, 7) present and numeric, T >= ``min_frames``; the other
+    per-frame arrays (``FRAME_ARRAYS``) present have T frames; fps, where present (required with
+    ``require_fps``), one finite number > 0 (``check_fps``); world_from_camera, where present, a
+    finite 4x4; the poses finite (with ``finite``; else non-finite frames are allowed: the
+    package stage splits clips at them) and every finite object quaternion non-zero.
+
+    ``hand_key`` is returned as ``hand_pose`` too; "auto": heuristic.npz's
+    ``reference_hand_pose`` (the contact-aware PD reference) where the file has one, else
+    ``hand_pose``. ``fps`` comes back as a float. ``missing``: the message when there is no file.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise CaptureError([f"{path}: {missing}"])
+    try:
+        with np.load(path) as z:
+            data = {k: z[k] for k in z.files}
+    except Exception as e:  # noqa: BLE001 - any unreadable archive is one finding
+        raise CaptureError([f"{path}: unreadable npz ({e})"]) from None
+    if hand_key == "auto":
+        hand_key = "reference_hand_pose" if "reference_hand_pose" in data else "hand_pose"
+    for k in (hand_key, "object_pose", *(("fps",) if require_fps else ())):
+        if k not in data:
+            raise CaptureError([f"{path}: missing array {k!r}"])
+    T = None
+    for k in (hand_key, *(k for k in FRAME_ARRAYS if k != hand_key)):
+        if k not in data:
+            continue
+        a = data[k]
+        if a.dtype.kind not in "biuf":
+            raise CaptureError([f"{path}: {k!r} must be numeric, got {a.dtype}"])
+        if T is None:
+            T = len(a) if a.ndim else 0
+        shape = (T, *FRAME_ARRAYS.get(k, (hand.NUM_DOF,)))
+        if a.shape != shape:
+            what = f"{T} frames of {hand_key!r}" if a.ndim and a.shape[1:] == shape[1:] else f"{shape}"
+            raise CaptureError([f"{path}: {k!r} has shape {a.shape}, expected {what}"])
+    if T < min_frames:
+        raise CaptureError([f"{path}: {hand_key!r} has {T} frame(s), at least {min_frames} needed"])
+    data["hand_pose"] = data[hand_key]
+    if "fps" in data:
+        data["fps"] = check_fps(data["fps"], path)
+    if "world_from_camera" in data:
+        w = data["world_from_camera"]
+        if w.shape != (4, 4) or w.dtype.kind not in "iuf" or not np.isfinite(w).all():
+            raise CaptureError(
+                [f"{path}: 'world_from_camera' must be a finite 4x4 matrix, got shape {w.shape}"]
+            )
+    h, o = data["hand_pose"], data["object_pose"]
+    if finite:
+        for k, a in ((hand_key, h), ("object_pose", o)):
+            bad = np.flatnonzero(~np.isfinite(a).all(axis=1))
+            if bad.size:
+                raise CaptureError([f"{path}: frame {bad[0]}: pose is not finite ({k!r}, {bad.size} frames)"])
+    qn = np.linalg.norm(o[:, 3:].astype(float), axis=1)
+    bad = np.flatnonzero(qn < 1e-6)  # NaN compares False: non-finite frames are not zero
+    if bad.size:
+        raise CaptureError([f"{path}: frame {bad[0]}: 'object_pose' quaternion is zero"])
+    return data
+
+
 def read_motion(
     path: str | os.PathLike, source: str
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, float]:
@@ -186,40 +288,24 @@ def read_motion(
     ``source`` "kinematic": ``path`` = work/<obj>/<cap>/kinematic.npz (hand_pose, object_pose,
     lost, fps). "heuristic": ``path`` = work/<obj>/<cap>/heuristic.npz, the contact-aware
     correction of the kinematic output (``hoic.heuristic``); its ``reference_hand_pose`` (pads
-    pressed into the object) is the hand to imitate. "ground_truth": ``path`` = raw/<obj>/<cap>/labels/labels.npz (hand_pose,
-    object_pose), fps from the capture's intrinsics.json.
-    """
+    pressed into the object) is the hand to imitate. "ground_truth": ``path`` =
+    raw/<obj>/<cap>/labels/labels.npz (hand_pose, object_pose), fps from the capture's
+    intrinsics.json. Files are read by ``read_sequence`` (non-finite frames allowed: clips split
+    there)."""
     path = Path(path)
     if source not in SOURCES:
         raise ValueError(f"package source must be one of {SOURCES}, got {source!r}")
-    if not path.is_file():
-        raise CaptureError([f"{path}: missing"])
-    try:
-        with np.load(path) as z:
-            arrays = {k: z[k] for k in z.files}
-    except Exception as e:  # noqa: BLE001 - any unreadable archive is one finding
-        raise CaptureError([f"{path}: unreadable ({e})"]) from None
-    hand_key = "reference_hand_pose" if source == "heuristic" else "hand_pose"
-    for k in (hand_key, "object_pose"):
-        if k not in arrays:
-            raise CaptureError([f"{path}: no array {k!r}"])
-    h, o = arrays[hand_key].astype(float), arrays["object_pose"].astype(float)
-    T = len(h)
-    if h.shape != (T, 26) or o.shape != (T, 7):
-        raise CaptureError(
-            [f"{path}: hand_pose {h.shape} / object_pose {o.shape}, expected (T, 26) / (T, 7)"]
-        )
-    lost = None
-    if source in ("kinematic", "heuristic"):
-        if "fps" not in arrays:
-            raise CaptureError([f"{path}: no array 'fps'"])
-        fps = float(arrays["fps"])
-        if "lost" in arrays:
-            lost = arrays["lost"].astype(bool).reshape(-1)
-            if lost.shape != (T,):
-                raise CaptureError([f"{path}: lost has {lost.shape[0]} entries for {T} frames"])
-    else:
-        fps = read_intrinsics(path.parent.parent / "intrinsics.json").fps
+    tracked = source in ("kinematic", "heuristic")
+    arrays = read_sequence(
+        path,
+        "reference_hand_pose" if source == "heuristic" else "hand_pose",
+        require_fps=tracked,
+        finite=False,
+        missing="missing",
+    )
+    h, o = arrays["hand_pose"].astype(float), arrays["object_pose"].astype(float)
+    lost = arrays["lost"].astype(bool) if tracked and "lost" in arrays else None
+    fps = arrays["fps"] if tracked else read_intrinsics(path.parent.parent / "intrinsics.json").fps
     qn = np.linalg.norm(o[:, 3:], axis=1)
     bad = np.flatnonzero(np.isfinite(qn) & (np.abs(qn - 1.0) > 1e-3))
     if bad.size:
@@ -313,13 +399,39 @@ def save(ref: Reference, out: str | os.PathLike) -> None:
     )
 
 
+DATASET_KEYS = (
+    "hand_pose",
+    "object_pose",
+    "hand_vel",
+    "object_vel",
+    "clip_start",
+    "clip_length",
+    "clip_capture",
+    "frame_index",
+    "captures",
+    "test_captures",
+    "test_paths",
+    "fps",
+    "table_height",
+    "object_xml",
+    "source",
+)
+
+
 def load(path: str | os.PathLike) -> Reference:
     """Read dataset.npz written by ``package``."""
     path = Path(path)
     if not path.is_file():
         raise CaptureError([f"{path}: missing (run the package stage)"])
-    with np.load(path) as z:
-        d = {k: z[k] for k in z.files}
+    try:
+        with np.load(path) as z:
+            d = {k: z[k] for k in z.files}
+    except Exception as e:  # noqa: BLE001 - any unreadable archive is one finding
+        raise CaptureError([f"{path}: unreadable npz ({e})"]) from None
+    for k in DATASET_KEYS:
+        if k not in d:
+            raise CaptureError([f"{path}: missing array {k!r} (re-run the package stage)"])
+    fps = check_fps(d["fps"], path)
     th = float(d["table_height"])
     return Reference(
         hand_pose=d["hand_pose"],
@@ -328,7 +440,7 @@ def load(path: str | os.PathLike) -> Reference:
         object_vel=d["object_vel"],
         clip_start=d["clip_start"],
         clip_length=d["clip_length"],
-        fps=float(d["fps"]),
+        fps=fps,
         object_xml=str(d["object_xml"]),
         table_height=None if np.isnan(th) else th,
         clip_capture=d["clip_capture"],

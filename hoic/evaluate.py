@@ -33,6 +33,7 @@ import trimesh
 
 from hoic import geometry, hand, metrics
 from hoic.capture import Capture, CaptureError, save_npz
+from hoic.dataset import read_sequence
 from hoic.eval_scene import ContactProbe, MaskRenderer, MeshSDF, points_in_object_frame
 from hoic.sim import contact_model
 
@@ -98,33 +99,14 @@ class Evaluation:
 def load_trajectory(path: str | os.PathLike, n_frames: int | None = None) -> dict[str, np.ndarray]:
     """Read a trajectory npz (every array in it) and check hand_pose (T, 26) / object_pose (T, 7)
     and, when present, resets (T,), num_resets () and compensation_force (T, 3); errors name the
-    file (and the first frame with a non-finite pose)."""
+    file (and the first frame with a non-finite pose). Read and checked by
+    ``hoic.dataset.read_sequence`` (an fps field, where present, must be finite and > 0)."""
     path = Path(path)
-    if not path.is_file():
-        raise CaptureError([f"{path}: trajectory file not found"])
-    try:
-        with np.load(path) as z:
-            data = {k: z[k] for k in z.files}
-    except Exception as e:  # noqa: BLE001 - any unreadable archive is one finding
-        raise CaptureError([f"{path}: unreadable npz ({e})"]) from None
-    for key, width in (("hand_pose", hand.NUM_DOF), ("object_pose", 7)):
-        if key not in data:
-            raise CaptureError([f"{path}: missing array {key!r}"])
-        a = data[key]
-        if a.ndim != 2 or a.shape[1] != width:
-            raise CaptureError([f"{path}: {key!r} has shape {a.shape}, expected (T, {width})"])
-        bad = np.flatnonzero(~np.isfinite(a).all(axis=1))
-        if len(bad):
-            raise CaptureError([f"{path}: {key!r} is not finite at frame {bad[0]} ({len(bad)} frames)"])
+    data = read_sequence(path, require_fps=False, missing="trajectory file not found")
     T = len(data["hand_pose"])
-    if len(data["object_pose"]) != T:
-        raise CaptureError([f"{path}: hand_pose has {T} frames but object_pose {len(data['object_pose'])}"])
     if n_frames is not None and T != n_frames:
         raise CaptureError([f"{path}: {T} frames, but the capture has {n_frames}"])
     q = data["object_pose"][:, 3:]
-    bad = np.flatnonzero(np.linalg.norm(q, axis=1) < 1e-6)
-    if len(bad):
-        raise CaptureError([f"{path}: 'object_pose' has a zero quaternion at frame {bad[0]}"])
     data["object_pose"] = np.concatenate(
         [data["object_pose"][:, :3], q / np.linalg.norm(q, axis=1, keepdims=True)], 1
     )
@@ -434,10 +416,7 @@ def evaluate_file(
     """
     capture = Capture.open(capture_dir)
     traj = load_trajectory(trajectory, len(capture))
-    if not Path(kinematic).is_file():
-        raise CaptureError([f"{kinematic}: kinematic trajectory not found"])
-    with np.load(kinematic) as z:
-        kin = {k: z[k] for k in z.files if k == "world_from_camera"}
+    kin = read_sequence(kinematic, require_fps=False, missing="kinematic trajectory not found")
     _, wfc = capture_camera(capture, kin)
     ev = evaluate_trajectory(
         traj,

@@ -303,12 +303,10 @@ def record_file(
     from hoic.evaluate import SERIES, capture_camera, load_trajectory
 
     capture = Capture.open(capture_dir)
-    trajectories = {"kinematic": load_trajectory(kinematic, len(capture))}
-    with np.load(kinematic) as z:
-        extra = {k: z[k] for k in z.files if k == "world_from_camera"}
+    trajectories = {"kinematic": load_trajectory(kinematic, len(capture))}  # with its world_from_camera
     if refined is not None:
         trajectories["hoic"] = load_trajectory(refined, len(capture))
-    _, wfc = capture_camera(capture, extra)
+    _, wfc = capture_camera(capture, trajectories["kinematic"])
     object_dir = Path(object_dir)
     mesh = trimesh.load(object_dir / "mesh.obj", force="mesh")
     com_local = mujoco.MjModel.from_xml_path(str(object_dir / "object.xml")).body(OBJECT_BODY).ipos.copy()

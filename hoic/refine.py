@@ -55,7 +55,7 @@ import numpy as np
 import torch
 
 from hoic.capture import CaptureError, save_npz
-from hoic.dataset import Reference
+from hoic.dataset import Reference, read_sequence
 from hoic.sim.env import ImitationEnv
 
 log = logging.getLogger(__name__)
@@ -465,29 +465,14 @@ class StreamingRefiner:
 
 def read_kinematic(path: str | os.PathLike, hand_key: str = "hand_pose") -> dict[str, np.ndarray]:
     """kinematic.npz (``hoic.tracking.canonical.write_kinematic``): hand_pose, object_pose, fps,
-    optional lost and world_from_camera; errors name the file. ``hand_key``: the array read as
-    ``hand_pose``; "auto": heuristic.npz's ``reference_hand_pose`` (the contact-aware PD reference)
-    where the file has one, else ``hand_pose``."""
-    path = Path(path)
-    if not path.is_file():
-        raise CaptureError([f"{path}: kinematic sequence not found (run the track stage)"])
-    try:
-        with np.load(path) as z:
-            data = {k: z[k] for k in z.files}
-    except Exception as e:  # noqa: BLE001 - any unreadable archive is one finding
-        raise CaptureError([f"{path}: unreadable npz ({e})"]) from None
-    if hand_key == "auto":
-        hand_key = "reference_hand_pose" if "reference_hand_pose" in data else "hand_pose"
-    for k in (hand_key, "object_pose", "fps"):
-        if k not in data:
-            raise CaptureError([f"{path}: missing array {k!r}"])
-    data["hand_pose"] = data[hand_key]
-    _check_motion(data["hand_pose"], data["object_pose"], str(path))
-    if "lost" in data and data["lost"].shape != (len(data["hand_pose"]),):
-        raise CaptureError(
-            [f"{path}: 'lost' has shape {data['lost'].shape}, expected ({len(data['hand_pose'])},)"]
-        )
-    return data
+    optional lost and world_from_camera, read and checked by ``hoic.dataset.read_sequence``
+    (finite poses, fps > 0, consistent frame counts); errors name the file and the field.
+    ``hand_key``: the array read as ``hand_pose``; "auto": heuristic.npz's
+    ``reference_hand_pose`` (the contact-aware PD reference) where the file has one, else
+    ``hand_pose``."""
+    return read_sequence(
+        path, hand_key, min_frames=2, missing="kinematic sequence not found (run the track stage)"
+    )
 
 
 def refine_file(

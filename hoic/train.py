@@ -13,11 +13,13 @@ Output folder (``work/<obj>/policy/``)::
                          the running observation normaliser included; clip to [-1, 1] (the env does)
 
 Re-running after a kill resumes from the newest ``model_<it>.pt`` (weights, normaliser,
-optimizer and learning rate), continuing at iteration it + 1 until the profile's budget (a larger
-budget continues too). ``run.json`` holds the run's fingerprint (the dataset's bytes and the
-configuration that shapes training, the budget left out): checkpoints of a different run (a new
-dataset after the tracker or object model changed, other rewards or network) are never resumed;
-they are deleted with that run's logs and training starts afresh.
+optimizer and learning rate; read with ``torch.load(weights_only=True)``, ``load_checkpoint``:
+a file that would need arbitrary unpickling is an error naming it), continuing at iteration
+it + 1 until the profile's budget (a larger budget continues too). ``run.json`` holds the run's
+fingerprint (the dataset's bytes and the configuration that shapes training, the budget left
+out): checkpoints of a different run (a new dataset after the tracker or object model changed,
+other rewards or network) are never resumed; they are deleted with that run's logs and training
+starts afresh.
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ import torch
 import yaml
 
 from hoic import dataset
-from hoic.capture import write_json
+from hoic.capture import CaptureError, write_json
 from hoic.sim import observation as obs_mod
 from hoic.sim.env import ImitationEnv
 from hoic.sim.vec_env import HOIVecEnv
@@ -211,12 +213,13 @@ def train(
     """
     from rsl_rl.runners import OnPolicyRunner
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     tcfg = config["train"]
     name = profile or tcfg["profile"]
     if name not in tcfg["profiles"]:
         raise ValueError(f"train profile {name!r} is not defined (known: {sorted(tcfg['profiles'])})")
+    ref = dataset.load(dataset_path)  # checked before anything is written (errors name the file)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
     prof = tcfg["profiles"][name]
     num_envs, steps, iterations = budget(prof)
     rewards_cfg = copy.deepcopy(config.get("rewards"))
@@ -234,7 +237,6 @@ def train(
     _discard_other_run(out, run_fingerprint(dataset_path, config, name, seed))
 
     # environment
-    ref = dataset.load(dataset_path)
     env = make_env(ref, num_envs, seed, env_cfg, rewards_cfg, config.get("contact_model"))
     vec = HOIVecEnv(
         env, cfg=copy.deepcopy(config["env"]), steps_per_iteration=steps, total_iterations=iterations
@@ -248,7 +250,9 @@ def train(
     start = 0
     for path, it in checkpoints(out):  # newest first; a file cut off by the kill is skipped
         try:
-            runner.load(str(path))
+            load_checkpoint(runner, path)
+        except CaptureError:  # not a plain checkpoint: never unpickled, never skipped silently
+            raise
         except Exception as e:  # noqa: BLE001 - torch raises several types for a truncated file
             log.warning("%s: unreadable checkpoint (%s), trying an older one", path, e)
             continue
@@ -288,6 +292,44 @@ def train(
     write_json(out / "summary.json", summary)
     env.close()
     return summary
+
+
+def load_checkpoint(runner, path: str | os.PathLike) -> dict | None:
+    """Restore an rsl-rl checkpoint model_<it>.pt into ``runner`` as ``OnPolicyRunner.load``
+    does (actor and critic with their observation normalisers, optimizer and learning rate, the
+    iteration; ``PPO.load``), but read with ``torch.load(weights_only=True)``: rsl-rl's own load
+    unpickles with weights_only=False, which runs whatever code a crafted file holds. A file that
+    is not plain tensors and containers is a CaptureError naming it; a truncated or otherwise
+    unreadable one raises torch's error (the caller tries an older checkpoint). Returns the
+    checkpoint's ``infos``."""
+    import pickle
+
+    path = Path(path)
+    try:
+        loaded = torch.load(path, weights_only=True, map_location=runner.device)
+    except pickle.UnpicklingError as e:
+        if not str(e).startswith("Weights only load failed"):
+            raise
+        unsafe = _unsafe_globals(path)
+        raise CaptureError(
+            [
+                f"{path}: not a plain rsl-rl checkpoint: torch.load(weights_only=True) refuses it"
+                f"{f' (it references {unsafe})' if unsafe else ''}; loading it would run code from the "
+                "file. Delete it (training resumes from an older checkpoint, or starts afresh)."
+            ]
+        ) from None
+    if not isinstance(loaded, dict):
+        raise ValueError(f"{path}: not an rsl-rl checkpoint (a {type(loaded).__name__}, not a dict)")
+    if runner.alg.load(loaded, None, True):
+        runner.current_learning_iteration = loaded["iter"]
+    return loaded.get("infos")
+
+
+def _unsafe_globals(path: Path) -> list[str]:
+    try:
+        return sorted(torch.serialization.get_unsafe_globals_in_checkpoint(path))
+    except Exception:  # noqa: BLE001 - a legacy (non-zip) file: no list, the refusal stands
+        return []
 
 
 def _start_at_reference(runner, env: ImitationEnv, force_std: float, torque_std: float) -> None:

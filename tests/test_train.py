@@ -14,7 +14,7 @@ import yaml
 from hoic import config as config_mod
 from hoic import dataset
 from hoic.sim.demo import demo_reference
-from hoic.train import latest_checkpoint, load_policy, make_env, rsl_rl_config, train
+from hoic.train import latest_checkpoint, load_checkpoint, load_policy, make_env, rsl_rl_config, train
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +54,7 @@ def test_train_resume_export_round_trip(tiny):
     assert spec["obs_dim"] == 614 and spec["num_actions"] == 32
     assert (out / "curve.png").stat().st_size > 1000
     assert (out / "exported" / "policy.pt").is_file()
-    ck1 = torch.load(out / "model_1.pt", weights_only=False)
+    ck1 = torch.load(out / "model_1.pt", weights_only=True)
 
     # a larger budget re-run continues from model_1.pt (as after a kill)
     cfg2 = copy.deepcopy(cfg)
@@ -62,7 +62,7 @@ def test_train_resume_export_round_trip(tiny):
     s2 = train(root / "dataset.npz", out, config=cfg2, threads=1)
     assert s2["resumed_from"] == 2 and s2["samples_this_run"] == 64
     assert latest_checkpoint(out)[1] == 3
-    ck3 = torch.load(out / "model_3.pt", weights_only=False)
+    ck3 = torch.load(out / "model_3.pt", weights_only=True)
     # resumed, not restarted: the normaliser kept counting the first run's samples
     n1 = ck1["actor_state_dict"]["obs_normalizer.count"]
     n3 = ck3["actor_state_dict"]["obs_normalizer.count"]
@@ -102,6 +102,49 @@ def test_train_resume_export_round_trip(tiny):
     cfg3 = copy.deepcopy(cfg2)
     cfg3["rewards"]["weights"]["pose"] = 0.3
     assert train(root / "dataset2.npz", out, config=cfg3, threads=1)["resumed_from"] == 0
+
+
+def _assert_same(a, b, where=""):
+    """Nested dicts / lists of tensors and numbers equal (state dicts, optimizer states)."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and sorted(map(str, a)) == sorted(map(str, b)), where
+        for k in a:
+            _assert_same(a[k], b[k], f"{where}.{k}")
+    elif isinstance(a, (list, tuple)):
+        assert len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _assert_same(x, y, f"{where}[{i}]")
+    elif isinstance(a, torch.Tensor):
+        assert torch.equal(a, b), where
+    else:
+        assert a == b, where
+
+
+def test_load_checkpoint_restores_what_rsl_rl_load_restores(tiny):
+    """The weights_only reader puts back exactly the state rsl-rl's OnPolicyRunner.load does."""
+    from rsl_rl.runners import OnPolicyRunner
+
+    from hoic.sim.vec_env import HOIVecEnv
+
+    root, cfg = tiny
+    out = root / "policy_load"
+    train(root / "dataset.npz", out, config=cfg, threads=1)
+    path = out / "model_1.pt"
+
+    def runner():
+        ref = dataset.load(root / "dataset.npz")
+        env = make_env(ref, 4, 0, cfg["env"], cfg["rewards"], cfg["contact_model"])
+        vec = HOIVecEnv(env, cfg=copy.deepcopy(cfg["env"]), steps_per_iteration=8, total_iterations=2)
+        return OnPolicyRunner(vec, rsl_rl_config(copy.deepcopy(cfg["train"]), 8), device="cpu")
+
+    theirs, ours = runner(), runner()
+    theirs.load(str(path))  # rsl-rl's own reader (weights_only=False): our own file, trusted here
+    load_checkpoint(ours, path)
+    _assert_same(theirs.alg.save(), ours.alg.save())
+    assert ours.alg.learning_rate == theirs.alg.learning_rate
+    assert ours.current_learning_iteration == theirs.current_learning_iteration == 1
+    ck = torch.load(path, weights_only=True)
+    _assert_same(ck["actor_state_dict"], ours.alg.save()["actor_state_dict"])
 
 
 def test_rsl_rl_config_matches_the_sections():

@@ -10,9 +10,12 @@
    config and the seed.
 3. The accepted take is re-posed frame by frame and rendered (``render.py``) through the sensor
    model (``sensor.py``); ground truth goes to labels/ in the format of ``hoic.capture``.
-4. Everything is written into a hidden sibling folder that replaces raw/<obj>/<cap>/ at the end
-   (intrinsics.json last). A capture folder that holds files but no labels/synth.json was not
-   made by this generator and is never touched.
+4. Everything is written into a hidden sibling folder raw/<obj>/.<cap>.XXXXXXXX/ (the
+   simulator's object model too, nothing in the system's temporary folder) whose capture/
+   replaces raw/<obj>/<cap>/ at the end (intrinsics.json last); the folder is removed on the
+   way out, and one that a killed run left is removed by the next run of the capture. A
+   capture folder that holds files but no labels/synth.json was not made by this generator and
+   is never touched.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import re
 import shutil
 import signal
 import sys
@@ -174,35 +178,35 @@ def generate_capture(
     )
     n_frames = int(round(seconds * fps))
     stats = {"frames": n_frames, "attempts": 0, **{f"rejected_{r}": 0 for r in REJECT_REASONS}}
-    with _sigterm_as_exit(), tempfile.TemporaryDirectory(prefix="hoic_synth_") as work:
-        build_object_model(mesh, meta, Path(work) / "object", coacd_threshold)
-        sim = simulate_take(
-            Path(work) / "object",
-            mesh,
-            meta,
-            shape,
-            intr,
-            seconds,
-            capture_seed(seed, name, capture),
-            stats,
-            max_attempts=max_attempts,
-            substeps=substeps,
-            max_penetration_mm=max_penetration_mm,
-            view_margin_px=view_margin_px,
-            gains=gains,
-            contact=contact,
-            skin=skin,
-            motion=motion,
-            label=f"{name}/{capture}",
-        )
-        take, ctx, app, render_seed = sim
-        for stale in obj_dir.glob(f".{capture}.*"):  # left by a killed run of ours
-            shutil.rmtree(stale, ignore_errors=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{capture}.", dir=obj_dir))
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; the capture is an ordinary folder
+    with _sigterm_as_exit():
+        remove_leftovers(obj_dir, capture)
+        # one temporary folder beside the output (a killed run's is removed by the next run):
+        # the simulator's object model in object/, the capture being written in capture/
+        work = Path(tempfile.mkdtemp(prefix=f".{capture}.", dir=obj_dir))
         try:
+            build_object_model(mesh, meta, work / "object", coacd_threshold)
+            sim = simulate_take(
+                work / "object",
+                mesh,
+                meta,
+                shape,
+                intr,
+                seconds,
+                capture_seed(seed, name, capture),
+                stats,
+                max_attempts=max_attempts,
+                substeps=substeps,
+                max_penetration_mm=max_penetration_mm,
+                view_margin_px=view_margin_px,
+                gains=gains,
+                contact=contact,
+                skin=skin,
+                motion=motion,
+                label=f"{name}/{capture}",
+            )
+            take, ctx, app, render_seed = sim
+            tmp = work / "capture"
+            tmp.mkdir()  # an ordinary folder (the umask's permissions), renamed into place
             t1 = time.perf_counter()
             _write_frames(
                 tmp,
@@ -239,9 +243,8 @@ def generate_capture(
             )
             write_json(tmp / "intrinsics.json", intr.to_json())  # last: the Snakemake target
             _replace_dir(tmp, out)
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
     return stats
 
 
@@ -477,6 +480,22 @@ def _write_jpg(path: Path, rgb: np.ndarray, quality: int) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_bytes(buf.tobytes())
     os.replace(tmp, path)
+
+
+def leftovers(obj_dir: Path, capture: str) -> list[Path]:
+    """Temporary folders of ``capture`` that a killed run left in ``obj_dir``: the work folder
+    ``.<capture>.<8 random characters>`` (``tempfile.mkdtemp``) and the replaced capture
+    ``.<capture>.old.<pid>`` (``_replace_dir``); another capture's never match."""
+    pattern = re.compile(rf"\.{re.escape(capture)}\.([a-z0-9_]{{8}}|old\.\d+)")
+    if not obj_dir.is_dir():
+        return []
+    return sorted(p for p in obj_dir.iterdir() if p.is_dir() and pattern.fullmatch(p.name))
+
+
+def remove_leftovers(obj_dir: Path, capture: str) -> None:
+    for stale in leftovers(obj_dir, capture):
+        log.info("%s: removing the temporary folder of a killed run", stale)
+        shutil.rmtree(stale, ignore_errors=True)
 
 
 def _replace_dir(tmp: Path, out: Path) -> None:
