@@ -31,7 +31,7 @@ def make_demo_object(raw: Path, name: str = "box", mass: float = 0.021) -> Path:
                 "name": name,
                 "mass": mass,
                 "mesh": "mesh.obj",
-                "test_captures": [],
+                "test_captures": ["clip"],  # the capture short_capture generates
                 "color_hints": {"object_rgb": [200, 60, 45], "hand_rgb": [205, 155, 125]},
             }
         )
