@@ -5,6 +5,7 @@ from pathlib import Path
 from hoic.ablation import is_main, variant_config
 from hoic.capture import list_captures, load_object_yaml
 from hoic.config import train_config, validate
+from hoic.resources import CLUSTER_THREADS, rule_resources  # resources: of every rule (cluster runs)
 
 configfile: "config.yaml"
 
@@ -54,6 +55,8 @@ rule demo_mesh:
         "raw/{demo}/mesh.obj",
     params:
         shape=lambda w: config["synth"]["objects"][w.demo],
+    resources:
+        **rule_resources("demo_mesh", config),
     log:
         "logs/demo_mesh/{demo}.log",
     conda:
@@ -74,6 +77,8 @@ rule synth:
         seconds=lambda w: config["synth"]["captures"][w.cap],
         seed=config["seed"],
         synth=config["synth"],
+    resources:
+        **rule_resources("synth", config),
     log:
         "logs/synth/{demo}/{cap}.log",
     benchmark:
@@ -93,6 +98,8 @@ rule validate_capture:
         meta="raw/{obj}/object.yaml",
     output:
         "work/{obj}/{cap}/validated.txt",
+    resources:
+        **rule_resources("validate_capture", config),
     log:
         "logs/validate/{obj}/{cap}.log",
     conda:
@@ -107,6 +114,8 @@ rule validate_raw:
         captures=lambda w: expand("work/{obj}/{cap}/validated.txt", obj=w.obj, cap=captures(w.obj)),
     output:
         "work/{obj}/validated.txt",
+    resources:
+        **rule_resources("validate_raw", config),
     log:
         "logs/validate/{obj}.log",
     conda:
@@ -130,6 +139,8 @@ rule track:
     params:
         tracking=config["tracking"],
         seed=config["seed"],
+    resources:
+        **rule_resources("track", config),
     log:
         "logs/track/{obj}/{cap}.log",
     benchmark:
@@ -152,6 +163,8 @@ rule object:
     params:
         object_model=config["object_model"],
         seed=config["seed"],
+    resources:
+        **rule_resources("object", config),
     log:
         "logs/object/{obj}.log",
     benchmark:
@@ -168,6 +181,8 @@ rule kinematic:
         frames="work/{obj}/object/frames.json",
     output:
         "work/{obj}/{cap}/kinematic.npz",
+    resources:
+        **rule_resources("kinematic", config),
     log:
         "logs/kinematic/{obj}/{cap}.log",
     conda:
@@ -186,6 +201,8 @@ rule align_true:
         "work/{obj}/object/object_from_true.json",
     params:
         seed=config["seed"],
+    resources:
+        **rule_resources("align_true", config),
     log:
         "logs/align_true/{obj}.log",
     conda:
@@ -207,6 +224,8 @@ rule heuristic:
     params:
         heuristic=config["heuristic"],
         table_height=config["package"]["table_height"],
+    resources:
+        **rule_resources("heuristic", config),
     log:
         "logs/heuristic/{obj}/{cap}.log",
     benchmark:
@@ -259,6 +278,8 @@ rule ground_truth_object:
         object_model={**config["object_model"], "shrink_mm": config["package"]["ground_truth_shrink_mm"]},
         object_dir=lambda w: str(RAW / w.obj),
         seed=config["seed"],
+    resources:
+        **rule_resources("ground_truth_object", config),
     log:
         "logs/ground_truth_object/{obj}.log",
     conda:
@@ -277,6 +298,8 @@ rule package:
         package={k: v for k, v in config["package"].items() if k != "ground_truth_shrink_mm"},
         train=lambda w: {c: reference_file(w.obj, c) for c in train_captures(w.obj)},
         test=lambda w: {c: reference_file(w.obj, c) for c in test_captures(w.obj)},
+    resources:
+        **rule_resources("package", config),
     log:
         "logs/package/{obj}.log",
     conda:
@@ -294,7 +317,9 @@ rule train:
         curve="work/{obj}/policy/curve.png",
     params:
         config=train_config(config),
-    threads: workflow.cores
+    threads: workflow.resource_settings.cores or CLUSTER_THREADS["train"]  # -c N: every core; cluster: its own
+    resources:
+        **rule_resources("train", config),
     log:
         "logs/train/{obj}.log",
     benchmark:
@@ -328,6 +353,8 @@ rule refine:
     params:
         **refine_params(config),
     threads: 1
+    resources:
+        **rule_resources("refine", config),
     log:
         "logs/refine/{obj}/{cap}.log",
     benchmark:
@@ -366,7 +393,9 @@ rule train_ablation:
         variant="|".join(ABLATION_TRAINED) or "^$",
     params:
         config=lambda w: train_config(ABLATION_CONFIG[w.variant]),
-    threads: workflow.cores
+    threads: workflow.resource_settings.cores or CLUSTER_THREADS["train_ablation"]  # -c N: every core; cluster: its own
+    resources:
+        **rule_resources("train_ablation", config),
     log:
         "logs/train_ablation/{obj}/{variant}.log",
     benchmark:
@@ -389,6 +418,8 @@ rule refine_ablation:
     params:
         **{k: (lambda w, k=k: refine_params(ABLATION_CONFIG[w.variant])[k]) for k in refine_params(config)},
     threads: 1
+    resources:
+        **rule_resources("refine_ablation", config),
     log:
         "logs/refine_ablation/{obj}/{variant}/{cap}.log",
     conda:
@@ -419,6 +450,8 @@ rule ablation:
     params:
         variants={v: ABLATION[v]["label"] for v in ABLATION},
         captures=lambda w: test_captures(w.obj),
+    resources:
+        **rule_resources("ablation", config),
     log:
         "logs/ablation/{obj}.log",
     conda:
@@ -464,6 +497,8 @@ rule evaluate:
         method="|".join(EVAL_METHODS),
     params:
         metrics=config["metrics"],
+    resources:
+        **rule_resources("evaluate", config),
     log:
         "logs/evaluate/{obj}/{cap}_{method}.log",
     benchmark:
@@ -486,6 +521,8 @@ rule record:
         "results/{obj}/{cap}.rrd",
     params:
         record=config["record"],
+    resources:
+        **rule_resources("record", config),
     log:
         "logs/record/{obj}/{cap}.log",
     benchmark:
@@ -508,6 +545,8 @@ rule metrics:
         "results/{obj}/metrics.csv",
         "results/{obj}/metrics.md",
         "results/{obj}/metrics.png",
+    resources:
+        **rule_resources("metrics", config),
     log:
         "logs/metrics/{obj}.log",
     conda:

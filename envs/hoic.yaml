@@ -18,6 +18,8 @@ dependencies:
       - open3d==0.19.0
       - rsl-rl-lib==5.5.1
       - snakemake==9.27.1
+      - snakemake-executor-plugin-slurm==2.8.0
+      - snakemake-executor-plugin-cluster-generic==1.0.9
       - coacd==1.0.14
       - osqp==1.1.3
       - rerun-sdk==0.41.0
