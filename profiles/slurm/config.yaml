@@ -29,4 +29,6 @@ default-resources:
 #   train:
 #     gpu: 1               # -> sbatch --gpus=1 (or gres: "gpu:1", gpu_model: a100)
 #     slurm_partition: gpu
-#     runtime: 2880        # minutes: the paper profile (200 M samples) is about a day and a half at 8 threads
+#     runtime: 2880        # minutes, a constant: the partition's time limit. Training's own request
+#                          # grows with the train profile (the paper's 200 M samples: 46 h at 8 threads);
+#                          # a training killed at the limit resumes from its checkpoints on the retry.
