@@ -224,6 +224,39 @@ def cmd_live(args) -> int:
     return 0
 
 
+def cmd_import(args) -> int:
+    """Import a camera recording (RealSense .bag, Azure Kinect .mkv, RGB-D folder with timestamps) as
+    the raw capture raw/<object>/<capture>, validated; frames it cannot use are named."""
+    from hoic.recordings import format_summary, import_options, import_recording
+
+    summary = import_recording(args.recording, args.capture, **import_options(args))
+    print(format_summary(Path(args.capture), summary))
+    return 0
+
+
+def cmd_import_all(args) -> int:
+    """Import every recording in raw/<object>/recordings/ that has no capture folder yet."""
+    from hoic import recordings
+
+    obj = Path(args.object_dir)
+    found = recordings.find_recordings(obj)
+    if not found:
+        raise FileNotFoundError(f"{obj / 'recordings'}: no recordings (.bag, .mkv or folders)")
+    failed = 0
+    for rec in found:
+        out = obj / recordings.capture_name(rec)
+        if out.exists():
+            print(f"{out}: exists, {rec} not imported again")
+            continue
+        try:
+            summary = recordings.import_recording(rec, out, **recordings.import_options(args))
+            print(recordings.format_summary(out, summary))
+        except CaptureError as e:
+            print(f"error: {e}", file=sys.stderr)
+            failed += 1
+    return 1 if failed else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="hoic", description=__doc__.splitlines()[0])
     p.add_argument("--config", default="config.yaml", help="pipeline configuration (default: config.yaml)")
@@ -300,6 +333,18 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--max-frames", type=int, default=None, help="play only the first n frames")
     s.add_argument("--out", help="write the statistics as JSON")
     s.set_defaults(func=cmd_live)
+
+    from hoic.recordings import add_import_options
+
+    s = sub.add_parser("import", help="a RealSense .bag, Azure Kinect .mkv or RGB-D folder -> raw capture")
+    s.add_argument("recording", help="the .bag, .mkv or folder (TUM rgb.txt/depth.txt, or color/ + depth/)")
+    s.add_argument("capture", help="raw/<object>/<capture> to write (must not exist)")
+    add_import_options(s)
+    s.set_defaults(func=cmd_import)
+    s = sub.add_parser("import-all", help="import raw/<object>/recordings/* not imported yet")
+    s.add_argument("object_dir", help="raw/<object>")
+    add_import_options(s)
+    s.set_defaults(func=cmd_import_all)
 
     # Further stages register here (synth, track, package, train, refine, evaluate, live).
     return p
