@@ -20,7 +20,6 @@ import argparse
 import csv
 import json
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -28,22 +27,11 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
-import yaml
-
 ROOT = Path(__file__).resolve().parent.parent
 OUT = Path(__file__).parent / "out" / "pipeline.json"
 TINY = ROOT / "tests" / "data" / "tiny_config.yaml"
-
-
-def fresh_copy(root: Path) -> Path:
-    for name in ("Snakefile", "config.yaml"):
-        shutil.copy(ROOT / name, root / name)
-    for name in ("stages", "envs"):
-        shutil.copytree(ROOT / name, root / name)
-    for obj in yaml.safe_load((ROOT / "config.yaml").read_text())["synth"]["objects"]:
-        (root / "raw" / obj).mkdir(parents=True)
-        shutil.copy(ROOT / "raw" / obj / "object.yaml", root / "raw" / obj / "object.yaml")
-    return root
+sys.path.insert(0, str(ROOT / "tests"))
+from builders import snakemake_workdir  # noqa: E402  (a checkout-like folder, as the pipeline test makes)
 
 
 def rule_seconds(logs: Path) -> dict[str, float]:
@@ -89,7 +77,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="hoic_bench_pipeline_") as tmp:
         wd = Path(args.keep) if args.keep else Path(tmp)
         wd.mkdir(parents=True, exist_ok=True)
-        fresh_copy(wd)
+        snakemake_workdir(wd)
         dry = snakemake(wd, target, args.cores, "-n", *extra, capture=True).stdout
         jobs = [ln.split() for ln in dry.splitlines() if ln.startswith("total")]
         res["jobs"] = float(jobs[-1][1]) if jobs else float("nan")

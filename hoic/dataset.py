@@ -208,6 +208,18 @@ def check_fps(value, path: str | os.PathLike, key: str = "fps") -> float:
     return fps
 
 
+def _read_npz(path: Path, missing: str) -> dict[str, np.ndarray]:
+    """Every array of an npz file; CaptureError naming it when it is absent (``missing``: why) or
+    unreadable."""
+    if not path.is_file():
+        raise CaptureError([f"{path}: {missing}"])
+    try:
+        with np.load(path) as z:
+            return {k: z[k] for k in z.files}
+    except Exception as e:  # noqa: BLE001 - any unreadable archive is one finding
+        raise CaptureError([f"{path}: unreadable npz ({e})"]) from None
+
+
 def read_sequence(
     path: str | os.PathLike,
     hand_key: str = "hand_pose",
@@ -231,13 +243,7 @@ def read_sequence(
     ``hand_pose``. ``fps`` comes back as a float. ``missing``: the message when there is no file.
     """
     path = Path(path)
-    if not path.is_file():
-        raise CaptureError([f"{path}: {missing}"])
-    try:
-        with np.load(path) as z:
-            data = {k: z[k] for k in z.files}
-    except Exception as e:  # noqa: BLE001 - any unreadable archive is one finding
-        raise CaptureError([f"{path}: unreadable npz ({e})"]) from None
+    data = _read_npz(path, missing)
     if hand_key == "auto":
         hand_key = "reference_hand_pose" if "reference_hand_pose" in data else "hand_pose"
     for k in (hand_key, "object_pose", *(("fps",) if require_fps else ())):
@@ -421,13 +427,7 @@ DATASET_KEYS = (
 def load(path: str | os.PathLike) -> Reference:
     """Read dataset.npz written by ``package``."""
     path = Path(path)
-    if not path.is_file():
-        raise CaptureError([f"{path}: missing (run the package stage)"])
-    try:
-        with np.load(path) as z:
-            d = {k: z[k] for k in z.files}
-    except Exception as e:  # noqa: BLE001 - any unreadable archive is one finding
-        raise CaptureError([f"{path}: unreadable npz ({e})"]) from None
+    d = _read_npz(path, "missing (run the package stage)")
     for k in DATASET_KEYS:
         if k not in d:
             raise CaptureError([f"{path}: missing array {k!r} (re-run the package stage)"])
