@@ -115,6 +115,10 @@ def test_metrics_and_recording_rules(tmp_path):
     write_object_yaml(tmp_path / "raw" / "thing", test_captures=["cap_000"], mesh="mesh.obj")
     true_pose = obj_pose + [0.002, 0, 0, 0, 0, 0, 0]
     cap = write_eval_capture(tmp_path / "raw" / "thing" / "cap_000", T, labels={"object_pose": true_pose})
+    # the stages before these rules ran: validation first (its markers are older than what follows)
+    for marker in ("work/thing/cap_000/validated.txt", "work/thing/validated.txt"):
+        (tmp_path / marker).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / marker).write_text("ok\n")
     obj = write_eval_object(tmp_path / "work" / "thing" / "object")
     shutil.copy(obj / "mesh.obj", tmp_path / "raw" / "thing" / "mesh.obj")
     write_json(obj / "object_from_true.json", {"object_from_true": np.eye(4).tolist()})
