@@ -509,16 +509,23 @@ rule evaluate:
         "stages/evaluate.py"
 
 
+# The recording (embedded blueprint; ground truth where the capture has labels) and the review video
+# beside it: the colour image with the three methods' projections side by side (hoic/record.py).
 rule record:
     input:
         capture="raw/{obj}/{cap}/intrinsics.json",
         kinematic="work/{obj}/{cap}/kinematic.npz",
+        heuristic="work/{obj}/{cap}/heuristic.npz",
         refined="results/{obj}/{cap}/refined.npz",
         object_xml="work/{obj}/object/object.xml",
         eval_kinematic="results/{obj}/{cap}/eval_kinematic.npz",
+        eval_heuristic="results/{obj}/{cap}/eval_heuristic.npz",
         eval_hoic="results/{obj}/{cap}/eval_hoic.npz",
+        # objects with a true mesh (as alignment_file): drawn at the labels' object pose
+        true_mesh=lambda w: [object_mesh(w)] if alignment_file(w.obj) else [],
     output:
-        "results/{obj}/{cap}.rrd",
+        rrd="results/{obj}/{cap}.rrd",
+        video="results/{obj}/{cap}.mp4",
     params:
         record=config["record"],
     resources:
@@ -553,3 +560,11 @@ rule metrics:
         "envs/hoic.yaml"
     script:
         "stages/metrics.py"
+
+
+# The run ends by saying what it made: the metrics table of each object whose results this run
+# wrote, with the paths of its recordings and videos.
+onsuccess:
+    from hoic.record import run_summary
+
+    print(run_summary("results", log))

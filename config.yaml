@@ -19,7 +19,7 @@ synth:
     train_004: 30
     train_005: 30
     test_000: 25
-  # Generator settings (hoic/synth; README "Synthetic demo captures").
+  # Generator settings (hoic/synth; docs/synth.md).
   camera:                 # fixed RGBD camera facing the person across the table (+y looks to -y)
     width: 640
     height: 480
@@ -190,14 +190,14 @@ env:
   root_rotation: gravity      # gravity: heading-free (yaw-invariant) | world_6d: the public code's
   compensation: false         # the policy's learned compensation residual (32-D action) on top of the base
                               # object controller; off: at the demo budget PPO drifted it against the base
-                              # controller (README, "Base object controller")
+                              # controller (docs/benchmarks.md, "Result tables")
   max_episode_steps: 300      # time-out (policy steps, 10 s at 30 Hz); clip ends also time out
   max_contacts: 32            # object contacts kept per env and step
   num_threads: 0              # stepping threads, 0 = one per CPU core
   stepper: rollout            # rollout (mujoco.rollout, C++ threads) | threads (Python thread pool)
   pd_lead: true               # PD targets lead the reference by kv/kp along its velocity (no servo lag)
   max_qvel: 200.0             # |qvel| beyond this counts as a diverging simulation (m/s, rad/s)
-  action:                     # scales of the [-1, 1] action (METHOD.md)
+  action:                     # scales of the [-1, 1] action (authors' public code)
     root_position: 0.1        # m, residual around the reference root position (root axes)
     root_rotation: 0.3        # rad, residual rotation about the current root axes
     finger: 1.2               # x half the joint range, residual around the reference angle
@@ -213,7 +213,7 @@ env:
     damping_ratio: 1.0
     start: 1.0                # gain scale at the first iteration ...
     floor: 1.0                # ... decaying linearly to this (refinement uses it too); at the demo budget
-                              # lower floors let the hand drop the box (README) ...
+                              # lower floors let the hand drop the box (docs/benchmarks.md) ...
     decay_fraction: 0.6       # ... over this fraction of the training run
 
 # Contact-aware references (rule heuristic, hoic/heuristic.py): the kinematic output smoothed, set
@@ -291,14 +291,19 @@ metrics:
   iou_scale: 1.0              # render resolution / capture resolution of the IoU masks
   sdf_rays: 3                 # rays voting on the inside/outside sign of the penetration SDF (odd)
 
-# Recordings (rule record, hoic/record.py): results/<obj>/<cap>.rrd, open with `rerun <file>`.
+# Recordings (rule record, hoic/record.py): results/<obj>/<cap>.rrd, open with `rerun <file>`, and the
+# review video results/<obj>/<cap>.mp4 (the methods side by side on the colour image).
 record:
-  point_stride: 8             # every n-th depth pixel (each direction) in the point cloud: ~0.09 MB/frame
-  max_depth: 1.5              # m: farther depth is left out of the point cloud
-  jpeg_quality: 80            # colour images are stored JPEG-compressed
-  frame_stride: 1             # images and point clouds every n-th frame (poses every frame)
-  force_scale: 0.1            # arrow length per newton (m/N)
-  torque_scale: 2.0           # arrow length per newton metre (m/(N m))
+  point_stride: 8             # every n-th depth pixel (each direction) in the depth cloud
+  max_depth: 1.5              # m: farther depth is left out of the depth cloud
+  depth_cloud: image          # image: 16-bit PNG depth the viewer back-projects, ~3 kB/frame; rgb_points: coloured points, ~45 kB/frame; none
+  jpeg_quality: 80            # colour images are stored JPEG-compressed (~45 kB/frame at 640x480)
+  frame_stride: 1             # images and depth every n-th frame (poses and projections every frame)
+  force_scale: null           # arrow length per newton (m/N); null: the object's weight drawn 4-8 cm (the legend states N per cm)
+  torque_scale: null          # arrow length per newton metre (m/(N m)); null: weight x half the object's size drawn 4-8 cm
+  video_bitrate_kbps: 3000    # results/<obj>/<cap>.mp4 (MPEG-4 Part 2): about 10 MB for 25 s
+  video_max_width: 1920       # px: the methods' panels side by side are scaled down to fit
+  video_crop_to_hand: true    # the panels show the image region where the hands and objects move, zoomed
 
 # Ablations (target results/<obj>/ablation.csv, not part of the default targets; paper Tables 1
 # and 3): one policy per variant, config overrides of env / contact_model / rewards on top of this

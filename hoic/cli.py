@@ -257,6 +257,28 @@ def cmd_import_all(args) -> int:
     return 1 if failed else 0
 
 
+def cmd_preview(args) -> int:
+    """PNG screenshots of the rerun viewer showing a recording at chosen frames. Runs the viewer of
+    rerun-sdk headless; it needs a Vulkan driver (no GPU: Mesa's software one, Debian/Ubuntu
+    ``apt-get install mesa-vulkan-drivers libvulkan1``). Not part of CI."""
+    from hoic.record import preview
+
+    rrd = Path(args.recording)
+    if not rrd.is_file():
+        print(f"error: {rrd}: no such recording", file=sys.stderr)
+        return 2
+    out = Path(args.out) if args.out else rrd.with_name(f"{rrd.stem}_preview")
+    try:
+        paths = preview(rrd, out, args.frames, views=args.views)
+    except (RuntimeError, OSError) as e:  # the viewer did not start (no graphics adapter) or answer
+        print(f"error: the rerun viewer could not run headless here: {e}\n"
+              "it needs a Vulkan driver: apt-get install mesa-vulkan-drivers libvulkan1", file=sys.stderr)
+        return 2
+    for p in paths:
+        print(p)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="hoic", description=__doc__.splitlines()[0])
     p.add_argument("--config", default="config.yaml", help="pipeline configuration (default: config.yaml)")
@@ -345,6 +367,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("object_dir", help="raw/<object>")
     add_import_options(s)
     s.set_defaults(func=cmd_import_all)
+
+    s = sub.add_parser("preview", help="PNG screenshots of the rerun viewer at frames of a .rrd (headless)")
+    s.add_argument("recording", help="results/<object>/<capture>.rrd")
+    s.add_argument("--frames", type=int, nargs="+", default=[0], help="frames to show (timeline frame)")
+    s.add_argument("--out", help="folder for the PNGs (default: <recording>_preview beside it)")
+    s.add_argument("--views", action="store_true", help="also one PNG per view on screen")
+    s.set_defaults(func=cmd_preview)
 
     # Further stages register here (synth, track, package, train, refine, evaluate, live).
     return p

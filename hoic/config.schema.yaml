@@ -475,16 +475,20 @@ properties:
       sdf_rays: {type: integer, minimum: 1, default: 3, description: "rays voting on the sign of the penetration SDF (odd)"}
   record:
     type: object
-    description: rerun recordings results/<obj>/<cap>.rrd; hoic.record.write_recording keywords
+    description: rerun recordings results/<obj>/<cap>.rrd and review videos <cap>.mp4; hoic.record.write_recording keywords
     additionalProperties: false
     default: {}
     properties:
-      point_stride: {type: integer, minimum: 1, default: 8, description: "keep every n-th depth pixel in each direction for the point cloud"}
+      point_stride: {type: integer, minimum: 1, default: 8, description: "keep every n-th depth pixel in each direction for the depth cloud"}
       max_depth: {type: number, exclusiveMinimum: 0, default: 1.5, description: "depth (m) beyond which points are left out"}
+      depth_cloud: {type: string, enum: [image, rgb_points, none], default: image, description: "image: PNG depth image under its own pinhole (compact); rgb_points: coloured 3-D points; none"}
       jpeg_quality: {type: integer, minimum: 1, maximum: 100, default: 80, description: "JPEG quality of the stored colour images"}
-      frame_stride: {type: integer, minimum: 1, default: 1, description: "log images and point clouds every n-th frame"}
-      force_scale: {type: number, exclusiveMinimum: 0, default: 0.1, description: "arrow length per newton (m/N)"}
-      torque_scale: {type: number, exclusiveMinimum: 0, default: 2.0, description: "arrow length per newton metre (m/(N m))"}
+      frame_stride: {type: integer, minimum: 1, default: 1, description: "log images and depth every n-th frame"}
+      force_scale: {type: [number, "null"], exclusiveMinimum: 0, default: null, description: "arrow length per newton (m/N); null: automatic, the object's weight 4-8 cm"}
+      torque_scale: {type: [number, "null"], exclusiveMinimum: 0, default: null, description: "arrow length per newton metre (m/(N m)); null: automatic"}
+      video_bitrate_kbps: {type: integer, minimum: 100, default: 3000, description: "bit rate of the review video (kbit/s)"}
+      video_max_width: {type: integer, minimum: 64, default: 1920, description: "largest width (px) of the review video; panels are scaled down to fit"}
+      video_crop_to_hand: {type: boolean, default: true, description: "video panels show the image region of the hands and objects, zoomed"}
   ablation:
     type: object
     description: "ablation variants (target results/<obj>/ablation.csv): config overrides of one policy each, same train budget"

@@ -128,6 +128,8 @@ def markdown_text(obj: str, rows: list[dict]) -> str:
         f"Test captures: {', '.join(caps)} (mean over captures); arrows: better direction; bold: our best; "
         "-: not measurable.",
         "Paper columns: the numbers of the paper's Table 2 on its own recordings, for reference only.",
+        "Videos (each method's projections on the colour image, side by side) and rerun recordings: "
+        + ", ".join(f"[{c}.mp4]({c}.mp4) ([{c}.rrd]({c}.rrd))" for c in caps),
         "",
         "| " + " | ".join(head) + " |",
         "|" + "---|" * len(head),
