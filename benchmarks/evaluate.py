@@ -36,7 +36,8 @@ OUT = Path(__file__).with_name("out") / "evaluate.json"
 
 
 def camera() -> Intrinsics:
-    """The paper's evaluation camera (METHOD.md), 0.6 m from the object, looking down at 30 deg."""
+    """The paper's evaluation camera (as in the authors' public implementation), 0.6 m from the
+    object, looking down at 30 deg."""
     eye, target = np.array([0.0, -0.52, 0.35]), np.array([0.0, 0.0, 0.07])
     z = (target - eye) / np.linalg.norm(target - eye)
     x = np.cross(z, [0.0, 0.0, 1.0])

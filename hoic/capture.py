@@ -1,4 +1,4 @@
-"""Raw capture format: reading, writing and validation (README "Raw capture format").
+"""Raw capture format: reading, writing and validation (docs/capture.md).
 
     raw/<object>/object.yaml
     raw/<object>/<capture>/intrinsics.json      Open3D PinholeCameraIntrinsic + depth_scale + fps

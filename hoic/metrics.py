@@ -8,7 +8,7 @@ Units: metres, seconds, radians in; the reported numbers use the paper's units
 (pixels, percent, millimetres, cm/s^2, degrees). Frames follow CONTRIBUTING.md (world z up,
 OpenCV camera, quaternions wxyz).
 
-Conventions chosen here (the paper leaves them open; README "Refinement, metrics and recordings"):
+Conventions chosen here (the paper leaves them open; docs/metrics.md):
 
 * Finite differences at the frame rate ``fps``: velocities at half steps
   v_{t+1/2} = (x_{t+1} - x_t) fps, accelerations a_t = (v_{t+1/2} - v_{t-1/2}) fps, velocities

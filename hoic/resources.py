@@ -1,5 +1,5 @@
 """Cluster resources of every Snakefile rule: ``mem_mb`` and ``runtime`` (minutes), as the SLURM
-executor submits them (profiles/slurm; README "Running on a cluster").
+executor submits them (profiles/slurm; docs/cluster.md).
 
 One table, ``MEASURED``: the largest wall time and RSS of each rule in a demo-profile run on the
 project's loaded 2-core machine (``logs/<rule>/**/*.benchmark.tsv``, summarised by

@@ -1,4 +1,4 @@
-"""Cluster runs (README "Running on a cluster (SLURM)"): the resources of every rule
+"""Cluster runs (docs/cluster.md): the resources of every rule
 (hoic/resources.py), the SLURM profile planning the whole DAG, and the tiny profile's first jobs
 submitted through the cluster-generic executor to this machine (profiles/local-cluster)."""
 

@@ -33,7 +33,7 @@ def test_model_has_26_dof_and_paper_facts(model):
     assert model.body_mass[palm] == pytest.approx(0.3)
     finger_masses = model.body_mass[palm + 1 :]
     assert np.all((finger_masses >= 0.010) & (finger_masses <= 0.016))
-    # capsule radius / half-length of the index proximal phalanx (METHOD.md)
+    # capsule radius / half-length of the index proximal phalanx (the authors' public implementation)
     g = model.geom("index_proximal")
     assert g.size[0] == pytest.approx(0.010) and g.size[1] == pytest.approx(0.0228)
     # friction 1.0 and condim 3 on every hand geom

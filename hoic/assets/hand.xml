@@ -16,7 +16,7 @@
   Dimensions, ranges, masses, friction and gains are those of the paper's public hand model (the
   capsule radii / half-lengths below, palm of 4 boxes of half-size .02 x .02 x .0135, palm 0.3 kg,
   phalanges 10-16 g, friction 1.0, condim 3, PD kp/kv/force limit 50/5/50 N on the root slides,
-  5/0.5/5 N m on the wrist, 1/0.1/1 N m on the fingers; README "Hand model").
+  5/0.5/5 N m on the wrist, 1/0.1/1 N m on the fingers; docs/hand.md).
 
   Self-collision only between neighbouring fingers and between the thumb and each finger,
   through contype/conaffinity bits (a pair collides when ct1 & ca2 or ct2 & ca1 is non-zero):

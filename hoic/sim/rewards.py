@@ -22,9 +22,9 @@ The object pose term combines position and rotation as their public implementati
 w_ovel r_ovel) / (w_opos + w_orot + w_ovel). Hand and object weights are each normalised to sum 1,
 so a perfect imitation with zero residual gives r = 1 exactly.
 
-Curriculum (METHOD.md): the hand k's pose 6 -> 1.3 and joint 12 -> 2.7 are loosened and k_phys
-0.1 -> 1.1 sharpened, linearly in the PPO iteration over the first ``curriculum.iterations``,
-constant afterwards (``curriculum(iteration, cfg)``).
+Curriculum (the authors' public implementation): the hand k's pose 6 -> 1.3 and joint 12 -> 2.7
+are loosened and k_phys 0.1 -> 1.1 sharpened, linearly in the PPO iteration over the first
+``curriculum.iterations``, constant afterwards (``curriculum(iteration, cfg)``).
 
 The returned dict of ``reward_terms`` uses the config names (pose, joint, orient, vel, opos, orot,
 ovel, phys) plus the aggregates hand, opose, object, mimic, reward; the env logs them as

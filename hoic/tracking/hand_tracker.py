@@ -16,7 +16,7 @@ iteration linearises every term with analytic Jacobians, solves the 26 x 26 norm
 takes the LM step (rejected steps raise the damping). Few iterations per frame, warm-started from the
 previous frame: the cost is a few hundred point-to-capsule distances per iteration.
 
-Initialisation follows the capture protocol (README, "Kinematic tracking"): an open, still hand, palm
+Initialisation follows the capture protocol (docs/synth.md, "Capture protocol"): an open, still hand, palm
 towards the camera, fingers up. A fit whose residual or inlier share is poor is flagged *lost*; the
 tracker then re-initialises from the protocol pose and from the last good pose moved to the observed
 hand, and keeps whichever explains the points best.

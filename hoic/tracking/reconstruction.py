@@ -1,11 +1,12 @@
 """Object reconstruction by TSDF fusion in the object's own frame, and mesh clean-up (Sec. 4.1).
 
 ``ObjectVolume`` wraps open3d's ``ScalableTSDFVolume`` (open3d 0.19.0 is pinned: 0.20's integrates
-nothing, README "pins"). Only object pixels are fused (the depth of everything else is zeroed), with
-the extrinsic camera_from_object of the tracked pose, so the object's surface accumulates while the
-object moves in the hand. ``clean_mesh`` turns the marching-cubes surface into a simulator mesh:
-largest connected component, holes closed where trimesh can, decimated to a face budget CoACD handles
-in seconds (Taubin smoothing first: sensor noise would otherwise read as concavity to CoACD).
+nothing, README "Requirements and pins"). Only object pixels are fused (the depth of everything else
+is zeroed), with the extrinsic camera_from_object of the tracked pose, so the object's surface
+accumulates while the object moves in the hand. ``clean_mesh`` turns the marching-cubes surface into
+a simulator mesh: largest connected component, holes closed where trimesh can, decimated to a face
+budget CoACD handles in seconds (Taubin smoothing first: sensor noise would otherwise read as
+concavity to CoACD).
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 # Each job is one sbatch with the rule's resources (Snakefile resources: -> hoic/resources.py):
 # mem_mb -> --mem, runtime (minutes) -> -t, threads -> --cpus-per-task. The job runs in the
 # submitting shell's environment (--export=ALL): activate .venv first, on a file system that the
-# nodes share. README "Running on a cluster (SLURM)".
+# nodes share. docs/cluster.md.
 executor: slurm
 jobs: 100                  # jobs queued or running at once
 latency-wait: 60           # s to wait for outputs to show up on the shared file system

@@ -1,6 +1,6 @@
 """Short scripted RGBD clips rendered with MuJoCo, in the raw capture format, for the tracking tests.
 
-A clip follows the capture protocol (README, "Kinematic tracking"): the hand starts open, still,
+A clip follows the capture protocol (docs/synth.md, "Capture protocol"): the hand starts open, still,
 palm to the camera, fingers up, beside the object resting on the table; then it moves, turns and
 closes its fingers while the object slides and turns. Rendered with a thicker "skin" than the
 capsule model and with sensor noise, so the tracker never sees its own model.
