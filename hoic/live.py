@@ -3,11 +3,13 @@ estimator and the policy, one frame at a time (``hoic live raw/<obj>/<cap>``).
 
 Two threads, one per core: the *tracker* thread takes each frame when the camera would deliver
 it (capture time t0 + i / fps; a third, light *decoder* thread reads the PNG files ahead, standing
-in for a camera that hands over raw buffers), segments it and tracks hand and object (``LiveTracker``: the
-tracking stage's per-frame steps, object poses put into the canonical mesh frame of the object
-model); the *refiner* thread pushes every tracked frame into a ``hoic.refine.StreamingRefiner``
-and takes the refined frames out. Per refined frame the delay is its emission time minus its
-capture time: the N-frame lookahead (N / fps) plus tracking and refinement of the newest frame.
+in for a camera that hands over raw buffers), segments it and tracks hand and object
+(``LiveTracker``: the tracking stage's own per-frame estimator, ``hoic.tracking.track.FrameTracker``,
+so its poses are those of ``hoic track`` for the same frames; object poses put into the canonical
+mesh frame of the object model as ``canonical.write_kinematic`` does); the *refiner* thread pushes
+every tracked frame into a ``hoic.refine.StreamingRefiner`` and takes the refined frames out. Per
+refined frame the delay is its emission time minus its capture time: the N-frame lookahead
+(N / fps) plus tracking and refinement of the newest frame.
 Frames before the tracker has found both hand and object are not refined (counted as ``waiting``).
 
 ``LiveStats``: fps (refined frames per second of wall time from the first capture to the last
@@ -30,7 +32,6 @@ from pathlib import Path
 import numpy as np
 
 import hoic.tracking  # noqa: F401  (first: one OpenMP thread for open3d, before torch loads OpenMP)
-from hoic import geometry
 from hoic.capture import Capture, CaptureError, load_object_yaml
 from hoic.refine import RefinedFrame, StreamingRefiner
 
@@ -38,9 +39,9 @@ log = logging.getLogger(__name__)
 
 
 class LiveTracker:
-    """Per-frame kinematic estimator over one capture: the steps of
-    ``hoic.tracking.track.track_capture`` for a single frame (processing resolution, segmentation,
-    object ICP + TSDF, hand fit), object poses in the canonical mesh frame.
+    """Per-frame kinematic estimator over one capture: ``hoic.tracking.track.FrameTracker`` (the
+    estimator ``track_capture`` runs), with object poses in the canonical mesh frame (what
+    ``hoic.tracking.canonical.write_kinematic`` makes of ``track_capture``'s output).
 
     Args:
         capture: the raw capture (its intrinsics and world frame).
@@ -53,54 +54,28 @@ class LiveTracker:
     def __init__(
         self, capture: Capture, object_meta: dict, canonical_from_local=None, *, seed: int = 0, **tracking
     ):
-        from hoic.tracking import track as tr
-        from hoic.tracking.hand_tracker import HandTracker
-        from hoic.tracking.object_tracker import ObjectTracker
-        from hoic.tracking.segmentation import Segmenter, table_plane_from_world
+        from hoic.tracking.canonical import canonical_object_pose
+        from hoic.tracking.track import FrameTracker
 
-        intr = capture.intrinsics
+        self._canonical = canonical_object_pose
         self.capture = capture
-        self.stride = max(1, int(round(intr.width / tracking.get("process_width", 320))))
-        Kp = tr._proc_intrinsics(intr.K, self.stride)
-        depth_range = object_meta["depth_range"]
-        hints = object_meta["color_hints"]
-        world_from_camera, _, _ = tr._world_frame(capture, self.stride, Kp, depth_range, seed)
-        self.world_from_camera = world_from_camera
-        plane = table_plane_from_world(world_from_camera)
-        self.seg = Segmenter(
-            hints["object_rgb"], hints["hand_rgb"], depth_range, plane, Kp, **tracking.get("segmentation", {})
-        )
-        h, w = (intr.height + self.stride - 1) // self.stride, (intr.width + self.stride - 1) // self.stride
-        self.size = (w, h)
-        self.obj = ObjectTracker(Kp, w, h, world_from_camera, seed=seed + 1, **tracking.get("object", {}))
-        self.hand = HandTracker(Kp, world_from_camera, seed=seed + 2, **tracking.get("hand", {}))
-        self.init_frames = int(tracking.get("init_frames", 45))
+        self.tracker = FrameTracker.from_config(capture, object_meta, seed=seed, tracking=tracking)
+        self.world_from_camera = self.tracker.world_from_camera
+        self.size = (self.tracker.width, self.tracker.height)
         self.local_from_canon = np.linalg.inv(
             np.eye(4) if canonical_from_local is None else np.asarray(canonical_from_local, float)
         )
-        self.frame = 0
-        self._obj_pose: np.ndarray | None = None
 
     def downsample(self, img: np.ndarray) -> np.ndarray:
-        s = self.stride
-        return np.ascontiguousarray(img[::s, ::s]) if s > 1 else img
+        return self.tracker.downsample(img)
 
     def step(self, color: np.ndarray, depth: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None, bool]:
-        """Track one frame (processing resolution): hand pose (26,) and object pose (7,) in the
-        canonical frame, each None until first found; lost = either is lost in this frame."""
-        i = self.frame
-        self.frame += 1
-        if not depth.any():
-            return self.hand.pose, self._obj_pose, True
-        s = self.seg(color, depth)
-        of = self.obj.step(depth, s.object)
-        obj_lost = True
-        if self.obj.started:
-            self._obj_pose = geometry.mat_to_pose(of.world_from_object @ self.local_from_canon)
-            obj_lost = of.lost
-        obs = self.hand.observe(depth, s.hand, s.object, self.obj.model_points_world())
-        pose, _, hand_lost = self.hand.step(obs, allow_protocol=i < self.init_frames)
-        return pose, self._obj_pose, bool(hand_lost or obj_lost)
+        """Track one frame (processing resolution): hand pose (26,) world and object pose (7,) in the
+        canonical frame, each None until first found (lost frames hold the last good pose);
+        lost = either is lost in this frame."""
+        r = self.tracker.step(color, depth)
+        op = None if r.object_pose is None else self._canonical(r.object_pose, self.local_from_canon)
+        return r.hand_pose, op, r.lost
 
 
 @dataclass

@@ -381,6 +381,13 @@ def read_frames(object_dir: str | os.PathLike) -> dict:
         raise CaptureError([f"{p}: unreadable ({e})"]) from None
 
 
+def canonical_object_pose(object_pose_local: np.ndarray, local_from_canon: np.ndarray) -> np.ndarray:
+    """Object poses (..., 7) world_from_local -> world_from_canonical, given local_from_canonical
+    (4, 4), the inverse of the capture's ``canonical_from_local``: ``write_kinematic`` per capture
+    and ``hoic live`` per frame."""
+    return geometry.mat_to_pose(geometry.pose_to_mat(object_pose_local) @ local_from_canon)
+
+
 def write_kinematic(
     track_npz: str | os.PathLike, frames_json_dir: str | os.PathLike, capture: str, out: str | os.PathLike
 ) -> dict:
@@ -401,9 +408,8 @@ def write_kinematic(
             ]
         )
     local_from_canon = np.linalg.inv(np.asarray(frames["canonical_from_local"][capture], float))
-    world_from_canon = geometry.pose_to_mat(tr["object_pose_local"]) @ local_from_canon
     out_arrays = {k: v for k, v in tr.items() if k != "object_pose_local"}
-    out_arrays["object_pose"] = geometry.mat_to_pose(world_from_canon)
+    out_arrays["object_pose"] = canonical_object_pose(tr["object_pose_local"], local_from_canon)
     save_npz(out, **out_arrays)
     return {"capture": capture, "frames": len(tr["hand_pose"]), "lost_pct": 100 * float(tr["lost"].mean())}
 

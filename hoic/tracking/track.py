@@ -1,5 +1,15 @@
-"""Kinematic estimator over one capture: segmentation -> object ICP + TSDF -> hand fit, per frame
-(Sec. 4.1). ``track_capture`` is what ``hoic track`` and the Snakemake rule ``track`` call.
+"""Kinematic estimator over one capture, per frame: segmentation -> hand fit -> object ICP + TSDF
+(Sec. 4.1). ``FrameTracker`` is the one per-frame estimator: ``track_capture`` (what ``hoic track``
+and the Snakemake rule ``track`` call) runs it over a whole capture and writes the files below;
+``hoic live`` (``hoic.live.LiveTracker``) runs the same ``FrameTracker.step`` on each frame as it
+arrives, so live and offline give the same poses for the same frames.
+
+Per frame (``FrameTracker.step``): segment colour + depth (``segmentation.Segmenter``); fit the hand
+first (``hand_tracker``), kept out of the object's model at the object's constant-velocity predicted
+pose and told which pixels without depth may be hand (``Segmentation.hand_no_depth``); then step
+the object (``object_tracker``). The capture-protocol start pose is tried in the first
+``init_frames`` frames. A frame without any depth is flagged lost for both and leaves the trackers
+as they were.
 
 Frames are processed at ``process_width`` (640x480 -> 320x240 by taking every second pixel of colour
 and depth, so both stay registered and the intrinsics scale exactly). The world frame is the
@@ -30,6 +40,7 @@ from __future__ import annotations
 import logging
 import os
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +50,7 @@ from hoic.capture import Capture, CaptureError, save_npz
 from hoic.tracking.hand_tracker import HandTracker
 from hoic.tracking.object_tracker import ObjectTracker
 from hoic.tracking.segmentation import (
+    Segmentation,
     Segmenter,
     estimate_table_plane,
     table_plane_from_world,
@@ -89,6 +101,124 @@ def _world_frame(
     )
 
 
+@dataclass
+class FrameResult:
+    """One frame's estimate (``FrameTracker.step``). Poses are world-frame; a lost hand or object
+    keeps its last good pose (flagged), and is None until it is first found."""
+
+    index: int  # frame number in the capture
+    hand_pose: np.ndarray | None  # (26,)
+    world_from_object: np.ndarray | None  # (4, 4) world_from_local (the capture's own object frame)
+    object_pose: np.ndarray | None  # (7,) the same pose as position + quaternion
+    hand_lost: bool
+    object_lost: bool
+    fit_residual: float  # m, median distance of the observed hand points to the fit; NaN without a pose
+    object_fitness: float  # ICP inlier share; 0 before the object is first seen
+    segmentation: Segmentation | None  # the frame's masks (fusion key frames); None: no depth at all
+
+    @property
+    def lost(self) -> bool:
+        return self.hand_lost or self.object_lost
+
+
+class FrameTracker:
+    """The kinematic estimator of one capture, one frame at a time (see the module docstring): the
+    segmenter, hand and object trackers and their state, at processing resolution.
+
+    Args:
+        capture: the raw capture (intrinsics; its world frame, or the table plane of its first
+            usable frame when it has none).
+        object_meta: object.yaml (colour hints, depth range).
+        seed: the top-level seed; the other keywords are the ``tracking`` config section's
+            (``CONFIG_KEYS``; ``FrameTracker.from_config`` picks them out of the whole section).
+    """
+
+    CONFIG_KEYS = ("process_width", "init_frames", "segmentation", "hand", "object")
+
+    def __init__(
+        self,
+        capture: Capture,
+        object_meta: dict,
+        *,
+        seed: int = 0,
+        process_width: int = 320,
+        init_frames: int = 45,
+        segmentation: dict | None = None,
+        hand: dict | None = None,
+        object: dict | None = None,  # noqa: A002 - the config section's name
+    ):
+        intr = capture.intrinsics
+        self.capture = capture
+        self.stride = max(1, int(round(intr.width / process_width)))
+        self.K_proc = _proc_intrinsics(intr.K, self.stride)
+        capture.depth(0), capture.color(0)  # a size mismatch with intrinsics.json fails here, naming the file
+        depth_range = object_meta["depth_range"]
+        hints = object_meta["color_hints"]
+        self.world_from_camera, self.world_estimated, _ = _world_frame(
+            capture, self.stride, self.K_proc, depth_range, seed
+        )
+        plane = table_plane_from_world(self.world_from_camera)
+        self.seg = Segmenter(
+            hints["object_rgb"], hints["hand_rgb"], depth_range, plane, self.K_proc, **(segmentation or {})
+        )
+        self.height = (intr.height + self.stride - 1) // self.stride
+        self.width = (intr.width + self.stride - 1) // self.stride
+        self.obj = ObjectTracker(
+            self.K_proc, self.width, self.height, self.world_from_camera, seed=seed + 1, **(object or {})
+        )
+        self.hand = HandTracker(self.K_proc, self.world_from_camera, seed=seed + 2, **(hand or {}))
+        self.init_frames = int(init_frames)
+        self.frame = 0  # index of the next frame
+
+    @classmethod
+    def from_config(cls, capture: Capture, object_meta: dict, *, seed: int, tracking: dict) -> FrameTracker:
+        """From the whole ``tracking`` config section (keys that only ``track_capture`` reads, such as
+        fusion_every or max_frames, are left out)."""
+        return cls(
+            capture, object_meta, seed=seed, **{k: tracking[k] for k in cls.CONFIG_KEYS if k in tracking}
+        )
+
+    def downsample(self, img: np.ndarray) -> np.ndarray:
+        """A raw colour or depth image at processing resolution (every ``stride``-th pixel)."""
+        return _downsample(img, self.stride)
+
+    def step(self, color: np.ndarray, depth: np.ndarray) -> FrameResult:
+        """Track the next frame: colour (h, w, 3) and depth (h, w) m at processing resolution."""
+        i = self.frame
+        self.frame += 1
+        if not depth.any():
+            W = None if not self.obj.started else self.obj.world_from_object.copy()
+            return FrameResult(
+                index=i,
+                hand_pose=None if self.hand.pose is None else self.hand.pose.copy(),
+                world_from_object=W,
+                object_pose=None if W is None else geometry.mat_to_pose(W),
+                hand_lost=True,
+                object_lost=True,
+                fit_residual=np.nan,
+                object_fitness=0.0,
+                segmentation=None,
+            )
+        s = self.seg(color, depth)
+        # hand first, kept out of the object's model at its predicted pose; then the object
+        obj_pts = self.obj.model_points_world(self.obj.predict()) if self.obj.started else None
+        obs = self.hand.observe(depth, s.hand, s.object, obj_pts, s.hand_no_depth)
+        pose, fr, hand_lost = self.hand.step(obs, allow_protocol=i < self.init_frames)
+        of = self.obj.step(depth, s.object)
+        started = self.obj.started
+        return FrameResult(
+            index=i,
+            hand_pose=None if pose is None else pose.copy(),
+            world_from_object=of.world_from_object if started else None,
+            object_pose=geometry.mat_to_pose(of.world_from_object) if started else None,
+            hand_lost=bool(hand_lost),
+            object_lost=bool(of.lost) if started else True,
+            fit_residual=float(fr.residual) if pose is not None and fr is not None else np.nan,
+            object_fitness=float(of.fitness) if started else 0.0,
+            segmentation=s,
+        )
+
+
 def track_capture(
     capture_dir: str | os.PathLike,
     object_meta: dict,
@@ -110,18 +240,18 @@ def track_capture(
     cap = Capture.open(capture_dir)
     intr = cap.intrinsics
     name = f"{cap.path.parent.name}/{cap.name}"
-    stride = max(1, int(round(intr.width / process_width)))
-    Kp = _proc_intrinsics(intr.K, stride)
-    cap.depth(0), cap.color(0)  # a size mismatch with intrinsics.json fails here, naming the file
+    ft = FrameTracker(
+        cap,
+        object_meta,
+        seed=seed,
+        process_width=process_width,
+        init_frames=init_frames,
+        segmentation=segmentation,
+        hand=hand,
+        object=object,
+    )
     T = len(cap) if max_frames <= 0 else min(len(cap), max_frames)
-    depth_range = object_meta["depth_range"]
-    hints = object_meta["color_hints"]
-    world_from_camera, estimated, _ = _world_frame(cap, stride, Kp, depth_range, seed)
-    plane = table_plane_from_world(world_from_camera)
-    seg = Segmenter(hints["object_rgb"], hints["hand_rgb"], depth_range, plane, Kp, **(segmentation or {}))
-    hp, wp = (intr.height + stride - 1) // stride, (intr.width + stride - 1) // stride
-    obj = ObjectTracker(Kp, wp, hp, world_from_camera, seed=seed + 1, **(object or {}))
-    ht = HandTracker(Kp, world_from_camera, seed=seed + 2, **(hand or {}))
+    hp, wp = ft.height, ft.width
 
     hand_pose = np.full((T, 26), np.nan)
     obj_pose = np.full((T, 7), np.nan)
@@ -134,32 +264,24 @@ def track_capture(
     t_proc = c_proc = 0.0
     t0 = time.perf_counter()
     for i in range(T):
-        color = _downsample(cap.color(i), stride)
-        depth = _downsample(cap.depth(i), stride)
+        color = ft.downsample(cap.color(i))
+        depth = ft.downsample(cap.depth(i))
         ts, cs = time.perf_counter(), time.process_time()
-        if not depth.any():
+        r = ft.step(color, depth)
+        if r.segmentation is None:
             zero_depth.append(i)
-            t_proc += time.perf_counter() - ts
-            c_proc += time.process_time() - cs
-            continue
-        s = seg(color, depth)
-        # hand first, kept out of the object's model at its predicted pose; then the object
-        obj_pts = obj.model_points_world(obj.predict()) if obj.started else None
-        obs = ht.observe(depth, s.hand, s.object, obj_pts, s.hand_no_depth)
-        pose, fr, lost = ht.step(obs, allow_protocol=i < init_frames)
-        if pose is not None:
-            hand_pose[i] = pose
-            hand_lost[i] = lost
-            residual[i] = fr.residual if fr is not None else np.nan
-        of = obj.step(depth, s.object)
-        if obj.started:
-            obj_pose[i] = geometry.mat_to_pose(of.world_from_object)
-            obj_lost[i] = of.lost
-            fitness[i] = of.fitness
-            if not of.lost and i % fusion_every == 0:
-                fus_depth.append(_roi_depth(depth, s.object))
-                fus_mask.append(s.object)
-                fus_pose.append(np.linalg.inv(world_from_camera) @ of.world_from_object)
+        if r.hand_pose is not None:
+            hand_pose[i] = r.hand_pose
+            residual[i] = r.fit_residual
+        hand_lost[i] = r.hand_lost
+        if r.world_from_object is not None:
+            obj_pose[i] = r.object_pose
+            obj_lost[i] = r.object_lost
+            fitness[i] = r.object_fitness
+            if not r.object_lost and i % fusion_every == 0:
+                fus_depth.append(_roi_depth(depth, r.segmentation.object))
+                fus_mask.append(r.segmentation.object)
+                fus_pose.append(np.linalg.inv(ft.world_from_camera) @ r.world_from_object)
                 fus_frames.append(i)
         t_proc += time.perf_counter() - ts
         c_proc += time.process_time() - cs
@@ -191,14 +313,14 @@ def track_capture(
         raise TrackingError(
             [
                 f"{cap.path}: the hand was never found in {T} frames (no fit with >= "
-                f"{ht.lost_min_points} hand pixels matched the capture protocol: open hand, palm to the "
+                f"{ft.hand.lost_min_points} hand pixels matched the capture protocol: open hand, palm to the "
                 f"camera, in the first {init_frames} frames); check color_hints.hand_rgb in object.yaml"
             ]
         )
-    if not obj.started:
+    if not ft.obj.started:
         raise TrackingError(
             [
-                f"{cap.path}: the object was never segmented in {T} frames (fewer than {obj.min_points} "
+                f"{cap.path}: the object was never segmented in {T} frames (fewer than {ft.obj.min_points} "
                 f"pixels matched color_hints.object_rgb within depth_range); check object.yaml"
             ]
         )
@@ -212,10 +334,10 @@ def track_capture(
         mask=np.array(fus_mask, bool).reshape(-1, hp, wp),
         camera_from_local=np.array(fus_pose).reshape(-1, 4, 4),
         frames=np.array(fus_frames, int),
-        K_proc=Kp,
-        world_from_camera=world_from_camera,
-        cloud_points=np.asarray(obj.volume.point_cloud().points),
-        cloud_normals=np.asarray(obj.volume.point_cloud().normals),
+        K_proc=ft.K_proc,
+        world_from_camera=ft.world_from_camera,
+        cloud_points=np.asarray(ft.obj.volume.point_cloud().points),
+        cloud_normals=np.asarray(ft.obj.volume.point_cloud().normals),
     )
     save_npz(
         out_track,
@@ -231,8 +353,8 @@ def track_capture(
         K=intr.K,
         width=np.int64(intr.width),
         height=np.int64(intr.height),
-        world_from_camera=world_from_camera,
-        world_estimated=np.bool_(estimated),
+        world_from_camera=ft.world_from_camera,
+        world_estimated=np.bool_(ft.world_estimated),
         track_fps=np.float64(track_fps),
         track_fps_wall=np.float64(T / max(t_proc, 1e-9)),
     )
