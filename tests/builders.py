@@ -34,10 +34,11 @@ def snakemake_workdir(root: Path) -> Path:
     return root
 
 
-def snakemake_cmd(wd: Path, *args: str, cores: int = 2) -> list[str]:
-    """The real Snakefile of ``wd`` on the tiny profile (tests/data/tiny_config.yaml)."""
+def snakemake_cmd(wd: Path, *args: str, cores: int = 2, overlays: tuple = ()) -> list[str]:
+    """The real Snakefile of ``wd`` on the tiny profile (tests/data/tiny_config.yaml), then the
+    config files ``overlays`` on top (YAML, so values keep their types; --config makes strings)."""
     return [sys.executable, "-m", "snakemake", *args, "-d", str(wd), "-s", str(wd / "Snakefile"),
-            f"-c{cores}", "--configfile", str(TINY_CONFIG)]  # fmt: skip
+            f"-c{cores}", "--configfile", str(TINY_CONFIG), *map(str, overlays)]  # fmt: skip
 
 
 def dag_jobs(output: str) -> dict[str, int]:

@@ -77,13 +77,18 @@ def test_realsense_bag_round_trip(tmp_path, source, capsys):
 def rs_align_depth(bag) -> np.ndarray:
     """The aligned depth of a frame of a static-scene bag as open3d's RSBagReader (librealsense's
     playback and align) gives it."""
-    reader = o3d.t.io.RSBagReader()
-    assert reader.open(str(bag))
-    frame = reader.next_frame()  # every frame is the same scene: any one will do
-    while frame.is_empty() and not reader.is_eof():
+    # librealsense plays a bag back in real time and drops frames when the machine is busy (a whole
+    # playback can come back empty under load): a few playbacks, every frame is the same scene
+    for _ in range(5):
+        reader = o3d.t.io.RSBagReader()
+        assert reader.open(str(bag))
         frame = reader.next_frame()
-    reader.close()
-    assert not frame.is_empty(), "open3d's RSBagReader returned no frame"
+        while frame.is_empty() and not reader.is_eof():
+            frame = reader.next_frame()
+        reader.close()
+        if not frame.is_empty():
+            break
+    assert not frame.is_empty(), "open3d's RSBagReader returned no frame in 5 playbacks"
     return np.asarray(frame.depth)[..., 0].astype(int)
 
 
@@ -127,23 +132,15 @@ def test_bag_written_by_librealsense(tmp_path):
         assert abs(a[0] - b[0]) <= 1 and abs(a[-1] - b[-1]) <= 1, (row, a, b)
 
 
-def test_open3d_rsbagreader_never_returns_frame_number_0(tmp_path, source):
-    """Why the import reads bags itself (hoic/recordings/realsense.py): open3d's RSBagReader takes a
-    frame for new only when its number differs from the last one's, starting from 0. (Its other
-    fault, a colour frame now and then paired with the previous depth frame, depends on thread timing
-    and is not tested.) Should a new open3d return frame 0, this fails: look at the reader again."""
+def test_bag_whose_frames_start_at_number_0_imports_every_frame(tmp_path, source):
+    """The import reads bags itself (hoic/recordings/realsense.py): open3d's RSBagReader takes a
+    frame for new only when its number differs from the last one's, starting from 0, so it never
+    returns frame 0 (and its real-time playback drops frames on a busy machine)."""
     colors, depths, intr = source
     bag = write_realsense_bag(tmp_path / "rec.bag", colors, depths, intr.K, first_frame_number=0)
-    reader = o3d.t.io.RSBagReader()
-    assert reader.open(str(bag))
-    seen = []
-    while not reader.is_eof():
-        frame = reader.next_frame()
-        if not frame.is_empty():
-            seen.append(next(i for i, c in enumerate(colors) if (np.asarray(frame.color) == c).all()))
-    reader.close()
-    assert seen and 0 not in seen
-    assert len(import_recording(bag, tmp_path / "raw" / "thing" / "cap")["timestamps_s"]) == N
+    import_recording(bag, tmp_path / "raw" / "thing" / "cap")
+    c2, _, _, _ = imported(tmp_path / "raw" / "thing" / "cap")
+    assert len(c2) == N and all((a == b).all() for a, b in zip(colors, c2, strict=True))
 
 
 def test_tum_folder_round_trip(tmp_path, source):

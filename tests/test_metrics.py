@@ -235,7 +235,7 @@ def test_bad_trajectory_names_the_file(tmp_path):
     q = np.tile([0, 0, 0, 1.0, 0, 0, 0], (4, 1))
     q[3, 3:] = 0.0
     np.savez(f, hand_pose=np.zeros((4, 26)), object_pose=q)
-    with pytest.raises(CaptureError, match="bad.npz.*zero quaternion at frame 3"):
+    with pytest.raises(CaptureError, match="bad.npz: frame 3: 'object_pose' quaternion is zero"):
         load_trajectory(f)
 
 

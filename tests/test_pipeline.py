@@ -130,14 +130,23 @@ def test_tiny_pipeline_demo_and_new_object_killed_and_resumed(tmp_path):
     # nothing left to do
     r = _run(wd, *targets, "-n")
     assert "Nothing to be done" in r.stdout + r.stderr
+
     # each rule depends on the config sections that shape its output: an edit elsewhere re-trains nothing
+    def planned(edit: dict) -> dict[str, int]:
+        overlay = wd / "edit.yaml"
+        overlay.write_text(yaml.safe_dump(edit))
+        cmd = snakemake_cmd(wd, *targets, "-n", overlays=(overlay,))
+        r = subprocess.run(cmd, cwd=wd, env=SNAKEMAKE_ENV, capture_output=True, text=True, timeout=600)
+        assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+        return _jobs(r)
+
     for edit, rerun in (
-        ("record={'point_stride': 4}", "record"),
-        ("metrics={'phys_threshold': 0.02}", "evaluate"),
+        ({"record": {"point_stride": 4}}, "record"),
+        ({"metrics": {"phys_threshold": 0.02}}, "evaluate"),
     ):
-        jobs = _jobs(_run(wd, *targets, "-n", "--config", edit))
+        jobs = planned(edit)
         assert rerun in jobs and "train" not in jobs, (edit, jobs)
-    jobs = _jobs(_run(wd, *targets, "-n", "--config", "rewards={'torque_weight': 5.0}"))
+    jobs = planned({"rewards": {"torque_weight": 5.0}})
     assert jobs.get("train") == 2, jobs
 
     # hoic live on the demo capture with the trained policy, as fast as it goes

@@ -20,8 +20,11 @@ PY
 limit=()
 [ "$runtime" != 0 ] && limit=(timeout "${runtime}m")
 tmp=$(mktemp "$logdir/job.XXXXXX")
+# the log is opened here, before the fork: renaming it to the job id below cannot race the job
+exec 3>"$tmp"
 setsid bash -c 'echo "rule=$1 runtime=$2 mem_mb=$3 jobscript=$4"; shift 4; exec "$@"' _ \
-  "$rule" "$runtime" "$mem_mb" "$jobscript" "${limit[@]}" bash "$jobscript" >"$tmp" 2>&1 </dev/null &
+  "$rule" "$runtime" "$mem_mb" "$jobscript" "${limit[@]}" bash "$jobscript" >&3 2>&3 </dev/null &
 pid=$!
+exec 3>&-
 mv "$tmp" "$logdir/$pid.log"
 echo "$pid"
