@@ -41,6 +41,15 @@ def snakemake_cmd(wd: Path, *args: str, cores: int = 2, overlays: tuple = ()) ->
             f"-c{cores}", "--configfile", str(TINY_CONFIG), *map(str, overlays)]  # fmt: skip
 
 
+def run_hoic(*args: str, cwd: Path, env: dict | None = None, timeout: float = 180):
+    """The ``hoic`` command line in a subprocess (this checkout on PYTHONPATH): CompletedProcess."""
+    import subprocess
+
+    env = {**SNAKEMAKE_ENV, **(env or {})}
+    cmd = [sys.executable, "-m", "hoic.cli", *args]
+    return subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+
+
 def dag_jobs(output: str) -> dict[str, int]:
     """Rule -> job count of a Snakemake run's "Job stats" table."""
     out, on = {}, False

@@ -4,13 +4,11 @@ says the same."""
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 import yaml
+from builders import run_hoic
 
 from hoic import config as config_mod
 
@@ -74,18 +72,6 @@ BAD = [
 ]
 
 
-def _hoic(*args: str, cwd: Path) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
-    return subprocess.run(
-        [sys.executable, "-m", "hoic.cli", *args],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-
-
 def _error_lines(stderr: str) -> list[str]:
     return [line for line in stderr.splitlines() if line.startswith("error:")]
 
@@ -96,7 +82,7 @@ def test_cli_names_the_file_and_the_key(tmp_path, text, key, what):
     cfg = tmp_path / "bad_config.yaml"
     cfg.write_text(text)
     out = tmp_path / "out" / "dataset.npz"
-    r = _hoic(
+    r = run_hoic(
         "--config", str(cfg), "package", "object.xml", str(out), "--train", "a=kinematic.npz", cwd=tmp_path
     )
     assert r.returncode == 2, r.stdout + r.stderr
@@ -116,7 +102,7 @@ def test_track_with_a_list_config_is_one_error(tmp_path, tiny_object):
     deep in the tracker before)."""
     cfg = tmp_path / "list.yaml"
     cfg.write_text("- tracking: {}\n")
-    r = _hoic(
+    r = run_hoic(
         "--config", str(cfg), "track", str(tiny_object / "cap_000"), str(tmp_path / "work"), cwd=tmp_path
     )
     assert r.returncode == 2, r.stdout + r.stderr

@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 import torch
 import yaml
-from builders import write_eval_capture
+from builders import run_hoic, write_eval_capture
 
 from hoic import config as config_mod
 from hoic import dataset
@@ -32,20 +32,6 @@ from hoic.sim.demo import demo_motion, demo_reference
 
 REPO = Path(__file__).resolve().parents[2]
 T = 20
-
-
-def _hoic(
-    *args: str, cwd: Path, env: dict | None = None, timeout: float = 180
-) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONPATH": str(REPO), **(env or {})}
-    return subprocess.run(
-        [sys.executable, "-m", "hoic.cli", *args],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
 
 
 def _one_error(r: subprocess.CompletedProcess) -> str:
@@ -211,7 +197,7 @@ def test_hoic_refine_with_a_bad_fps_is_one_error(tmp_path, fps):
     kin = tmp_path / "work" / "box" / "cap" / "kinematic.npz"
     save_npz(kin, **_sequence(fps=np.float64(float(fps))))
     out = tmp_path / "results" / "box" / "cap" / "refined.npz"
-    r = _hoic(
+    r = run_hoic(
         "--config",
         str(REPO / "config.yaml"),
         "refine",
@@ -454,7 +440,7 @@ def test_hoic_train_refuses_a_code_payload_checkpoint(tmp_path):
     ds, cfg_file, out, _ = _train_setup(tmp_path)
     marker = tmp_path / "code_ran"
     torch.save(_checkpoint("code_payload", marker)[0], out / "model_5.pt")
-    r = _hoic("--config", str(cfg_file), "train", str(ds), str(out), cwd=tmp_path)
+    r = run_hoic("--config", str(cfg_file), "train", str(ds), str(out), cwd=tmp_path)
     err = _one_error(r)
     assert err.startswith(f"error: {out / 'model_5.pt'}: not a plain rsl-rl checkpoint"), err
     assert "(it references ['io.open'])" in err, err
