@@ -42,9 +42,15 @@ def cmd_object_model(args) -> int:
     cfg = _config(args)["object_model"]
     meta = load_object_yaml(args.object_dir)
     props, n = object_model.model_from_mesh_file(  # checks the mesh first (CaptureError naming it)
-        args.mesh, args.out, meta["name"], mass=meta.get("mass"), density=meta.get("density"),
-        threshold=cfg["coacd_threshold"], max_convex_hull=cfg["max_convex_hull"],
-        max_ch_vertex=cfg["max_ch_vertex"], shrink_mm=cfg["shrink_mm"],
+        args.mesh,
+        args.out,
+        meta["name"],
+        mass=meta.get("mass"),
+        density=meta.get("density"),
+        threshold=cfg["coacd_threshold"],
+        max_convex_hull=cfg["max_convex_hull"],
+        max_ch_vertex=cfg["max_ch_vertex"],
+        shrink_mm=cfg["shrink_mm"],
     )
     print(f"{args.out}: {n} convex parts, mass {props.mass * 1e3:.1f} g")
     return 0
@@ -65,8 +71,9 @@ def cmd_track(args) -> int:
     for c in args.captures:
         c = Path(c)
         out = Path(args.out) / c.name
-        s = track_capture(c, load_object_yaml(c.parent), out / "track.npz", out / "fusion.npz", seed=cfg["seed"],
-                          **tcfg)
+        s = track_capture(
+            c, load_object_yaml(c.parent), out / "track.npz", out / "fusion.npz", seed=cfg["seed"], **tcfg
+        )
         print(f"{out}: {s['frames']} frames, lost {s['lost_pct']:.1f} %, {s['track_fps']:.1f} frames/s")
     return 0
 
@@ -118,8 +125,16 @@ def cmd_evaluate(args) -> int:
         rows, evals = [], {}
         for method, path in trajs.items():
             evals[method] = out / f"eval_{method}.npz"
-            ev = evaluate.evaluate_file(path, kinematic, args.capture, args.object_dir, evals[method],
-                                        method=method, alignment=args.alignment, **cfg["metrics"])
+            ev = evaluate.evaluate_file(
+                path,
+                kinematic,
+                args.capture,
+                args.object_dir,
+                evals[method],
+                method=method,
+                alignment=args.alignment,
+                **cfg["metrics"],
+            )
             rows.append(ev.row)
         print(metrics_table.markdown_text(obj, rows))
         if args.out:
@@ -161,8 +176,10 @@ def cmd_train(args) -> int:
     from hoic.train import train
 
     summary = train(args.dataset, args.out, config=_config(args), profile=args.profile, seed=args.seed)
-    print(f"{args.out}: {summary['iterations']} iterations, {summary['samples']:.3g} samples, "
-          f"{summary['samples_per_s']:.0f} samples/s; policy {Path(args.out) / 'exported' / 'policy.pt'}")
+    print(
+        f"{args.out}: {summary['iterations']} iterations, {summary['samples']:.3g} samples, "
+        f"{summary['samples_per_s']:.0f} samples/s; policy {Path(args.out) / 'exported' / 'policy.pt'}"
+    )
     return 0
 
 
@@ -175,8 +192,10 @@ def cmd_synth(args) -> int:
     obj_dir = Path(args.raw) / args.object
     stats = generate_capture(obj_dir, args.capture, args.seconds, seed, **cfg["synth"])
     rej = sum(v for k, v in stats.items() if k.startswith("rejected_"))
-    print(f"{obj_dir / args.capture}: {stats['frames']} frames, {stats['attempts']} attempt(s) "
-          f"({rej} rejected), simulated in {stats['simulate_s']:.1f} s, rendered in {stats['render_s']:.1f} s")
+    print(
+        f"{obj_dir / args.capture}: {stats['frames']} frames, {stats['attempts']} attempt(s) "
+        f"({rej} rejected), simulated in {stats['simulate_s']:.1f} s, rendered in {stats['render_s']:.1f} s"
+    )
     return 0
 
 
@@ -198,11 +217,21 @@ def cmd_refine(args) -> int:
 
     policy = Path(args.policy)
     cfg = _policy_sections(policy, _config(args))
-    s = refine_file(args.kinematic, policy, Path(args.object) / "object.xml", args.out,
-                    table_height=cfg["package"]["table_height"], env=cfg["env"], rewards=cfg["rewards"],
-                    contact_model=cfg["contact_model"], **cfg["refine"])
-    print(f"{args.out}: {s['frames']} frames, {s['resets']} resets {s['reset_frames'][:10]}, "
-          f"{s['refine_fps']:.0f} frames/s")
+    s = refine_file(
+        args.kinematic,
+        policy,
+        Path(args.object) / "object.xml",
+        args.out,
+        table_height=cfg["package"]["table_height"],
+        env=cfg["env"],
+        rewards=cfg["rewards"],
+        contact_model=cfg["contact_model"],
+        **cfg["refine"],
+    )
+    print(
+        f"{args.out}: {s['frames']} frames, {s['resets']} resets {s['reset_frames'][:10]}, "
+        f"{s['refine_fps']:.0f} frames/s"
+    )
     return 0
 
 
@@ -216,8 +245,14 @@ def cmd_live(args) -> int:
     policy = Path(args.policy) if args.policy else work / "policy" / "exported" / "policy.pt"
     cfg = _policy_sections(policy, _config(args))
     live = cfg["refine"]["live"]
-    stats = run_live(cap, work / "object", policy, config=cfg, realtime=live["realtime"] and not args.fast,
-                     max_frames=args.max_frames if args.max_frames is not None else live["max_frames"])
+    stats = run_live(
+        cap,
+        work / "object",
+        policy,
+        config=cfg,
+        realtime=live["realtime"] and not args.fast,
+        max_frames=args.max_frames if args.max_frames is not None else live["max_frames"],
+    )
     print(stats.line())
     if args.out:
         write_json(Path(args.out), stats.__dict__)
@@ -227,7 +262,7 @@ def cmd_live(args) -> int:
 def cmd_import(args) -> int:
     """Import a camera recording (RealSense .bag, Azure Kinect .mkv, RGB-D folder with timestamps) as
     the raw capture raw/<object>/<capture>, validated; frames it cannot use are named."""
-    from hoic.recordings import format_summary, import_options, import_recording
+    from hoic.sensors import format_summary, import_options, import_recording
 
     summary = import_recording(args.recording, args.capture, **import_options(args))
     print(format_summary(Path(args.capture), summary))
@@ -236,21 +271,21 @@ def cmd_import(args) -> int:
 
 def cmd_import_all(args) -> int:
     """Import every recording in raw/<object>/recordings/ that has no capture folder yet."""
-    from hoic import recordings
+    from hoic import sensors
 
     obj = Path(args.object_dir)
-    found = recordings.find_recordings(obj)
+    found = sensors.find_recordings(obj)
     if not found:
         raise FileNotFoundError(f"{obj / 'recordings'}: no recordings (.bag, .mkv or folders)")
     failed = 0
     for rec in found:
-        out = obj / recordings.capture_name(rec)
+        out = obj / sensors.capture_name(rec)
         if out.exists():
             print(f"{out}: exists, {rec} not imported again")
             continue
         try:
-            summary = recordings.import_recording(rec, out, **recordings.import_options(args))
-            print(recordings.format_summary(out, summary))
+            summary = sensors.import_recording(rec, out, **sensors.import_options(args))
+            print(sensors.format_summary(out, summary))
         except CaptureError as e:
             print(f"error: {e}", file=sys.stderr)
             failed += 1
@@ -271,8 +306,11 @@ def cmd_preview(args) -> int:
     try:
         paths = preview(rrd, out, args.frames, views=args.views)
     except (RuntimeError, OSError) as e:  # the viewer did not start (no graphics adapter) or answer
-        print(f"error: the rerun viewer could not run headless here: {e}\n"
-              "it needs a Vulkan driver: apt-get install mesa-vulkan-drivers libvulkan1", file=sys.stderr)
+        print(
+            f"error: the rerun viewer could not run headless here: {e}\n"
+            "it needs a Vulkan driver: apt-get install mesa-vulkan-drivers libvulkan1",
+            file=sys.stderr,
+        )
         return 2
     for p in paths:
         print(p)
@@ -356,7 +394,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", help="write the statistics as JSON")
     s.set_defaults(func=cmd_live)
 
-    from hoic.recordings import add_import_options
+    from hoic.sensors import add_import_options
 
     s = sub.add_parser("import", help="a RealSense .bag, Azure Kinect .mkv or RGB-D folder -> raw capture")
     s.add_argument("recording", help="the .bag, .mkv or folder (TUM rgb.txt/depth.txt, or color/ + depth/)")
@@ -381,7 +419,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="%(levelname)s %(message)s")
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO, format="%(levelname)s %(message)s"
+    )
     try:
         return int(args.func(args) or 0)
     except (CaptureError, config_mod.ConfigError, FileNotFoundError) as e:

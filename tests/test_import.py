@@ -17,7 +17,7 @@ from recording_builders import frames_of, write_realsense_bag, write_stamped_fol
 
 from hoic import cli
 from hoic.capture import CaptureError
-from hoic.recordings import IMPORT_JSON, import_recording, pair_by_time
+from hoic.sensors import IMPORT_JSON, import_recording, pair_by_time
 
 N = 12
 SDK_BAG = Path(__file__).parent / "data" / "make_realsense_sdk_bag.py"  # and the bag it wrote
@@ -133,7 +133,7 @@ def test_bag_written_by_librealsense(tmp_path):
 
 
 def test_bag_whose_frames_start_at_number_0_imports_every_frame(tmp_path, source):
-    """The import reads bags itself (hoic/recordings/realsense.py): open3d's RSBagReader takes a
+    """The import reads bags itself (hoic/sensors/realsense.py): open3d's RSBagReader takes a
     frame for new only when its number differs from the last one's, starting from 0, so it never
     returns frame 0 (and its real-time playback drops frames on a busy machine)."""
     colors, depths, intr = source

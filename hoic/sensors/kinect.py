@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from hoic.capture import CaptureError, Intrinsics
-from hoic.recordings import Recording
+from hoic.sensors import Recording
 
 DEVICE_FPS = (5.0, 15.0, 30.0)
 

@@ -118,11 +118,11 @@ def open_recording(src: str | os.PathLike, **options) -> Recording:
             [f"{src}: {flags} does not apply to a {'folder' if kind == 'folder' else '.' + kind}"]
         )
     if kind == "bag":
-        from hoic.recordings.realsense import open_bag as reader
+        from hoic.sensors.realsense import open_bag as reader
     elif kind == "mkv":
-        from hoic.recordings.kinect import open_mkv as reader
+        from hoic.sensors.kinect import open_mkv as reader
     else:
-        from hoic.recordings.folder import open_folder as reader
+        from hoic.sensors.folder import open_folder as reader
     return reader(src, **given)
 
 

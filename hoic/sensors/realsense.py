@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from hoic.capture import CaptureError, Intrinsics
-from hoic.recordings import DEFAULT_MAX_DT, Recording, pair_by_time, pairing_notes
+from hoic.sensors import DEFAULT_MAX_DT, Recording, pair_by_time, pairing_notes
 
 IMAGE_TOPIC = re.compile(r"^/device_0/sensor_(\d+)/(Color|Depth)_(\d+)/image/data$")
 COLOR_ENCODINGS = {"rgb8": (3, False), "bgr8": (3, True), "rgba8": (4, False), "bgra8": (4, True)}

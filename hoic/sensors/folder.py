@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from hoic.capture import CaptureError, check_intrinsics
-from hoic.recordings import DEFAULT_MAX_DT, Recording, pair_by_time, pairing_notes
+from hoic.sensors import DEFAULT_MAX_DT, Recording, pair_by_time, pairing_notes
 
 COLOR_DIRS = ("color", "rgb", "image")
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
