@@ -147,6 +147,32 @@ _COACD_FALLBACKS = (
 )
 
 
+COACD_SCRATCH_PREFIX = "hoic_coacd_"
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process: alive
+        return True
+    return True
+
+
+def remove_stale_scratch(root: str | os.PathLike | None = None) -> list[Path]:
+    """Remove the CoACD scratch folders (``hoic_coacd_<pid>_*`` in the system temp folder) whose
+    process is gone: a killed object stage cannot remove its own. Returns the removed paths."""
+    root = Path(root or tempfile.gettempdir())
+    removed = []
+    for d in root.glob(f"{COACD_SCRATCH_PREFIX}*_*"):
+        pid = d.name[len(COACD_SCRATCH_PREFIX) :].split("_", 1)[0]
+        if d.is_dir() and pid.isdigit() and not _pid_alive(int(pid)):
+            shutil.rmtree(d, ignore_errors=True)
+            removed.append(d)
+    return removed
+
+
 def _run_coacd_limited(v: np.ndarray, f: np.ndarray, time_limit_s: float, **kw) -> list:
     """CoACD in a child process that is killed after ``time_limit_s``, then retried with a coarser
     threshold and a shallower tree search (``_COACD_FALLBACKS``; the last one has no limit). CoACD's
@@ -156,7 +182,9 @@ def _run_coacd_limited(v: np.ndarray, f: np.ndarray, time_limit_s: float, **kw) 
     import subprocess
     import sys
 
-    with tempfile.TemporaryDirectory(prefix="coacd_") as tmp:
+    remove_stale_scratch()
+    # scratch named by this process, so that the next run removes it should this one be killed
+    with tempfile.TemporaryDirectory(prefix=f"{COACD_SCRATCH_PREFIX}{os.getpid()}_") as tmp:
         for attempt, fb in enumerate(_COACD_FALLBACKS):
             k = dict(kw)
             k.update({n: x for n, x in fb.items() if n != "threshold_factor"})

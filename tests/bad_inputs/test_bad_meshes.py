@@ -195,3 +195,24 @@ def test_cli_object_model_prints_the_open_mesh_decision(tiny_object, tmp_path):
     assert f"WARNING {f}: not watertight" in r.stderr and "convex hull" in r.stderr, r.stderr
     assert "1 convex parts, mass 20.0 g" in r.stdout
     assert (out / "object.xml").is_file()
+
+
+def test_a_killed_runs_coacd_scratch_is_removed_by_the_next(tmp_path):
+    """CoACD runs in a child process with a scratch folder in the system temp; a SIGKILLed object
+    stage leaves it behind, and the next run removes it (its process is gone), not a live one's."""
+    import os
+    import subprocess
+    import sys
+
+    from hoic.object_model import COACD_SCRATCH_PREFIX, remove_stale_scratch
+
+    gone = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True
+    )
+    dead = tmp_path / f"{COACD_SCRATCH_PREFIX}{int(gone.stdout)}_abc"
+    live = tmp_path / f"{COACD_SCRATCH_PREFIX}{os.getpid()}_def"
+    for d in (dead, live):
+        d.mkdir()
+        (d / "in.npz").write_bytes(b"x")
+    assert remove_stale_scratch(tmp_path) == [dead]
+    assert not dead.exists() and live.is_dir()
