@@ -41,17 +41,8 @@ def cmd_object_model(args) -> int:
 
     cfg = _config(args)["object_model"]
     meta = load_object_yaml(args.object_dir)
-    props, n = object_model.model_from_mesh_file(  # checks the mesh first (CaptureError naming it)
-        args.mesh,
-        args.out,
-        meta["name"],
-        mass=meta.get("mass"),
-        density=meta.get("density"),
-        threshold=cfg["coacd_threshold"],
-        max_convex_hull=cfg["max_convex_hull"],
-        max_ch_vertex=cfg["max_ch_vertex"],
-        shrink_mm=cfg["shrink_mm"],
-    )
+    # checks the mesh first (CaptureError naming it)
+    props, n = object_model.model_for_object(args.mesh, args.out, meta, cfg)
     print(f"{args.out}: {n} convex parts, mass {props.mass * 1e3:.1f} g")
     return 0
 

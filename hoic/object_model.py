@@ -432,6 +432,25 @@ def model_from_mesh_file(
     return props, len(parts)
 
 
+def model_for_object(
+    mesh_path: str | os.PathLike, out_dir: str | os.PathLike, meta: dict, cfg: dict, seed: int = 0
+) -> tuple[MassProperties, int]:
+    """``model_from_mesh_file`` with an object.yaml's name and mass or density (``meta``) and the
+    config's ``object_model`` section (``cfg``): the CLI's and the ground-truth stage's call."""
+    return model_from_mesh_file(
+        mesh_path,
+        out_dir,
+        meta["name"],
+        mass=meta.get("mass"),
+        density=meta.get("density"),
+        threshold=cfg["coacd_threshold"],
+        max_convex_hull=cfg["max_convex_hull"],
+        max_ch_vertex=cfg["max_ch_vertex"],
+        shrink_mm=cfg["shrink_mm"],
+        seed=seed,
+    )
+
+
 def _atomic_dir(out: Path):
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -14,17 +14,8 @@ logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(mess
 cfg = smk.params.object_model
 try:  # bad input (object.yaml, a mesh that is no solid): one message naming the file, nothing written
     meta = load_object_yaml(smk.params.object_dir)
-    props, n = object_model.model_from_mesh_file(
-        smk.input.mesh,
-        Path(smk.output[0]).parent,
-        meta["name"],
-        mass=meta.get("mass"),
-        density=meta.get("density"),
-        threshold=cfg["coacd_threshold"],
-        max_convex_hull=cfg["max_convex_hull"],
-        max_ch_vertex=cfg["max_ch_vertex"],
-        shrink_mm=cfg["shrink_mm"],
-        seed=smk.params.seed,
+    props, n = object_model.model_for_object(
+        smk.input.mesh, Path(smk.output[0]).parent, meta, cfg, seed=smk.params.seed
     )
 except CaptureError as e:
     print(f"error: {e}")
