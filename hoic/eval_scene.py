@@ -136,14 +136,57 @@ class ContactProbe:
             other = pos - normal * (0.5 * dist)[:, None]
             body = np.maximum(self.index.geom_hand_body[g[:, 0]], self.index.geom_hand_body[g[:, 1]])
             rows.append(
-                (np.full(keep.sum(), t), pos[keep], normal[keep], dist[keep], other[keep], is_table[keep],
-                 np.where(is_table, -1, body)[keep])
+                (
+                    np.full(keep.sum(), t),
+                    pos[keep],
+                    normal[keep],
+                    dist[keep],
+                    other[keep],
+                    is_table[keep],
+                    np.where(is_table, -1, body)[keep],
+                )
             )
         if not rows:
             z = np.zeros((0, 3))
-            return Contacts(np.zeros(0, np.int64), z, z, np.zeros(0), z, np.zeros(0, bool), np.zeros(0, np.int64))
+            return Contacts(
+                np.zeros(0, np.int64), z, z, np.zeros(0), z, np.zeros(0, bool), np.zeros(0, np.int64)
+            )
         cols = list(zip(*rows, strict=True))
         return Contacts(*(np.concatenate(c) for c in cols))
+
+    def explain_motion(
+        self, contacts: Contacts, object_pose: np.ndarray, fps: float, support_contacts: bool = True
+    ):
+        """The surface contact model (Sec. 3.2, no E_rel) on the object's finite-difference motion
+        at ``object_pose`` (T, 7) with ``contacts``: (QP result, COM (T, 3), angular velocity (T, 3),
+        valid (T,): frames with an acceleration). What both the Phys. metric and the heuristic's
+        contact forces solve."""
+        from hoic import metrics
+        from hoic.sim import contact_model
+
+        T = len(object_pose)
+        com = metrics.object_com_trajectory(object_pose, self.com_local)
+        acc = metrics.acceleration(com, fps)
+        w, wdot = metrics.angular_motion(object_pose[:, 3:7], fps)
+        valid = np.isfinite(acc).all(axis=1) & np.isfinite(wdot).all(axis=1)
+        R = geometry.quat_to_mat(object_pose[:, 3:7])
+        res = contact_model.surface_contact_model_batch(
+            contacts.frame,
+            contacts.pos,
+            contacts.normal,
+            com,
+            np.full(T, self.mass),
+            R @ self.inertia_local @ np.swapaxes(R, 1, 2),
+            np.nan_to_num(acc),
+            np.nan_to_num(w),
+            np.nan_to_num(wdot),
+            self.gravity,
+            mu=self.mu,
+            is_support=contacts.support,
+            mode="scm",
+            support_contacts=support_contacts,
+        )
+        return res, com, w, valid
 
 
 class MeshSDF:

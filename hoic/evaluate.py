@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from hoic import geometry, hand, metrics
+from hoic import hand, metrics
 from hoic.capture import Capture, CaptureError, save_npz
 from hoic.dataset import read_sequence
 from hoic.eval_scene import ContactProbe, MaskRenderer, MeshSDF, points_in_object_frame
@@ -339,31 +339,9 @@ def _iou_series(capture, hp, op, object_dir, world_from_camera, table_height, sc
 def _phys(probe, contacts, op, fps, threshold, rest_speed, rest_angular_speed, support_contacts):
     """Per-frame plausibility (T,), residual ratio (T,), valid (T,) (frames with an acceleration)."""
     T = len(op)
-    com = metrics.object_com_trajectory(op, probe.com_local)
-    acc = metrics.acceleration(com, fps)
-    vel = metrics.frame_velocity(com, fps)
-    w, wdot = metrics.angular_motion(op[:, 3:7], fps)
-    valid = np.isfinite(acc).all(axis=1) & np.isfinite(wdot).all(axis=1)
-    acc, wdot = np.nan_to_num(acc), np.nan_to_num(wdot)
-    R = geometry.quat_to_mat(op[:, 3:7])
-    inertia = R @ probe.inertia_local @ np.swapaxes(R, 1, 2)
     # final motion: no E_rel term (Sec. 4.2); the metric always uses the surface contact model
-    res = contact_model.surface_contact_model_batch(
-        contacts.frame,
-        contacts.pos,
-        contacts.normal,
-        com,
-        np.full(T, probe.mass),
-        inertia,
-        acc,
-        w,
-        wdot,
-        probe.gravity,
-        mu=probe.mu,
-        is_support=contacts.support,
-        mode="scm",
-        support_contacts=support_contacts,
-    )
+    res, com, w, valid = probe.explain_motion(contacts, op, fps, support_contacts)
+    vel = metrics.frame_velocity(com, fps)
     used = contacts.frame if support_contacts else contacts.frame[~contacts.support]
     in_contact = np.bincount(used, minlength=T) > 0
     moving = metrics.moving_frames(vel, w, rest_speed, rest_angular_speed)

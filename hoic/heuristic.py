@@ -55,7 +55,6 @@ from hoic import config, geometry, hand, metrics
 from hoic.capture import CaptureError, save_npz
 from hoic.dataset import runs
 from hoic.eval_scene import ContactProbe
-from hoic.sim import contact_model
 
 log = logging.getLogger(__name__)
 
@@ -357,28 +356,7 @@ def contact_forces(probe: ContactProbe, hand_pose: np.ndarray, object_pose: np.n
     wrench arrays."""
     T = len(object_pose)
     con = probe.contacts(hand_pose, object_pose)
-    com = metrics.object_com_trajectory(object_pose, probe.com_local)
-    acc = np.nan_to_num(metrics.acceleration(com, fps))
-    w, wdot = metrics.angular_motion(object_pose[:, 3:7], fps)
-    w, wdot = np.nan_to_num(w), np.nan_to_num(wdot)
-    R = geometry.quat_to_mat(object_pose[:, 3:7])
-    inertia = R @ probe.inertia_local @ np.swapaxes(R, 1, 2)
-    res = contact_model.surface_contact_model_batch(
-        con.frame,
-        con.pos,
-        con.normal,
-        com,
-        np.full(T, probe.mass),
-        inertia,
-        acc,
-        w,
-        wdot,
-        probe.gravity,
-        mu=probe.mu,
-        is_support=con.support,
-        mode="scm",
-        support_contacts=True,
-    )
+    res, com, _, _ = probe.explain_motion(con, object_pose, fps)
     per = len(res.forces) // max(len(con), 1) if len(con) else 1
     force = res.forces.reshape(len(con), per, 3).sum(axis=1) if len(con) else np.zeros((0, 3))
     net_f = np.zeros((T, 3))
