@@ -20,7 +20,10 @@ from hoic.capture import CaptureError
 from hoic.sensors import IMPORT_JSON, import_recording, pair_by_time
 
 N = 12
-SDK_BAG = Path(__file__).parent / "data" / "make_realsense_sdk_bag.py"  # and the bag it wrote
+DATA = Path(__file__).parent / "data"
+SDK_BAG = DATA / "make_realsense_sdk_bag.py"  # and the bag it wrote
+ALIGN = runpy.run_path(str(DATA / "make_librealsense_align.py"))  # librealsense's reference
+ALIGN_NPZ = ALIGN["OUT"]
 
 
 @pytest.fixture
@@ -46,6 +49,14 @@ def same_camera(a, b):
     )
 
 
+def camera_of(ref: dict):
+    """The camera of a stored librealsense reference, as the Intrinsics fields compared."""
+    from types import SimpleNamespace
+
+    (w, h, _), K = ref["size_fps"], ref["K"]
+    return SimpleNamespace(width=int(w), height=int(h), fx=K[0, 0], fy=K[1, 1], cx=K[0, 2], cy=K[1, 2])
+
+
 def validates(obj, cap_name):
     write_object_yaml(obj, test_captures=[cap_name])
     return run("validate", obj) == 0
@@ -65,46 +76,25 @@ def test_realsense_bag_round_trip(tmp_path, source, capsys):
     assert same_camera(intr, intr2) and intr2.depth_scale == 1000.0 and intr2.fps == 30.0
     assert np.allclose(info["timestamps_s"], times, atol=1e-9) and info["dropped"] == []
     assert validates(obj, "cap_bag")
-    # the layout is librealsense's: open3d's RSBagReader (librealsense playback) reads the same camera
-    reader = o3d.t.io.RSBagReader()
-    assert reader.open(str(bag))
-    m = reader.metadata
-    assert (m.width, m.height, m.fps) == (intr.width, intr.height, 30.0)
-    assert np.allclose(m.intrinsics.intrinsic_matrix, intr.K) and abs(m.depth_scale - 1000.0) < 1e-3
-    reader.close()
 
 
-def rs_align_depth(bag) -> np.ndarray:
-    """The aligned depth of a frame of a static-scene bag as open3d's RSBagReader (librealsense's
-    playback and align) gives it."""
-    # librealsense plays a bag back in real time and drops frames when the machine is busy (a whole
-    # playback can come back empty under load): a few playbacks, every frame is the same scene
-    for _ in range(5):
-        reader = o3d.t.io.RSBagReader()
-        assert reader.open(str(bag))
-        frame = reader.next_frame()
-        while frame.is_empty() and not reader.is_eof():
-            frame = reader.next_frame()
-        reader.close()
-        if not frame.is_empty():
-            break
-    assert not frame.is_empty(), "open3d's RSBagReader returned no frame in 5 playbacks"
-    return np.asarray(frame.depth)[..., 0].astype(int)
+def librealsense(name: str) -> dict:
+    """What librealsense's playback and align (open3d's RSBagReader) made of a bag, stored by
+    tests/data/make_librealsense_align.py (live playback is real-time, drops frames under load and
+    has crashed a CI run)."""
+    with np.load(ALIGN_NPZ) as z:
+        return {k[len(name) + 1 :]: z[k] for k in z.files if k.startswith(name + "_")}
 
 
 def test_bag_depth_registration_agrees_with_librealsense_align(tmp_path):
     """Depth camera 64x48, colour camera 80x60 5 cm to its right: the box in front of the wall lands
     where librealsense's own align (open3d's RSBagReader) puts it, to its one extra edge pixel."""
-    depth = np.full((48, 64), 600, np.uint16)
-    depth[15:30, 20:40] = 450
-    K_d = np.array([[60.0, 0, 31.5], [0, 61.0, 23.5], [0, 0, 1]])
-    K_c = np.array([[76.0, 0, 40.2], [0, 75.0, 29.1], [0, 0, 1]])
-    color_from_depth = np.eye(4)
-    color_from_depth[0, 3] = 0.05
-    color = np.zeros((60, 80, 3), np.uint8)
-    bag = write_realsense_bag(tmp_path / "r.bag", [color] * 10, [depth] * 10, K_c, K_d, color_from_depth)
+    bag = ALIGN["write_registration_bag"](tmp_path / "r.bag")
     import_recording(bag, tmp_path / "raw" / "thing" / "cap")
-    ours, theirs = frames_of(tmp_path / "raw" / "thing" / "cap")[1][0].astype(int), rs_align_depth(bag)
+    _, depths, c = frames_of(tmp_path / "raw" / "thing" / "cap")
+    ref, scene = librealsense("registration"), ALIGN["registration_scene"]()
+    assert same_camera(c.intrinsics, camera_of(ref)) and np.allclose(ref["K"], scene["K_color"])
+    ours, theirs = depths[0].astype(int), ref["depth"].astype(int)
     both = (ours > 0) & (theirs > 0)
     assert both.mean() > 0.85 and (ours[both] == theirs[both]).mean() > 0.95
     for row in range(20, 35):  # the box's columns in the colour image (a wrong extrinsic: ~17 px off)
@@ -125,7 +115,9 @@ def test_bag_written_by_librealsense(tmp_path):
     assert (c.intrinsics.width, c.intrinsics.height) == (w, h) and c.intrinsics.depth_scale == 10000.0
     assert np.allclose([c.intrinsics.fx, c.intrinsics.fy, c.intrinsics.cx, c.intrinsics.cy], [fx, fy, cx, cy])
     assert c.intrinsics.fps == 30.0 and all((im == sdk["scene"]()[1]).all() for im in colors)
-    ours, theirs = depths[0].astype(int), rs_align_depth(bag)
+    ref = librealsense("sdk")
+    assert same_camera(c.intrinsics, camera_of(ref)) and abs(ref["depth_scale"] - 10000.0) < 1e-2
+    ours, theirs = depths[0].astype(int), ref["depth"].astype(int)
     box = sdk["scene"]()[0].min()
     for row in np.nonzero((ours == box).any(axis=1))[0]:  # the box, 5 cm of baseline: ~4 px of parallax
         a, b = np.nonzero(ours[row] == box)[0], np.nonzero(theirs[row] == box)[0]
