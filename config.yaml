@@ -198,9 +198,9 @@ env:
   pd_lead: true               # PD targets lead the reference by kv/kp along its velocity (no servo lag)
   max_qvel: 200.0             # |qvel| beyond this counts as a diverging simulation (m/s, rad/s)
   action:                     # scales of the [-1, 1] action (authors' public code)
-    root_position: 0.1        # m, residual around the reference root position (root axes)
+    root_position: 0.03       # m, residual around the reference root position (root axes); x 500 N/m: 15 N
     root_rotation: 0.3        # rad, residual rotation about the current root axes
-    finger: 1.2               # x half the joint range, residual around the reference angle
+    finger: 0.6               # x half the joint range, residual around the reference angle
     force: 2.5                # N, compensation force on the object (root axes, at the COM)
     torque: 0.125             # N m, compensation torque
   termination:                # early termination when the simulation deviates this much
@@ -227,7 +227,7 @@ heuristic:
   revolution_tol_mm: 1.5      # a mesh matching itself turned about an axis to this (mm) is a body of revolution
   close_mm: 10.0              # fingers this close to a held object's surface close onto it
   pad_depth_mm: 0.2           # ... until they reach this far into its collision model (a contact)
-  squeeze_mm: 2.0             # the simulation's PD reference presses this much deeper (grip)
+  squeeze_mm: 0.5             # the simulation's PD reference presses this much deeper (grip; 2 mm turned the held object in the grasp)
   max_curl_rad: 0.6           # flexion added / removed per joint at most
   curl_steps: 25
   curl_sigma_frames: 2.0      # fingers close and open over a few frames

@@ -333,9 +333,9 @@ properties:
         additionalProperties: false
         default: {}
         properties:
-          root_position: {type: number, minimum: 0, default: 0.1, description: "m, root position residual"}
+          root_position: {type: number, minimum: 0, default: 0.03, description: "m, root position residual"}
           root_rotation: {type: number, minimum: 0, default: 0.3, description: "rad, root rotation residual"}
-          finger: {type: number, minimum: 0, default: 1.2, description: "x half joint range, finger residual"}
+          finger: {type: number, minimum: 0, default: 0.6, description: "x half joint range, finger residual"}
           force: {type: number, minimum: 0, default: 2.5, description: "N, compensation force scale"}
           torque: {type: number, minimum: 0, default: 0.125, description: "N m, compensation torque scale"}
       termination:
@@ -372,7 +372,7 @@ properties:
       revolution_tol_mm: {type: number, minimum: 0, default: 1.5, description: "a reconstructed mesh that matches itself turned about a principal axis to within this (mm, mean surface distance beyond its sampling) is a body of revolution: its spin about that axis is unobservable and does not count as motion"}
       close_mm: {type: number, minimum: 0, default: 10.0, description: "fingers within this of the collision model close onto a held object"}
       pad_depth_mm: {type: number, minimum: 0, default: 0.2, description: "a closed finger reaches this far into the collision model (the heuristic method's output)"}
-      squeeze_mm: {type: number, minimum: 0, default: 2.0, description: "the simulation's PD reference presses the closed fingers this much deeper (grip force)"}
+      squeeze_mm: {type: number, minimum: 0, default: 0.5, description: "the simulation's PD reference presses the closed fingers this much deeper (grip force)"}
       max_curl_rad: {type: number, exclusiveMinimum: 0, default: 0.6, description: "largest flexion added or removed per joint"}
       curl_steps: {type: integer, minimum: 3, default: 25, description: "grid of curl values searched per finger and frame"}
       curl_sigma_frames: {type: number, minimum: 0, default: 2.0, description: "temporal smoothing of the curl (fingers close over a few frames)"}

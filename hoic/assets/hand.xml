@@ -15,8 +15,11 @@
 
   Dimensions, ranges, masses, friction and gains are those of the paper's public hand model (the
   capsule radii / half-lengths below, palm of 4 boxes of half-size .02 x .02 x .0135, palm 0.3 kg,
-  phalanges 10-16 g, friction 1.0, condim 3, PD kp/kv/force limit 50/5/50 N on the root slides,
-  5/0.5/5 N m on the wrist, 1/0.1/1 N m on the fingers; docs/hand.md).
+  phalanges 10-16 g, friction 1.0, condim 3, PD kp/kv/force limit 1/0.1/1 N m on the fingers;
+  docs/hand.md), except the root's gains: 500/15.8/50 N on the slides and 20/1/5 N m on the wrist
+  (the public model's 50/5 and 5/0.5, the same damping ratios). With the public gains the root sat
+  3 mm off its reference with no policy at all (contacts and the fingers' reactions against a
+  1.6 Hz spring), which alone cost the refined motion 1-2 px of fingertip error (docs/hand.md).
 
   Self-collision only between neighbouring fingers and between the thumb and each finger,
   through contype/conaffinity bits (a pair collides when ct1 & ca2 or ct2 & ca1 is non-zero):
@@ -138,12 +141,12 @@
   <!-- PD control (Eq. 3) inside MuJoCo: position actuators, target = ctrl, kv = derivative gain.
        Order = DoF order. The root rotation's three actuators act on the ball joint's rotation vector. -->
   <actuator>
-    <position name="root_x" joint="root_x" class="hand" kp="50" kv="5" forcerange="-50 50"/>
-    <position name="root_y" joint="root_y" class="hand" kp="50" kv="5" forcerange="-50 50"/>
-    <position name="root_z" joint="root_z" class="hand" kp="50" kv="5" forcerange="-50 50"/>
-    <position name="root_rot_x" joint="root_rot" gear="1 0 0 0 0 0" class="hand" kp="5" kv="0.5" forcerange="-5 5"/>
-    <position name="root_rot_y" joint="root_rot" gear="0 1 0 0 0 0" class="hand" kp="5" kv="0.5" forcerange="-5 5"/>
-    <position name="root_rot_z" joint="root_rot" gear="0 0 1 0 0 0" class="hand" kp="5" kv="0.5" forcerange="-5 5"/>
+    <position name="root_x" joint="root_x" class="hand" kp="500" kv="15.8" forcerange="-50 50"/>
+    <position name="root_y" joint="root_y" class="hand" kp="500" kv="15.8" forcerange="-50 50"/>
+    <position name="root_z" joint="root_z" class="hand" kp="500" kv="15.8" forcerange="-50 50"/>
+    <position name="root_rot_x" joint="root_rot" gear="1 0 0 0 0 0" class="hand" kp="20" kv="1.0" forcerange="-5 5"/>
+    <position name="root_rot_y" joint="root_rot" gear="0 1 0 0 0 0" class="hand" kp="20" kv="1.0" forcerange="-5 5"/>
+    <position name="root_rot_z" joint="root_rot" gear="0 0 1 0 0 0" class="hand" kp="20" kv="1.0" forcerange="-5 5"/>
     <position name="index_mcp_abd" joint="index_mcp_abd" class="finger"/>
     <position name="index_mcp_flex" joint="index_mcp_flex" class="finger"/>
     <position name="index_pip" joint="index_pip" class="finger"/>

@@ -30,7 +30,7 @@ from hoic.sim import observation as obs_mod
 from hoic.sim.batch import BatchSim, SimFrame
 from hoic.sim.scene import SceneIndex, build_scene
 
-ACTION_DEFAULTS = {"root_position": 0.1, "root_rotation": 0.3, "finger": 1.2, "force": 2.5, "torque": 0.125}
+ACTION_DEFAULTS = {"root_position": 0.03, "root_rotation": 0.3, "finger": 0.6, "force": 2.5, "torque": 0.125}
 TERMINATION_DEFAULTS = {"object_position": 0.1, "object_rotation": 1.0, "hand_joint": 0.1}
 
 
