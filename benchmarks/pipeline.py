@@ -1,6 +1,7 @@
 """Wall time of the whole pipeline from nothing (issue: refinement, evaluation and recordings).
 
-A fresh folder gets the Snakefile, stages/, envs/, config.yaml and the demo objects' object.yaml
+A fresh folder gets the Snakefile, rules/, stages/, envs/, config.yaml and the demo objects'
+object.yaml
 (what a fresh clone has), then ``snakemake -c<cores> results/<object>/metrics.csv`` runs in it
 with this checkout's ``hoic`` on PYTHONPATH. Keys written to benchmarks/out/pipeline.json:
 

@@ -1,13 +1,17 @@
 """Snakemake script: procedural demo mesh -> raw/<demo>/mesh.obj."""
 import os
-import sys
 
+from hoic.stage import run
 from hoic.synth.objects import make_mesh
 
-sys.stderr = sys.stdout = open(snakemake.log[0], "w")  # noqa: F821
-out = snakemake.output[0]  # noqa: F821
-mesh = make_mesh(snakemake.params.shape["shape"], snakemake.params.shape["extents_mm"])  # noqa: F821
-tmp = out + ".tmp.obj"
-mesh.export(tmp)
-os.replace(tmp, out)
-print(f"{out}: {len(mesh.faces)} faces, extents {mesh.extents}")
+
+def demo_mesh(smk):
+    out, shape = smk.output[0], smk.params.shape
+    mesh = make_mesh(shape["shape"], shape["extents_mm"])
+    tmp = out + ".tmp.obj"  # trimesh picks the format from the suffix
+    mesh.export(tmp)
+    os.replace(tmp, out)
+    return f"{out}: {len(mesh.faces)} faces, extents {mesh.extents}"
+
+
+run(snakemake, demo_mesh)  # noqa: F821

@@ -1,19 +1,12 @@
 """Snakemake script: train captures' references -> work/<obj>/dataset.npz (hoic.dataset.package)."""
-import logging
-import sys
-
 from hoic.dataset import package
+from hoic.stage import run
 
-sys.stderr = sys.stdout = open(snakemake.log[0], "w")  # noqa: F821
-logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s", stream=sys.stdout)
-p = snakemake.params  # noqa: F821
-cfg = p.package  # ground_truth_shrink_mm belongs to rule ground_truth_object
-package(
-    p.train,
-    p.test,
-    snakemake.input.object_xml,  # noqa: F821
-    snakemake.output[0],  # noqa: F821
-    source=cfg["source"],
-    table_height=cfg["table_height"],
-    min_clip_frames=cfg["min_clip_frames"],
-)
+
+def package_references(smk):
+    cfg = smk.params.package  # its ground_truth_shrink_mm belongs to rule ground_truth_object
+    package(smk.params.train, smk.params.test, smk.input.object_xml, smk.output[0], source=cfg["source"],
+            table_height=cfg["table_height"], min_clip_frames=cfg["min_clip_frames"])
+
+
+run(snakemake, package_references)  # noqa: F821

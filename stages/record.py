@@ -2,36 +2,26 @@
 review video results/<obj>/<cap>.mp4 (hoic.record). Inputs the rule does not name (an older rule:
 no heuristic, no true mesh, no video output) are left out; the video is then written beside the
 recording."""
-
-import logging
-import sys
 from pathlib import Path
 
 from hoic.record import METHODS, record_file
-
-sys.stderr = sys.stdout = open(snakemake.log[0], "w")  # noqa: F821
-logging.basicConfig(stream=sys.stdout, level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
-inp, out = snakemake.input, snakemake.output  # noqa: F821
+from hoic.stage import run
 
 
-def one(name):
-    """The rule's input ``name`` as one path, None when the rule has none (or an empty list)."""
-    v = inp.get(name)
-    if isinstance(v, (list, tuple)):
-        v = v[0] if v else None
-    return str(v) if v else None
+def record(smk):
+    inp, out = smk.input, smk.output
+
+    def one(name):
+        """The rule's input ``name`` as one path, None when the rule has none (or an empty list)."""
+        v = inp.get(name)
+        if isinstance(v, (list, tuple)):
+            v = v[0] if v else None
+        return str(v) if v else None
+
+    rrd = Path(out[0])
+    record_file(rrd, Path(inp.capture).parent, inp.kinematic, one("refined"), Path(inp.object_xml).parent,
+                {m: one(f"eval_{m}") for m in METHODS if one(f"eval_{m}")}, heuristic=one("heuristic"),
+                true_mesh=one("true_mesh"), video=out.get("video") or rrd.with_suffix(".mp4"), **smk.params.record)
 
 
-rrd = Path(out[0])
-record_file(
-    rrd,
-    Path(inp.capture).parent,
-    inp.kinematic,
-    one("refined"),
-    Path(inp.object_xml).parent,
-    {m: one(f"eval_{m}") for m in METHODS if one(f"eval_{m}")},
-    heuristic=one("heuristic"),
-    true_mesh=one("true_mesh"),
-    video=out.get("video") or rrd.with_suffix(".mp4"),
-    **snakemake.params.record,  # noqa: F821
-)
+run(snakemake, record)  # noqa: F821

@@ -21,12 +21,12 @@ SNAKEMAKE_ENV = {**os.environ, "PYTHONPATH": str(REPO)}
 
 
 def snakemake_workdir(root: Path) -> Path:
-    """A fresh checkout-like folder: Snakefile, stages, envs, config.yaml, the demo object.yaml files."""
+    """A fresh checkout-like folder: Snakefile, rules, stages, envs, config.yaml, the demo object.yaml files."""
     import shutil
 
     for name in ("Snakefile", "config.yaml"):
         shutil.copy(REPO / name, root / name)
-    for name in ("stages", "envs"):
+    for name in ("rules", "stages", "envs"):
         shutil.copytree(REPO / name, root / name)
     for obj in yaml.safe_load((REPO / "config.yaml").read_text())["synth"]["objects"]:
         (root / "raw" / obj).mkdir(parents=True)

@@ -62,7 +62,7 @@ def _jobs(output: str) -> list[dict]:
 def test_every_rule_has_resources_from_the_table():
     """Each rule of the Snakefile (but the target rule all) has a resources: block of its own, and
     the table names where each number came from."""
-    text = (REPO / "Snakefile").read_text()
+    text = "".join(p.read_text() for p in [REPO / "Snakefile", *sorted((REPO / "rules").glob("*.smk"))])
     rules = set(re.findall(r"^rule (\w+):", text, re.M)) - {"all"}
     with_resources = set(re.findall(r'rule_resources\("(\w+)", config\)', text))
     assert rules == with_resources, rules ^ with_resources

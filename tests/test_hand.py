@@ -38,9 +38,11 @@ def test_model_has_26_dof_and_paper_facts(model):
     assert g.size[0] == pytest.approx(0.010) and g.size[1] == pytest.approx(0.0228)
     # friction 1.0 and condim 3 on every hand geom
     assert np.allclose(model.geom_friction[:, 0], 1.0) and np.all(model.geom_condim == 3)
-    # gains: root slides 50/5, wrist 5/0.5, fingers 1/0.1 (kv is gainprm-free: biasprm[2] = -kv)
-    assert model.actuator_gainprm[0, 0] == 50 and model.actuator_biasprm[0, 2] == -5
-    assert model.actuator_gainprm[3, 0] == 5 and model.actuator_biasprm[3, 2] == pytest.approx(-0.5)
+    # gains: root slides 500/15.8, wrist 20/1 (10x and 4x the public model's 50/5 and 5/0.5 at its
+    # damping ratios), fingers 1/0.1 (kv is gainprm-free: biasprm[2] = -kv)
+    for a, (kp, kp_public, kv_public) in {0: (500, 50, 5), 3: (20, 5, 0.5)}.items():
+        kv = -model.actuator_biasprm[a, 2]
+        assert model.actuator_gainprm[a, 0] == kp and kv / kp**0.5 == pytest.approx(kv_public / kp_public**0.5, rel=0.01)
     assert model.actuator_gainprm[10, 0] == 1 and model.actuator_biasprm[10, 2] == pytest.approx(-0.1)
 
 
