@@ -16,19 +16,19 @@ iteration). ``ablation.md``: the means per variant; ``ablation.png``: training r
 from __future__ import annotations
 
 import copy
-import csv
 import io
 import json
-import math
 import os
 from pathlib import Path
 
 import numpy as np
 
 from hoic import config as config_mod
+from hoic import table
 from hoic.evaluate import COLUMNS as METRIC_COLUMNS
 
 SECTIONS = ("env", "contact_model", "rewards")
+TEXT_COLUMNS = ("variant", "label", "capture")
 # resets is one of the metric columns too: kept in its place here, from the variant's refined.npz
 COLUMNS = (
     "variant",
@@ -76,14 +76,6 @@ def is_main(config: dict, name: str) -> bool:
     return all(v[s] == config[s] for s in SECTIONS)
 
 
-def _finite(x) -> bool:
-    return isinstance(x, (int, float)) and math.isfinite(x)
-
-
-def _fmt(x, digits: int = 3) -> str:
-    return f"{x:.{digits}f}" if _finite(x) else ""
-
-
 def ablation_row(
     variant: str,
     label: str,
@@ -105,23 +97,13 @@ def ablation_row(
 
 
 def variant_means(rows: list[dict]) -> dict[str, dict]:
-    out: dict[str, dict] = {}
-    for v in dict.fromkeys(r["variant"] for r in rows):
-        mine = [r for r in rows if r["variant"] == v]
-        out[v] = {"label": mine[0]["label"]}
-        for k in COLUMNS[3:]:
-            vals = [r[k] for r in mine if _finite(r.get(k))]
-            out[v][k] = float(np.mean(vals)) if vals else float("nan")
-    return out
+    labels = {r["variant"]: r["label"] for r in rows}
+    means = table.group_means(rows, "variant", COLUMNS[3:])
+    return {v: {"label": labels[v], **m} for v, m in means.items()}
 
 
 def csv_text(rows: list[dict]) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(COLUMNS)
-    for r in rows:
-        w.writerow([r[c] if c in ("variant", "label", "capture") else _fmt(r.get(c), 4) for c in COLUMNS])
-    return buf.getvalue()
+    return table.csv_text(rows, COLUMNS, TEXT_COLUMNS)
 
 
 def markdown_text(obj: str, rows: list[dict]) -> str:
@@ -149,7 +131,7 @@ def markdown_text(obj: str, rows: list[dict]) -> str:
     ]
     for v, m in means.items():
         paper = PAPER.get(v, {}) if obj == "box" or v.startswith("n") else {}
-        cells = [f"{_fmt(m[k])}" + (f" ({paper[k]})" if k in paper else "") for k in shown]
+        cells = [f"{table.fmt(m[k], 3)}" + (f" ({paper[k]})" if k in paper else "") for k in shown]
         lines.append(f"| {m['label']} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -177,22 +159,12 @@ def curves_png(obj: str, curves: dict[str, list[tuple[int, float]]]) -> bytes:
     return buf.getvalue()
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
-
-
 def write_ablation(obj: str, rows: list[dict], curves: dict, out_csv, out_md, out_png) -> None:
     """ablation.csv, ablation.md and ablation.png, each atomically."""
-    _atomic_write(Path(out_csv), csv_text(rows).encode())
-    _atomic_write(Path(out_md), markdown_text(obj, rows).encode())
-    _atomic_write(Path(out_png), curves_png(obj, curves))
+    table.write_outputs(
+        out_csv, out_md, out_png, csv_text(rows), markdown_text(obj, rows), curves_png(obj, curves)
+    )
 
 
 def read_ablation_csv(path: str | os.PathLike) -> list[dict]:
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    text = ("variant", "label", "capture")
-    return [{k: (v if k in text else (float(v) if v else float("nan"))) for k, v in r.items()} for r in rows]
+    return table.read_csv(path, TEXT_COLUMNS)

@@ -26,6 +26,8 @@ import cv2
 import numpy as np
 import yaml
 
+from hoic import atomic
+
 FRAME_RE = re.compile(r"^(\d{6})\.(png|jpg|jpeg)$")
 NUM_FINGERTIPS = 5
 
@@ -671,22 +673,14 @@ def write_png(path: Path, img: np.ndarray) -> None:
     ok, buf = cv2.imencode(".png", img)
     if not ok:
         raise RuntimeError(f"could not encode {path}")
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_bytes(buf.tobytes())
-    os.replace(tmp, path)
+    atomic.write_bytes(path, buf.tobytes())
 
 
 def write_json(path: Path, data: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=1))
-    os.replace(tmp, path)
+    atomic.write_text(path, json.dumps(data, indent=1))
 
 
 def save_npz(path: str | os.PathLike, **arrays: np.ndarray) -> None:
     """np.savez_compressed, atomically: a killed run never leaves a partial .npz behind."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp.npz")
-    np.savez_compressed(tmp, **arrays)
-    os.replace(tmp, path)
+    with atomic.atomic_path(path, suffix=".npz") as tmp:  # numpy appends .npz to other names
+        np.savez_compressed(tmp, **arrays)

@@ -11,15 +11,16 @@ the same numbers as bar charts, one panel per metric. All three files are writte
 
 from __future__ import annotations
 
-import csv
 import io
 import math
 import os
-from pathlib import Path
 
 import numpy as np
 
+from hoic import table
 from hoic.evaluate import COLUMNS
+
+TEXT_COLUMNS = ("method", "capture")
 
 # metric column -> (label, unit, better) as in the paper's Table 2
 METRICS = {
@@ -68,17 +69,9 @@ PAPER_TABLE2 = {
 }
 
 
-def _finite(x) -> bool:
-    return isinstance(x, (int, float)) and math.isfinite(x)
-
-
-def _fmt(x, digits: int = 2) -> str:
-    return f"{x:.{digits}f}" if _finite(x) else ""
-
-
 def _cell(x, digits: int = 2) -> str:
     """A markdown / figure number; "-" where it is not measurable (a CSV cell stays empty)."""
-    return _fmt(x, digits) or "-"
+    return table.fmt(x, digits) or "-"
 
 
 def method_order(methods) -> list[str]:
@@ -87,33 +80,14 @@ def method_order(methods) -> list[str]:
     return [m for m in TABLE2_ORDER if m in names] + [m for m in names if m not in TABLE2_ORDER]
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
-
-
 def method_means(rows: list[dict]) -> dict[str, dict[str, float]]:
     """Method -> metric -> mean over that method's captures (finite values only; NaN if none), the
     methods in ``method_order``."""
-    out: dict[str, dict[str, float]] = {}
-    for method in method_order(r["method"] for r in rows):
-        mine = [r for r in rows if r["method"] == method]
-        out[method] = {}
-        for k in METRICS:
-            vals = [r[k] for r in mine if _finite(r.get(k))]
-            out[method][k] = float(np.mean(vals)) if vals else float("nan")
-    return out
+    return table.group_means(rows, "method", METRICS, order=method_order(r["method"] for r in rows))
 
 
 def csv_text(rows: list[dict]) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(COLUMNS)
-    for r in rows:
-        w.writerow([r[c] if c in ("method", "capture") else _fmt(r.get(c), 4) for c in COLUMNS])
-    return buf.getvalue()
+    return table.csv_text(rows, COLUMNS, TEXT_COLUMNS)
 
 
 def markdown_text(obj: str, rows: list[dict]) -> str:
@@ -136,13 +110,15 @@ def markdown_text(obj: str, rows: list[dict]) -> str:
     ]
     for k, (label, unit, better) in METRICS.items():
         arrow = "↓" if better == "lower" else "↑"
-        ours = {m: means[m][k] for m in means if _finite(means[m][k])}
+        ours = {m: means[m][k] for m in means if table.finite(means[m][k])}
         best = (min if better == "lower" else max)(ours, key=ours.get) if len(ours) > 1 else None
         cells = [f"{label} ({unit}) {arrow}"] + [
-            f"**{_fmt(means[m][k])}**" if m == best else _cell(means[m][k]) for m in means
+            f"**{table.fmt(means[m][k])}**" if m == best else _cell(means[m][k]) for m in means
         ]
         if paper:
-            cells += [_fmt(v, 3 if v < 1 else 2) for v in paper.get(k, ("",) * 3)] if k in paper else [""] * 3
+            cells += (
+                [table.fmt(v, 3 if v < 1 else 2) for v in paper.get(k, ("",) * 3)] if k in paper else [""] * 3
+            )
         lines.append("| " + " | ".join(cells) + " |")
     lines += ["", "Per capture:", "", "| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
     rank = {m: i for i, m in enumerate(means)}
@@ -164,7 +140,7 @@ def figure_png(obj: str, rows: list[dict]) -> bytes:
 
     means = method_means(rows)
     paper = PAPER_TABLE2.get(obj, {})
-    keys = [k for k in METRICS if any(_finite(means[m][k]) for m in means)] or list(METRICS)[:6]
+    keys = [k for k in METRICS if any(table.finite(means[m][k]) for m in means)] or list(METRICS)[:6]
     ncol = 3
     nrow = int(math.ceil(len(keys) / ncol))
     fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.2 * nrow), squeeze=False)
@@ -214,16 +190,11 @@ def write_metrics(
             f"evaluation rows lack columns {sorted(set(missing))} (evaluations from an older version: "
             "re-run the evaluate rule)"
         )
-    _atomic_write(Path(out_csv), csv_text(rows).encode())
-    _atomic_write(Path(out_md), markdown_text(obj, rows).encode())
-    _atomic_write(Path(out_png), figure_png(obj, rows))
+    table.write_outputs(
+        out_csv, out_md, out_png, csv_text(rows), markdown_text(obj, rows), figure_png(obj, rows)
+    )
 
 
 def read_metrics_csv(path: str | os.PathLike) -> list[dict]:
     """metrics.csv back into rows (numbers as floats, empty cells as NaN)."""
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    return [
-        {k: (v if k in ("method", "capture") else (float(v) if v else float("nan"))) for k, v in r.items()}
-        for r in rows
-    ]
+    return table.read_csv(path, TEXT_COLUMNS)

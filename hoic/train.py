@@ -37,7 +37,7 @@ import numpy as np
 import torch
 import yaml
 
-from hoic import dataset
+from hoic import atomic, dataset
 from hoic.capture import CaptureError, write_json
 from hoic.sim import observation as obs_mod
 from hoic.sim.env import ImitationEnv
@@ -402,17 +402,13 @@ def plot_curves(curves: dict, path: str | os.PathLike) -> None:
     for ax in axes:
         ax.set_xlabel("iteration")
     fig.tight_layout()
-    path = Path(path)
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, dpi=90)
+    with atomic.atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=90)
     plt.close(fig)
-    os.replace(tmp, path)
 
 
 def _write_yaml(path: Path, data: dict) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(yaml.safe_dump(data, sort_keys=False))
-    os.replace(tmp, path)
+    atomic.write_text(path, yaml.safe_dump(data, sort_keys=False))
 
 
 def summary_json(path: str | os.PathLike) -> dict:

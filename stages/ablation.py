@@ -1,5 +1,6 @@
 """Snakemake script: every ablation variant's evaluations, refinements and policy ->
 results/<obj>/ablation.{csv,md,png} (hoic.ablation)."""
+
 from pathlib import Path
 
 from hoic.ablation import ablation_row, write_ablation

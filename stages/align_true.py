@@ -10,7 +10,9 @@ from hoic.tracking.evaluation import write_alignment  # noqa: E402
 
 
 def align_true(smk):
-    res = write_alignment(os.path.dirname(smk.input.mesh), smk.input.true_mesh, smk.output[0], seed=smk.params.seed)
+    res = write_alignment(
+        os.path.dirname(smk.input.mesh), smk.input.true_mesh, smk.output[0], seed=smk.params.seed
+    )
     return {k: v for k, v in res.items() if not k.startswith("object_from_true")}
 
 

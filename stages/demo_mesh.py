@@ -1,4 +1,5 @@
 """Snakemake script: procedural demo mesh -> raw/<demo>/mesh.obj."""
+
 import os
 
 from hoic.stage import run

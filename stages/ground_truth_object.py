@@ -1,5 +1,6 @@
 """Snakemake script: the object's true mesh + object.yaml mass -> work/<obj>/object_gt/ (the object
 model used when training on ground-truth references, ``package.source: ground_truth``)."""
+
 from pathlib import Path
 
 from hoic import object_model

@@ -1,10 +1,18 @@
 """Snakemake script: work/<obj>/<cap>/kinematic.npz + work/<obj>/object/ -> work/<obj>/<cap>/heuristic.npz
 (hoic.heuristic.heuristic_file: contact-aware references)."""
+
 from pathlib import Path
 
 from hoic.heuristic import heuristic_file
 from hoic.stage import run
 
-run(snakemake, lambda smk: heuristic_file(  # noqa: F821
-    smk.input.kinematic, Path(smk.input.mesh).parent, smk.output[0],
-    table_height=smk.params.table_height, **smk.params.heuristic))
+run(
+    snakemake,  # noqa: F821
+    lambda smk: heuristic_file(
+        smk.input.kinematic,
+        Path(smk.input.mesh).parent,
+        smk.output[0],
+        table_height=smk.params.table_height,
+        **smk.params.heuristic,
+    ),
+)

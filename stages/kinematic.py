@@ -1,9 +1,14 @@
 """Snakemake script: work/<obj>/<cap>/track.npz + work/<obj>/object/frames.json ->
 work/<obj>/<cap>/kinematic.npz (object poses in the canonical mesh frame)."""
+
 from pathlib import Path
 
 from hoic.stage import run
 from hoic.tracking.canonical import write_kinematic
 
-run(snakemake, lambda smk: write_kinematic(  # noqa: F821
-    smk.input.track, Path(smk.input.frames).parent, smk.wildcards.cap, smk.output[0]))
+run(
+    snakemake,  # noqa: F821
+    lambda smk: write_kinematic(
+        smk.input.track, Path(smk.input.frames).parent, smk.wildcards.cap, smk.output[0]
+    ),
+)

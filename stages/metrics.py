@@ -1,4 +1,5 @@
 """Snakemake script: every evaluation npz of an object -> results/<obj>/metrics.{csv,md,png}."""
+
 from pathlib import Path
 
 from hoic.evaluate import read_row

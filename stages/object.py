@@ -14,8 +14,13 @@ from hoic.tracking.canonical import build_object  # noqa: E402
 
 def build(smk):
     fusion = {Path(f).parent.name: f for f in smk.input.fusion}
-    build_object(fusion, load_object_yaml(Path(smk.input.meta).parent), Path(smk.output.xml).parent,
-                 seed=smk.params.seed, **smk.params.object_model)
+    build_object(
+        fusion,
+        load_object_yaml(Path(smk.input.meta).parent),
+        Path(smk.output.xml).parent,
+        seed=smk.params.seed,
+        **smk.params.object_model,
+    )
 
 
 run(snakemake, build)  # noqa: F821

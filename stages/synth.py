@@ -1,4 +1,5 @@
 """Snakemake script: one synthetic capture raw/<demo>/<cap>/ (its intrinsics.json is written last)."""
+
 from pathlib import Path
 
 from hoic.stage import run

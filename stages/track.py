@@ -13,8 +13,14 @@ from hoic.tracking.track import track_capture  # noqa: E402
 
 def track(smk):
     cap = Path(smk.input.intrinsics).parent
-    track_capture(cap, load_object_yaml(cap.parent), smk.output.track, smk.output.fusion,
-                  seed=smk.params.seed, **smk.params.tracking)
+    track_capture(
+        cap,
+        load_object_yaml(cap.parent),
+        smk.output.track,
+        smk.output.fusion,
+        seed=smk.params.seed,
+        **smk.params.tracking,
+    )
 
 
 run(snakemake, track)  # noqa: F821

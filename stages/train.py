@@ -1,5 +1,6 @@
 """Snakemake script: work/<obj>/dataset.npz -> work/<obj>/policy/ (hoic.train.train; resumes from the
 newest checkpoint when re-run after a kill, appending to the log)."""
+
 from pathlib import Path
 
 from hoic.stage import run
@@ -7,7 +8,12 @@ from hoic.train import train
 
 
 def train_policy(smk):
-    train(smk.input.dataset, Path(smk.output.policy).parent.parent, config=smk.params.config, threads=smk.threads)
+    train(
+        smk.input.dataset,
+        Path(smk.output.policy).parent.parent,
+        config=smk.params.config,
+        threads=smk.threads,
+    )
 
 
 run(snakemake, train_policy, append=True)  # noqa: F821

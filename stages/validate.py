@@ -1,5 +1,6 @@
 """Snakemake script: raw/<obj>/<cap> -> work/<obj>/<cap>/validated.txt (rule validate_capture), or
 raw/<obj> -> work/<obj>/validated.txt (rule validate_raw); written only when valid."""
+
 from pathlib import Path
 
 from hoic.capture import CaptureError, check_object_yaml, validate_capture, validate_object

@@ -39,7 +39,7 @@ import numpy as np
 import trimesh
 
 import hoic
-from hoic import object_model
+from hoic import atomic, object_model
 from hoic.capture import CaptureError, load_object_yaml, save_npz, write_json, write_png
 from hoic.geometry import quat_to_mat
 from hoic.hand import HandKinematics
@@ -477,9 +477,7 @@ def _write_jpg(path: Path, rgb: np.ndarray, quality: int) -> None:
     )
     if not ok:
         raise RuntimeError(f"could not encode {path}")
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_bytes(buf.tobytes())
-    os.replace(tmp, path)
+    atomic.write_bytes(path, buf.tobytes())
 
 
 def leftovers(obj_dir: Path, capture: str) -> list[Path]:
