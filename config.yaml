@@ -216,7 +216,7 @@ env:
                               # lower floors let the hand drop the box (docs/benchmarks.md) ...
     decay_fraction: 0.6       # ... over this fraction of the training run
 
-# Contact-aware references (rule heuristic, hoic/heuristic.py): the kinematic output smoothed, set
+# Contact-aware references (rule heuristic, hoic/refine/heuristic.py): the kinematic output smoothed, set
 # down on the table where it rests, fingers closed onto the held object, contact forces solved.
 # The "heuristic" method of metrics.csv, and (package.source: heuristic) what the policy imitates.
 heuristic:
@@ -240,7 +240,7 @@ package:
   min_clip_frames: 30         # runs of tracked frames shorter than this are not used
   ground_truth_shrink_mm: 0.0 # collision offset of the true object model (synth simulates the mesh itself)
 
-# PPO training (rule train, hoic/train.py) with rsl-rl's OnPolicyRunner.
+# PPO training (rule train, hoic/learn/train.py) with rsl-rl's OnPolicyRunner.
 train:
   profile: demo               # demo (about 15 min on 2 cores) | paper (200 M samples)
   profiles:
@@ -269,7 +269,7 @@ train:
     entropy_coef: 0.0
     max_grad_norm: 1.0
 
-# Refinement (rule refine, hoic/refine.py; `hoic refine`, `hoic live`): the trained policy run
+# Refinement (rule refine, hoic/refine/offline.py; `hoic refine`, `hoic live`): the trained policy run
 # deterministically over each test capture's kinematic sequence -> results/<obj>/<cap>/refined.npz.
 refine:
   reset_on_deviation: true    # re-initialise from the kinematic pose past env.termination (false: only on divergence)
@@ -280,7 +280,7 @@ refine:
     realtime: true            # deliver frames at the capture's frame rate (false: as fast as possible)
     max_frames: 0             # > 0: play only the first n frames
 
-# Evaluation (rules evaluate, metrics; hoic/evaluate.py, hoic/metrics.py): the paper's metrics (Sec. 4.2).
+# Evaluation (rules evaluate, metrics; hoic/eval/evaluate.py, hoic/eval/metrics.py): the paper's metrics (Sec. 4.2).
 metrics:
   phys_threshold: 0.01        # (||f_res|| + ||tau_res||) / m below this: physically plausible (paper)
   contact_margin_mm: 2.0      # collision-model distance still counted as contact (> object_model.shrink_mm)

@@ -29,7 +29,7 @@ Keys written to benchmarks/out/env.json:
 Targets: env_samples_per_s_per_core >= 1000 (the paper: about 72 per core),
 env_vs_raw_ratio >= 0.7. The reference is the box ground truth packaged by
 benchmarks/learning.py (benchmarks/out/learning/dataset.npz), else the pipeline's
-work/box/dataset.npz, else the scripted demo clip (hoic.sim.demo).
+work/box/dataset.npz, else the scripted demo clip (hoic.testing.demo).
 """
 
 from __future__ import annotations
@@ -49,12 +49,12 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from hoic import config as config_mod  # noqa: E402
-from hoic import dataset  # noqa: E402
+from hoic.learn import dataset  # noqa: E402
 from hoic.sim import contact_model as cm  # noqa: E402
 from hoic.sim import qp  # noqa: E402
-from hoic.sim.demo import demo_reference  # noqa: E402
 from hoic.sim.env import ImitationEnv  # noqa: E402
 from hoic.sim.vec_env import HOIVecEnv  # noqa: E402
+from hoic.testing.demo import demo_reference  # noqa: E402
 
 OUT = Path(__file__).parent / "out" / "env.json"
 

@@ -1,8 +1,8 @@
-"""Speed of the evaluation stage (hoic.evaluate) on a 640x480 capture with the paper's camera.
+"""Speed of the evaluation stage (hoic.eval.evaluate) on a 640x480 capture with the paper's camera.
 
 Measures, side by side in one run, the cost per frame of each metric's stateful part and the
 whole stage, and compares the two ways of rendering the hand-occluded object mask for the IoU:
-MuJoCo segmentation rendering (what hoic.eval_scene uses) and open3d ray casting (a
+MuJoCo segmentation rendering (what hoic.eval.scene uses) and open3d ray casting (a
 RaycastingScene of the object mesh + hand capsule meshes rebuilt per frame).
 
     python benchmarks/evaluate.py [--quick]
@@ -27,9 +27,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from hoic import geometry, hand  # noqa: E402
 from hoic.capture import Capture, Intrinsics, write_json, write_png  # noqa: E402
-from hoic.eval_scene import ContactProbe, MaskRenderer, MeshSDF, points_in_object_frame  # noqa: E402
-from hoic.evaluate import evaluate_trajectory  # noqa: E402
-from hoic.object_model import write_object_model  # noqa: E402
+from hoic.eval.evaluate import evaluate_trajectory  # noqa: E402
+from hoic.eval.scene import ContactProbe, MaskRenderer, MeshSDF, points_in_object_frame  # noqa: E402
+from hoic.object.model import write_object_model  # noqa: E402
 from hoic.synth.objects import bottle  # noqa: E402
 
 OUT = Path(__file__).with_name("out") / "evaluate.json"
@@ -160,7 +160,7 @@ def main() -> None:
         res["contacts_ms"] = 1e3 * (time.perf_counter() - t0) / T
         res["contacts_per_frame"] = len(contacts) / T
 
-        from hoic.evaluate import _phys
+        from hoic.eval.evaluate import _phys
 
         t0 = time.perf_counter()
         _phys(probe, contacts, traj["object_pose"], 30.0, 0.01, 0.02, 0.2, True)

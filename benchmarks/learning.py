@@ -24,17 +24,17 @@ Keys written to benchmarks/out/learning.json:
 ``--quick`` trains a few iterations (< 60 s) to check the script, not the learning.
 References: the ground truth of the box's synthetic train captures (raw/box/<cap>/labels/,
 ``snakemake -c2 work/box/validated.txt`` makes them) with the true object model, packaged here
-into benchmarks/out/learning/ by the real package code (``hoic.dataset.package``,
-``hoic.object_model``); ``--dataset`` takes any dataset.npz instead; with neither, the scripted
-demo clip (hoic.sim.demo) stands in and the script says so.
+into benchmarks/out/learning/ by the real package code (``hoic.learn.dataset.package``,
+``hoic.object.model``); ``--dataset`` takes any dataset.npz instead; with neither, the scripted
+demo clip (hoic.testing.demo) stands in and the script says so.
 
 ``--source kinematic`` (``--object``, default box): learning from the pipeline's own references,
 judged on the held-out test capture. It trains on ``work/<obj>/dataset.npz`` (rule package: the
 train captures' ``package.source`` references, the contact-aware ``heuristic.npz`` by default),
 refines each of the dataset's test captures with the exported policy as rule refine does
-(``hoic.refine.refine_file`` on ``work/<obj>/<cap>/heuristic.npz``, or ``kinematic.npz`` when
+(``hoic.refine.offline.refine_file`` on ``work/<obj>/<cap>/heuristic.npz``, or ``kinematic.npz`` when
 package.source is not heuristic; the ``refine`` section of config.yaml) and evaluates the result
-as rule evaluate does (``hoic.evaluate.evaluate_file``, method hoic, config.yaml's ``metrics`` but
+as rule evaluate does (``hoic.eval.evaluate.evaluate_file``, method hoic, config.yaml's ``metrics`` but
 ``iou_scale`` 0.5, so ``obj_iou`` is close to, not equal to, metrics.csv's). The same is done with
 a zero-action policy (PD on the reference plus the base object controller, no residual, no
 compensation). Run ``snakemake -c2 work/box/dataset.npz work/box/test_000/heuristic.npz`` first,
@@ -46,9 +46,9 @@ benchmarks/out/learning_kinematic.json (means over the test captures):
     episode_length_last      as above (the training run)
     eval_captures            test captures refined and evaluated
     eval_frames              their frames (all of them)
-    eval_reward              mean per-step reward of the refinement (hoic.refine's summary)
+    eval_reward              mean per-step reward of the refinement (hoic.refine.offline's summary)
     eval_residual_force_n    mean ||f_res|| of the refinement (N)
-    eval_<column>            the evaluation row (hoic.evaluate.COLUMNS): eval_ape_px, eval_obj_iou,
+    eval_<column>            the evaluation row (hoic.eval.evaluate.COLUMNS): eval_ape_px, eval_obj_iou,
                              eval_phys_pct, eval_pen_mm, eval_hand_smo, eval_obj_smo,
                              eval_fingertip_err_mm, eval_obj_pos_err_mm, eval_obj_rot_err_deg
                              (NaN without ground truth), eval_resets, eval_comp_pct
@@ -70,9 +70,9 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from hoic import config as config_mod  # noqa: E402
-from hoic import dataset  # noqa: E402
-from hoic.sim.demo import demo_reference  # noqa: E402
-from hoic.train import load_policy, make_env, read_curves, train  # noqa: E402
+from hoic.learn import dataset  # noqa: E402
+from hoic.learn.train import load_policy, make_env, read_curves, train  # noqa: E402
+from hoic.testing.demo import demo_reference  # noqa: E402
 
 OUT = Path(__file__).parent / "out" / "learning.json"
 OUT_KINEMATIC = Path(__file__).parent / "out" / "learning_kinematic.json"
@@ -119,8 +119,8 @@ def box_ground_truth(out: Path, cfg: dict) -> Path | None:
     """dataset.npz of the box's train captures' ground truth (None when there are no captures)."""
     import trimesh
 
-    from hoic import object_model
     from hoic.capture import list_captures, load_object_yaml
+    from hoic.object import model as object_model
 
     raw = Path("raw/box")
     if not raw.is_dir():
@@ -228,8 +228,8 @@ def missing_message(obj: str, cfg: dict, missing: list[Path], test_caps: list[st
 def refine_and_evaluate(policy: Path, obj: str, caps: list[str], cfg: dict, out: Path) -> dict:
     """Refine every test capture with ``policy`` as rule refine does and evaluate it as rule
     evaluate does (method hoic); means over the captures of the row and the refine summary."""
-    from hoic.evaluate import COLUMNS, evaluate_file
-    from hoic.refine import refine_file
+    from hoic.eval.evaluate import COLUMNS, evaluate_file
+    from hoic.refine.offline import refine_file
 
     refine_kw = {k: v for k, v in cfg["refine"].items() if k != "live"}
     metrics_kw = dict(cfg["metrics"], iou_scale=IOU_SCALE)

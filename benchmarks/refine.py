@@ -3,13 +3,13 @@
 Keys written to benchmarks/out/refine.json:
 
     inference_ms_per_frame   policy forward pass, batch 1, one torch thread (target <= 1 ms)
-    offline_refine_fps       hoic.refine.refine_sequence over a kinematic sequence, one core:
+    offline_refine_fps       hoic.refine.offline.refine_sequence over a kinematic sequence, one core:
                              frames / wall time, scene and policy loading included (target >= 200)
     offline_step_ms          the same per frame without the set-up (loop only)
     offline_cpu_fps          frames per CPU second of the same run (single-threaded, so this is
                              what an idle core would give; the shared machine's wall time is not)
     load_average             1-minute load average at the start (2 cores: above 2 = contended)
-    streaming_refine_fps     hoic.refine.StreamingRefiner on the same frames (sliding window)
+    streaming_refine_fps     hoic.refine.offline.StreamingRefiner on the same frames (sliding window)
     live_fps                 hoic live on a raw capture as fast as it goes: refined frames / wall
                              time, tracker and refiner in two threads (target >= 30 at 320x240
                              processing resolution on 2 cores)
@@ -30,7 +30,7 @@ Keys written to benchmarks/out/refine.json:
 Inputs: the pipeline's own files when they exist (work/box/policy/exported/policy.pt,
 work/box/test_000/kinematic.npz, raw/box/test_000, work/box/object), else stand-ins made here: a
 policy of the configured network trained for one PPO iteration on the scripted demo clip
-(hoic.sim.demo; the network size, not its skill, sets the inference cost), the demo clip as the
+(hoic.testing.demo; the network size, not its skill, sets the inference cost), the demo clip as the
 kinematic sequence, and for the live keys a short synthetic capture (hoic.synth) tracked with the
 object frame of its first frames (no canonical model). --quick: shorter sequences.
 """
@@ -51,8 +51,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import hoic.tracking  # noqa: E402, F401  (one OpenMP thread for open3d, before torch loads OpenMP)
 from hoic import config as config_mod  # noqa: E402
-from hoic import dataset, refine  # noqa: E402
-from hoic.sim.demo import demo_motion, demo_reference  # noqa: E402
+from hoic.learn import dataset  # noqa: E402
+from hoic.refine.offline import offline as refine
+from hoic.testing.demo import demo_motion, demo_reference  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = Path(__file__).parent / "out" / "refine.json"
@@ -61,7 +62,7 @@ SECTIONS = ("env", "rewards", "contact_model")
 
 def standin_policy(tmp: Path, cfg: dict) -> tuple[Path, Path]:
     """(policy.pt, object.xml): the configured network after one PPO iteration on the demo clip."""
-    from hoic.train import train
+    from hoic.learn.train import train
 
     ref = demo_reference(tmp / "object", frames=30, clips=1)
     dataset.save(ref, tmp / "dataset.npz")
@@ -206,7 +207,7 @@ def refine_sections(policy: Path, cfg: dict) -> dict:
 
 
 def live(args, cfg, work, policy, xml, tmp, own) -> dict:
-    from hoic.live import run_live
+    from hoic.refine.live import run_live
 
     cap = Path(args.root) / "raw" / args.object / "test_000"
     frames = 60 if args.quick else 300

@@ -6,7 +6,7 @@ build the object model from the test capture's fusion plus every other capture's
 work/<obj>/<cap>/fusion.npz that the pipeline already made (``reconstruct_s``: canonical fusion, mesh
 clean-up, CoACD, MJCF), write kinematic.npz, and only then, for evaluation, register the
 reconstructed mesh to the true one (raw/<obj>/mesh.obj) to compare object poses and the mesh.
-Metrics come from ``hoic.evaluate.evaluate_trajectory`` (the same code as the final table).
+Metrics come from ``hoic.eval.evaluate.evaluate_trajectory`` (the same code as the final table).
 
     python benchmarks/tracking.py            # every demo object with a test capture, whole captures
     python benchmarks/tracking.py --quick    # box only, first 120 frames, under a minute
@@ -37,9 +37,9 @@ sys.path.insert(0, str(ROOT))
 
 from hoic import config as config_mod  # noqa: E402
 from hoic.capture import Capture, load_object_yaml  # noqa: E402
-from hoic.evaluate import evaluate_trajectory, load_trajectory  # noqa: E402
-from hoic.tracking.canonical import build_object, write_kinematic  # noqa: E402
-from hoic.tracking.evaluation import write_alignment  # noqa: E402
+from hoic.eval.evaluate import evaluate_trajectory, load_trajectory  # noqa: E402
+from hoic.eval.tracking import write_alignment  # noqa: E402
+from hoic.object.canonical import build_object, write_kinematic  # noqa: E402
 from hoic.tracking.track import track_capture  # noqa: E402
 
 TARGETS = {

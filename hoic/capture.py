@@ -648,7 +648,7 @@ def validate_object(obj_dir: str | os.PathLike, check_pixels: bool = True) -> li
             if not (obj / data["mesh"]).is_file():
                 probs.append(f"{obj / 'object.yaml'}: mesh {data['mesh']!r} not found in {obj}")
             else:
-                from hoic.object_model import check_mesh  # trimesh and scipy only when there is a mesh
+                from hoic.object.model import check_mesh  # trimesh and scipy only when there is a mesh
 
                 probs += check_mesh(obj / data["mesh"])[1]
         if not data["test_captures"]:

@@ -36,8 +36,8 @@ def cmd_validate(args) -> int:
 
 def cmd_object_model(args) -> int:
     """Build the simulator's object model (visual mesh, CoACD parts, MJCF) from a mesh file."""
-    from hoic import object_model
     from hoic.capture import load_object_yaml
+    from hoic.object import model as object_model
 
     cfg = _config(args)["object_model"]
     meta = load_object_yaml(args.object_dir)
@@ -76,7 +76,7 @@ def cmd_object(args) -> int:
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     from hoic.capture import load_object_yaml
-    from hoic.tracking.canonical import build_object, write_kinematic
+    from hoic.object.canonical import build_object, write_kinematic
 
     cfg = _config(args)
     work = Path(args.work)
@@ -98,7 +98,8 @@ def cmd_evaluate(args) -> int:
     import contextlib
     import tempfile
 
-    from hoic import evaluate, metrics_table, record
+    from hoic import record
+    from hoic.eval import evaluate, metrics_table
 
     cfg = _config(args)
     trajs = dict(t.split("=", 1) if "=" in t else (Path(t).stem, t) for t in args.trajectories)
@@ -139,8 +140,8 @@ def cmd_evaluate(args) -> int:
 
 
 def cmd_package(args) -> int:
-    """Package references into a dataset.npz (hoic.dataset.package) from explicit files."""
-    from hoic import dataset
+    """Package references into a dataset.npz (hoic.learn.dataset.package) from explicit files."""
+    from hoic.learn import dataset
 
     cfg = _config(args)["package"]
     if args.source:
@@ -164,7 +165,7 @@ def cmd_package(args) -> int:
 
 def cmd_train(args) -> int:
     """Train (or resume) a policy on a dataset.npz with the config's train profile."""
-    from hoic.train import train
+    from hoic.learn.train import train
 
     summary = train(args.dataset, args.out, config=_config(args), profile=args.profile, seed=args.seed)
     print(
@@ -204,7 +205,7 @@ def _policy_sections(policy: Path, cfg: dict) -> dict:
 
 def cmd_refine(args) -> int:
     """Offline refinement of one kinematic sequence with a trained policy -> refined.npz."""
-    from hoic.refine import refine_file
+    from hoic.refine.offline import refine_file
 
     policy = Path(args.policy)
     cfg = _policy_sections(policy, _config(args))
@@ -229,7 +230,7 @@ def cmd_refine(args) -> int:
 def cmd_live(args) -> int:
     """Play a raw capture at its frame rate through tracker + policy; print FPS and delay."""
     from hoic.capture import write_json
-    from hoic.live import run_live
+    from hoic.refine.live import run_live
 
     cap = Path(args.capture)
     work = Path(args.work) if args.work else Path("work") / cap.resolve().parent.name

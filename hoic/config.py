@@ -193,7 +193,7 @@ def with_defaults(path: str, cfg: dict | None) -> dict:
     return {**defaults, **cfg}
 
 
-# Top-level sections that shape a policy (hoic.train reads these and no others). Rule train takes
+# Top-level sections that shape a policy (hoic.learn.train reads these and no others). Rule train takes
 # only them, with train.profiles cut to the active profile, so that editing any other key of
 # config.yaml (a recording stride, a metric threshold, another profile) re-trains nothing.
 TRAIN_SECTIONS = ("seed", "env", "rewards", "contact_model", "train")

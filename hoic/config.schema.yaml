@@ -361,7 +361,7 @@ properties:
           decay_fraction: {type: number, minimum: 0, maximum: 1, default: 0.6, description: "fraction of the training run over which the scale decays linearly from start to floor"}
   heuristic:
     type: object
-    description: "contact-aware references (hoic/heuristic.py): smoothing, rest on the table, fingers closed onto the object, contact forces; the 'heuristic' method of metrics.csv"
+    description: "contact-aware references (hoic/refine/heuristic.py): smoothing, rest on the table, fingers closed onto the object, contact forces; the 'heuristic' method of metrics.csv"
     additionalProperties: false
     default: {}
     properties:
@@ -379,17 +379,17 @@ properties:
       contact_margin_mm: {type: number, minimum: 0, default: 2.0, description: "collision-model distance counted as contact for the contact forces (as metrics.contact_margin_mm)"}
   package:
     type: object
-    description: reference dataset stage (hoic/dataset.py)
+    description: reference dataset stage (hoic/learn/dataset.py)
     additionalProperties: false
     default: {}
     properties:
-      source: {type: string, enum: [ground_truth, kinematic, heuristic], default: heuristic, description: "references from the kinematic tracker as it is, from its contact-aware correction (hoic/heuristic.py; the pipeline's default; refinement follows the same reference), or from synthetic ground truth"}
+      source: {type: string, enum: [ground_truth, kinematic, heuristic], default: heuristic, description: "references from the kinematic tracker as it is, from its contact-aware correction (hoic/refine/heuristic.py; the pipeline's default; refinement follows the same reference), or from synthetic ground truth"}
       table_height: {type: [number, "null"], default: 0.0, description: "world z of the table top (m), null = no table"}
       min_clip_frames: {type: integer, minimum: 2, default: 30, description: shortest clip kept between lost frames}
       ground_truth_shrink_mm: {type: number, minimum: 0, default: 0.0, description: "inward offset (mm) of the true object's collision parts (rule ground_truth_object); 0: the object synth simulated"}
   train:
     type: object
-    description: PPO training stage (hoic/train.py, rsl-rl OnPolicyRunner)
+    description: PPO training stage (hoic/learn/train.py, rsl-rl OnPolicyRunner)
     additionalProperties: false
     default: {}
     properties:
@@ -443,7 +443,7 @@ properties:
           max_grad_norm: {type: number, exclusiveMinimum: 0, default: 1.0, description: gradient clipping}
   refine:
     type: object
-    description: refinement stage (rule refine, hoic refine, hoic live); hoic.refine.refine_file keywords
+    description: refinement stage (rule refine, hoic refine, hoic live); hoic.refine.offline.refine_file keywords
     additionalProperties: false
     default: {}
     properties:
@@ -461,7 +461,7 @@ properties:
           max_frames: {type: integer, minimum: 0, default: 0, description: "> 0: play only the first n frames"}
   metrics:
     type: object
-    description: evaluation stage, the paper's metrics (Sec. 4.2); hoic.evaluate.evaluate_trajectory keywords
+    description: evaluation stage, the paper's metrics (Sec. 4.2); hoic.eval.evaluate.evaluate_trajectory keywords
     additionalProperties: false
     default: {}
     properties:

@@ -32,7 +32,7 @@ Entities, on the timelines ``frame`` and ``time`` (seconds at the capture's fram
     world/<src>/contacts, .../contacts/forces  contact points and forces (hoic, ground truth)
     world/hoic/wrench/force/<part>      net contact, compensation, residual force at the COM
     world/hoic/wrench/torque/<part>     the torques, to their own scale, hidden by default
-    plots/<series>/<method>             hoic.evaluate.SERIES, one plot per series (``PLOTS``)
+    plots/<series>/<method>             hoic.eval.evaluate.SERIES, one plot per series (``PLOTS``)
     plots/wrench_force/<part>, plots/wrench_force/weight, plots/wrench_force/resets (markers),
     plots/wrench_torque/<part>          |force| (N) and |torque| (N m) of the refined motion
     legend                              markdown: colours, arrow scales (N per cm), resets
@@ -77,9 +77,10 @@ import rerun as rr
 import rerun.blueprint as rrb
 import trimesh
 
-from hoic import geometry, hand, metrics
+from hoic import geometry, hand
 from hoic.capture import Capture
-from hoic.object_model import OBJECT_BODY
+from hoic.eval import metrics
+from hoic.object.model import OBJECT_BODY
 
 log = logging.getLogger(__name__)
 
@@ -103,7 +104,7 @@ WRENCH = {  # refined-trajectory <part>_force / <part>_torque -> label, colour
     "residual": ("residual", (255, 40, 40)),
 }
 RESET_COLOUR = (255, 80, 80)
-# one plot per series of hoic.evaluate.SERIES: title (unit); binary series are drawn as points
+# one plot per series of hoic.eval.evaluate.SERIES: title (unit); binary series are drawn as points
 PLOTS = {
     "ape_px": "APE (px)",
     "obj_iou": "Object IoU (0-1)",
@@ -1373,14 +1374,14 @@ def record_file(
 ) -> Path:
     """Snakemake stage: the recording (and with ``video`` the review video) of one capture.
 
-    ``evaluations``: method -> evaluation npz (``hoic.evaluate.evaluate_file`` output) whose
+    ``evaluations``: method -> evaluation npz (``hoic.eval.evaluate.evaluate_file`` output) whose
     per-frame series become the plots. ``heuristic``: the heuristic trajectory, a third method.
     ``true_mesh``: the object's true mesh (raw/<obj>/mesh.obj), drawn at the labels' object pose.
     ``record_cfg``: config.yaml's ``record``.
     """
     import mujoco
 
-    from hoic.evaluate import SERIES, capture_camera, load_trajectory
+    from hoic.eval.evaluate import SERIES, capture_camera, load_trajectory
 
     capture = Capture.open(capture_dir)
     T = len(capture)

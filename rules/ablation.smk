@@ -1,6 +1,6 @@
 # Rules: ablations (own target).
 # results/<obj>/ablation.csv: one policy per variant of config ablation.variants, trained with the
-# main policy's budget; a variant equal to the main configuration is the main policy (hoic/ablation.py).
+# main policy's budget; a variant equal to the main configuration is the main policy (hoic/eval/ablation.py).
 ABLATION = config["ablation"]["variants"]
 ABLATION_CONFIG = {v: variant_config(config, v) for v in ABLATION}
 ABLATION_TRAINED = [v for v in ABLATION if not is_main(config, v)]

@@ -2,7 +2,7 @@
 # the wildcard constraints. Included first by the Snakefile.
 from pathlib import Path
 
-from hoic.ablation import is_main, variant_config
+from hoic.eval.ablation import is_main, variant_config
 from hoic.capture import list_captures, load_object_yaml
 from hoic.config import train_config
 from hoic.resources import CLUSTER_THREADS, rule_resources  # resources: of every rule (cluster runs)

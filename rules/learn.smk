@@ -56,7 +56,7 @@ rule package:
     output:
         "work/{obj}/dataset.npz",
     params:
-        # ground_truth_shrink_mm is rule ground_truth_object's, not hoic.dataset.package's
+        # ground_truth_shrink_mm is rule ground_truth_object's, not hoic.learn.dataset.package's
         package={k: v for k, v in config["package"].items() if k != "ground_truth_shrink_mm"},
         train=lambda w: {c: reference_file(w.obj, c) for c in train_captures(w.obj)},
         test=lambda w: {c: reference_file(w.obj, c) for c in test_captures(w.obj)},

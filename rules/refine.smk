@@ -1,5 +1,5 @@
 # Rules: refinement.
-# The policy rolled deterministically over a test capture's kinematic sequence (hoic/refine.py),
+# The policy rolled deterministically over a test capture's kinematic sequence (hoic/refine/offline.py),
 # in the reconstructed object model the kinematic object poses refer to.
 def refine_params(cfg):
     return dict(

@@ -85,7 +85,7 @@ rule align_true:
         "../stages/align_true.py"
 
 
-# Contact-aware references (hoic/heuristic.py): the kinematic output smoothed, resting on the table,
+# Contact-aware references (hoic/refine/heuristic.py): the kinematic output smoothed, resting on the table,
 # fingers closed onto the held object, contact forces solved. The "heuristic" method of metrics.csv
 # and, with package.source: heuristic, what training and refinement imitate.
 rule heuristic:

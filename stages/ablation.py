@@ -1,12 +1,12 @@
 """Snakemake script: every ablation variant's evaluations, refinements and policy ->
-results/<obj>/ablation.{csv,md,png} (hoic.ablation)."""
+results/<obj>/ablation.{csv,md,png} (hoic.eval.ablation)."""
 
 from pathlib import Path
 
-from hoic.ablation import ablation_row, write_ablation
-from hoic.evaluate import read_row
+from hoic.eval.ablation import ablation_row, write_ablation
+from hoic.eval.evaluate import read_row
+from hoic.learn.train import read_curves
 from hoic.stage import run
-from hoic.train import read_curves
 
 
 def ablation(smk):

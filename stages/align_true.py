@@ -5,8 +5,8 @@ import os
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # before open3d is imported
 
+from hoic.eval.tracking import write_alignment  # noqa: E402
 from hoic.stage import run  # noqa: E402
-from hoic.tracking.evaluation import write_alignment  # noqa: E402
 
 
 def align_true(smk):

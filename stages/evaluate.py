@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from hoic.evaluate import evaluate_file
+from hoic.eval.evaluate import evaluate_file
 from hoic.stage import run
 
 

@@ -3,8 +3,8 @@ model used when training on ground-truth references, ``package.source: ground_tr
 
 from pathlib import Path
 
-from hoic import object_model
 from hoic.capture import load_object_yaml
+from hoic.object import model as object_model
 from hoic.stage import run
 
 

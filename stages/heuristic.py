@@ -1,9 +1,9 @@
 """Snakemake script: work/<obj>/<cap>/kinematic.npz + work/<obj>/object/ -> work/<obj>/<cap>/heuristic.npz
-(hoic.heuristic.heuristic_file: contact-aware references)."""
+(hoic.refine.heuristic.heuristic_file: contact-aware references)."""
 
 from pathlib import Path
 
-from hoic.heuristic import heuristic_file
+from hoic.refine.heuristic import heuristic_file
 from hoic.stage import run
 
 run(

@@ -3,8 +3,8 @@ work/<obj>/<cap>/kinematic.npz (object poses in the canonical mesh frame)."""
 
 from pathlib import Path
 
+from hoic.object.canonical import write_kinematic
 from hoic.stage import run
-from hoic.tracking.canonical import write_kinematic
 
 run(
     snakemake,  # noqa: F821

@@ -2,8 +2,8 @@
 
 from pathlib import Path
 
-from hoic.evaluate import read_row
-from hoic.metrics_table import write_metrics
+from hoic.eval.evaluate import read_row
+from hoic.eval.metrics_table import write_metrics
 from hoic.stage import run
 
 

@@ -1,5 +1,5 @@
 """Snakemake script: every capture's fusion.npz -> work/<obj>/object/{mesh.obj, collision/, object.xml,
-frames.json} (hoic.tracking.canonical.build_object)."""
+frames.json} (hoic.object.canonical.build_object)."""
 
 import os
 
@@ -8,8 +8,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # before open3d is imported
 from pathlib import Path  # noqa: E402
 
 from hoic.capture import load_object_yaml  # noqa: E402
+from hoic.object.canonical import build_object  # noqa: E402
 from hoic.stage import run  # noqa: E402
-from hoic.tracking.canonical import build_object  # noqa: E402
 
 
 def build(smk):

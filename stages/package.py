@@ -1,6 +1,6 @@
-"""Snakemake script: train captures' references -> work/<obj>/dataset.npz (hoic.dataset.package)."""
+"""Snakemake script: train captures' references -> work/<obj>/dataset.npz (hoic.learn.dataset.package)."""
 
-from hoic.dataset import package
+from hoic.learn.dataset import package
 from hoic.stage import run
 
 

@@ -1,7 +1,7 @@
 """Snakemake script: work/<obj>/<cap>/kinematic.npz + the object's policy -> results/<obj>/<cap>/refined.npz
-(hoic.refine.refine_file; the main policy or an ablation variant's)."""
+(hoic.refine.offline.refine_file; the main policy or an ablation variant's)."""
 
-from hoic.refine import refine_file
+from hoic.refine.offline import refine_file
 from hoic.stage import run
 
 

@@ -1,10 +1,10 @@
-"""Snakemake script: work/<obj>/dataset.npz -> work/<obj>/policy/ (hoic.train.train; resumes from the
+"""Snakemake script: work/<obj>/dataset.npz -> work/<obj>/policy/ (hoic.learn.train.train; resumes from the
 newest checkpoint when re-run after a kill, appending to the log)."""
 
 from pathlib import Path
 
+from hoic.learn.train import train
 from hoic.stage import run
-from hoic.train import train
 
 
 def train_policy(smk):

@@ -92,10 +92,10 @@ EVAL_BOX_EXTENTS = (0.06, 0.06, 0.04)  # m: a flat box, one convex part (no CoAC
 
 def write_eval_object(obj_dir: Path, extents=EVAL_BOX_EXTENTS, mass: float = 0.02) -> Path:
     """work/<obj>/object/ for a box centred on its frame: mesh.obj, one collision part 1.5 mm
-    inside, object.xml (``hoic.object_model`` writes it exactly as the object stage does)."""
+    inside, object.xml (``hoic.object.model`` writes it exactly as the object stage does)."""
     import trimesh
 
-    from hoic import object_model
+    from hoic.object import model as object_model
 
     mesh = trimesh.creation.box(extents)
     parts = [object_model.shrink_convex(mesh, 0.0015)]

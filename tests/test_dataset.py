@@ -1,13 +1,14 @@
-"""Reference dataset (hoic/dataset.py): clips, finite-difference velocities, file round trip, errors."""
+"""Reference dataset (hoic/learn/dataset.py): clips, finite-difference velocities, file round trip, errors."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from hoic import dataset, geometry
+from hoic import geometry
 from hoic.capture import CaptureError, Intrinsics, save_npz, write_json
-from hoic.sim.demo import demo_motion, demo_object
+from hoic.learn import dataset
+from hoic.testing.demo import demo_motion, demo_object
 
 
 def spinning_motion(T=40, fps=30.0, w=(0.3, -0.5, 1.2), v=(0.1, 0.0, -0.2)):

@@ -15,8 +15,8 @@ import yaml
 from builders import write_eval_capture, write_eval_object, write_object_yaml
 
 from hoic.capture import save_npz, write_json
-from hoic.evaluate import COLUMNS
-from hoic.metrics_table import PAPER_METHODS, markdown_text, read_metrics_csv, write_metrics
+from hoic.eval.evaluate import COLUMNS
+from hoic.eval.metrics_table import PAPER_METHODS, markdown_text, read_metrics_csv, write_metrics
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -1,4 +1,4 @@
-"""Contact-aware references (hoic/heuristic.py): fingers closed onto / opened out of a held
+"""Contact-aware references (hoic/refine/heuristic.py): fingers closed onto / opened out of a held
 object's collision model, a resting object set down, settled and held still, contact forces
 that explain it."""
 
@@ -7,9 +7,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hoic import geometry, heuristic
-from hoic.eval_scene import ContactProbe
-from hoic.sim import demo
+from hoic import geometry
+from hoic.eval.scene import ContactProbe
+from hoic.refine.offline import heuristic
+from hoic.testing import demo
 
 
 @pytest.fixture(scope="module")

@@ -1,5 +1,5 @@
 """Metrics (Sec. 4.2) on hand-made trajectories with known answers: pure functions and the
-evaluation stage (``hoic.evaluate``) with the real collision models, contact QP and renderer."""
+evaluation stage (``hoic.eval.evaluate``) with the real collision models, contact QP and renderer."""
 
 from __future__ import annotations
 
@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 from builders import eval_intrinsics, write_eval_capture, write_eval_object
 
-from hoic import geometry, hand, metrics
+from hoic import geometry, hand
 from hoic.capture import Capture, CaptureError
-from hoic.evaluate import evaluate_trajectory, load_trajectory
+from hoic.eval import metrics
+from hoic.eval.evaluate import evaluate_trajectory, load_trajectory
 
 FPS = 30.0
 FAR_HAND = np.r_[0.0, 0.0, -5.0, np.zeros(23)]  # hand far below the scene: no contact, no occlusion
@@ -303,7 +304,7 @@ def test_symmetric_object_rotation_error_is_the_closest_symmetry():
     # a plain box (D2: identity + three half turns) and a body of revolution (turns about its axis)
     import trimesh
 
-    from hoic.tracking.evaluation import shape_symmetries
+    from hoic.eval.tracking import shape_symmetries
 
     box = trimesh.creation.box(extents=(0.039, 0.061, 0.106))
     sym = shape_symmetries(box)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from hoic import object_model
+from hoic.object import model as object_model
 from hoic.synth import objects
 
 
@@ -98,8 +98,8 @@ def test_nearly_convex_reconstruction_is_its_hull_and_parts_stay_near_the_surfac
     corners may stand out; offsetting by them pulled CoACD slabs millimetres inside)."""
     import trimesh
 
-    from hoic import object_model
-    from hoic.eval_scene import MeshSDF
+    from hoic.eval.scene import MeshSDF
+    from hoic.object import model as object_model
 
     mesh = trimesh.creation.box((0.04, 0.06, 0.10)).subdivide().subdivide().subdivide()
     mesh = trimesh.smoothing.filter_taubin(mesh, iterations=40)  # rounded edges

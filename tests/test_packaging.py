@@ -69,5 +69,5 @@ def test_wheel_ships_every_module_the_mjcf_and_schema(tmp_path):
     names = set(zipfile.ZipFile(wheel).namelist())
     modules = {p.relative_to(ROOT).as_posix() for p in (ROOT / "hoic").rglob("*.py")}
     assert modules <= names, sorted(modules - names)
-    assert {"hoic/assets/hand.xml", "hoic/config.schema.yaml"} <= names
+    assert {"hoic/hand/hand.xml", "hoic/config.schema.yaml"} <= names
     assert not any(n.startswith(("tests/", "stages/")) for n in names)

@@ -18,7 +18,7 @@ import pytest
 import yaml
 from builders import REPO, SNAKEMAKE_ENV, dag_jobs, snakemake_cmd, snakemake_workdir
 
-from hoic.metrics_table import read_metrics_csv
+from hoic.eval.metrics_table import read_metrics_csv
 
 
 def _run(wd: Path, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:

@@ -17,9 +17,10 @@ import pytest
 import rerun as rr
 from builders import eval_intrinsics, write_eval_capture, write_eval_object
 
-from hoic import hand, metrics, record
+from hoic import hand, record
 from hoic.capture import save_npz
-from hoic.evaluate import SERIES
+from hoic.eval import metrics
+from hoic.eval.evaluate import SERIES
 
 T = 6
 
@@ -212,7 +213,7 @@ def test_recording_holds_every_source_and_plot(recorded):
 
 
 def test_projections_are_the_methods_fingertips(recorded):
-    from hoic.evaluate import load_trajectory
+    from hoic.eval.evaluate import load_trajectory
 
     intr = eval_intrinsics()
     out = recorded["out"]

@@ -1,4 +1,4 @@
-"""Refinement (hoic/refine.py): a tiny real PPO policy rolled over a kinematic sequence, offline and
+"""Refinement (hoic/refine/offline.py): a tiny real PPO policy rolled over a kinematic sequence, offline and
 streaming (the same output bit for bit, N-frame delay), resets on divergence and drift, the
 refined.npz contract of the evaluation and recording stages, bad input; ablation variants."""
 
@@ -7,12 +7,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hoic import ablation, dataset, refine
 from hoic import config as config_mod
 from hoic.capture import CaptureError, save_npz
-from hoic.evaluate import load_trajectory
-from hoic.sim.demo import BOX_MASS, demo_motion, demo_reference
-from hoic.train import train
+from hoic.eval import ablation
+from hoic.eval.evaluate import load_trajectory
+from hoic.learn import dataset
+from hoic.learn.train import train
+from hoic.refine.offline import offline as refine
+from hoic.testing.demo import BOX_MASS, demo_motion, demo_reference
 
 SECTIONS = ("env", "rewards", "contact_model")
 

@@ -1,4 +1,4 @@
-"""PPO training stage (hoic/train.py): a tiny real rsl-rl run, checkpoint -> resume round trip, the
+"""PPO training stage (hoic/learn/train.py): a tiny real rsl-rl run, checkpoint -> resume round trip, the
 exported policy (with its observation normaliser), config kept unchanged."""
 
 from __future__ import annotations
@@ -12,9 +12,9 @@ import torch
 import yaml
 
 from hoic import config as config_mod
-from hoic import dataset
-from hoic.sim.demo import demo_reference
-from hoic.train import latest_checkpoint, load_checkpoint, load_policy, make_env, rsl_rl_config, train
+from hoic.learn import dataset
+from hoic.learn.train import latest_checkpoint, load_checkpoint, load_policy, make_env, rsl_rl_config, train
+from hoic.testing.demo import demo_reference
 
 
 @pytest.fixture(scope="module")

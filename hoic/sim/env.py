@@ -23,7 +23,7 @@ from functools import lru_cache
 import numpy as np
 
 from hoic import config, geometry, hand
-from hoic.dataset import Reference
+from hoic.learn.dataset import Reference
 from hoic.sim import env_rewards
 from hoic.sim import object_controller as oc
 from hoic.sim import observation as obs_mod
@@ -65,7 +65,7 @@ class ImitationEnv:
     """Batched imitation env over a ``Reference``.
 
     Args (the ``env`` section of config.yaml unless noted):
-        reference: the clips to imitate (``hoic.dataset``).
+        reference: the clips to imitate (``hoic.learn.dataset``).
         num_envs: parallel simulations.
         seed: seed of the random starts.
         future_frames: N of Eq. 2.

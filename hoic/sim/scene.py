@@ -3,9 +3,9 @@ composed with MuJoCo's model editing API (``MjSpec.attach``), plus the ids the e
 
 Scene layout (qpos 34 = hand 27 + object 7; qvel 32 = hand 26 + object 6):
 
-* hand: ``hoic/assets/hand.xml`` as is (position actuators = the PD controller of Eq. 3,
+* hand: ``hoic/hand/hand.xml`` as is (position actuators = the PD controller of Eq. 3,
   gravcomp on every hand body, 450 Hz, implicitfast);
-* object: the object MJCF of ``hoic.object_model`` attached at the world origin with the prefix
+* object: the object MJCF of ``hoic.object.model`` attached at the world origin with the prefix
   ``object/`` (free joint ``object/object_root``, body ``object/object``);
 * table: a horizontal plane whose top is at ``table_height`` (world z), collision bit 1 like the
   object, friction 1 (one mu everywhere, CONTRIBUTING.md), or none.
@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 
 from hoic import hand
-from hoic.object_model import OBJECT_BODY, OBJECT_JOINT
+from hoic.object.model import OBJECT_BODY, OBJECT_JOINT
 
 OBJECT_PREFIX = "object/"
 TABLE_GEOM = "table"
@@ -44,7 +44,7 @@ def build_scene(object_xml: str | os.PathLike, table_height: float | None = 0.0)
     """Compile hand + object (+ table) into one model.
 
     Args:
-        object_xml: object MJCF written by ``hoic.object_model.write_object_model``.
+        object_xml: object MJCF written by ``hoic.object.model.write_object_model``.
         table_height: world z of the table top (m), or None for no table.
     """
     path = Path(object_xml)

@@ -39,10 +39,11 @@ import numpy as np
 import trimesh
 
 import hoic
-from hoic import atomic, object_model
+from hoic import atomic
 from hoic.capture import CaptureError, load_object_yaml, save_npz, write_json, write_png
 from hoic.geometry import quat_to_mat
 from hoic.hand import HandKinematics
+from hoic.object import model as object_model
 from hoic.synth import programs
 from hoic.synth import sensor as sensor_mod
 from hoic.synth.camera import camera_intrinsics, project

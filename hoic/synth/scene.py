@@ -1,6 +1,6 @@
 """The synthetic capture's world, composed with MuJoCo's MjSpec editing API (no XML strings):
 table (top at z = 0), background wall and floor, the demo object (free body from its object model
-folder, attached), the 26-DoF hand of ``hoic/assets/hand.xml`` with a render-only skin, lights,
+folder, attached), the 26-DoF hand of ``hoic/hand/hand.xml`` with a render-only skin, lights,
 and the fixed RGBD camera with the capture's exact pinhole intrinsics.
 
 Render groups: 0 = room (table, wall, floor), 1 = object visual mesh + hand skin; the physical
@@ -20,7 +20,7 @@ import numpy as np
 
 from hoic.capture import Intrinsics
 from hoic.hand import NUM_DOF, hand_spec
-from hoic.object_model import OBJECT_BODY, OBJECT_JOINT
+from hoic.object.model import OBJECT_BODY, OBJECT_JOINT
 from hoic.synth import skin as skin_mod
 from hoic.synth.camera import mujoco_camera_fields
 
@@ -161,7 +161,7 @@ def build_scene(object_dir: str | Path, intr: Intrinsics, app: Appearance, gains
     """Compose and compile the world.
 
     Args:
-        object_dir: folder written by ``hoic.object_model.write_object_model`` (object.xml).
+        object_dir: folder written by ``hoic.object.model.write_object_model`` (object.xml).
         intr: the camera (``world_from_camera`` required).
         app: colours and light.
         gains: ``{root,rot,finger}_{kp,kv,force}`` of the synthetic human's PD actuators.

@@ -1,7 +1,7 @@
 """The rendered "skin" of the synthetic human hand: visual-only geoms that differ from the
 tracking model by a few millimetres, so that tracking the rendered captures is not trivially exact.
 
-The physical hand (``hoic/assets/hand.xml``, collision group 2) is what MuJoCo simulates; it is
+The physical hand (``hoic/hand/hand.xml``, collision group 2) is what MuJoCo simulates; it is
 hidden from the synthetic camera. On the same bodies this module adds render-only geoms
 (group 1, no collision, no mass):
 

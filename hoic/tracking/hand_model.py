@@ -1,7 +1,7 @@
 """The capsule hand as the tracker sees it: single-pose forward kinematics with joint frames,
 analytic point Jacobians, and signed distances to the model surface (Sec. 4.1, kinematic
 estimator: the paper's SingleDepth fits a sphere-mesh hand to depth; we fit the project's own
-capsule hand, ``hoic/assets/hand.xml``, the same model the simulator controls).
+capsule hand, ``hoic/hand/hand.xml``, the same model the simulator controls).
 
 It is a second, faster view of ``hoic.hand.HandKinematics`` (same kinematic tree read from the same
 MJCF; the tests check that both agree to 1e-9 m): the tracker evaluates one pose at a time many

@@ -1,7 +1,7 @@
 """Kinematic estimator over one capture, per frame: segmentation -> hand fit -> object ICP + TSDF
 (Sec. 4.1). ``FrameTracker`` is the one per-frame estimator: ``track_capture`` (what ``hoic track``
 and the Snakemake rule ``track`` call) runs it over a whole capture and writes the files below;
-``hoic live`` (``hoic.live.LiveTracker``) runs the same ``FrameTracker.step`` on each frame as it
+``hoic live`` (``hoic.refine.live.LiveTracker``) runs the same ``FrameTracker.step`` on each frame as it
 arrives, so live and offline give the same poses for the same frames.
 
 Per frame (``FrameTracker.step``): segment colour + depth (``segmentation.Segmenter``); fit the hand

@@ -26,9 +26,9 @@ import yaml
 from builders import run_hoic, write_eval_capture
 
 from hoic import config as config_mod
-from hoic import dataset
 from hoic.capture import CaptureError, Intrinsics, save_npz, write_json
-from hoic.sim.demo import demo_motion, demo_reference
+from hoic.learn import dataset
+from hoic.testing.demo import demo_motion, demo_reference
 
 REPO = Path(__file__).resolve().parents[2]
 T = 20
@@ -52,7 +52,7 @@ def _no_output(out: Path) -> None:
 
 
 def _sequence(**over) -> dict:
-    """kinematic.npz arrays of a T-frame demo motion (as hoic.tracking.canonical writes them)."""
+    """kinematic.npz arrays of a T-frame demo motion (as hoic.object.canonical writes them)."""
     h, o = demo_motion(frames=T)
     arrays = {
         "hand_pose": h,
@@ -175,7 +175,7 @@ def _write(path: Path, make) -> Path:
 
 
 def _refine(kinematic: Path, out: Path, tmp_path: Path) -> None:
-    from hoic.refine import refine_file
+    from hoic.refine.offline import refine_file
 
     cfg = config_mod.load(REPO / "config.yaml")
     refine_file(
@@ -227,7 +227,7 @@ def test_refine_stage_names_the_file_and_field(tmp_path, make, what):
 
 @pytest.mark.parametrize(("make", "what"), [c[1:3] for c in KINEMATIC], ids=IDS)
 def test_heuristic_stage_names_the_file_and_field(tmp_path, make, what):
-    from hoic.heuristic import heuristic_file
+    from hoic.refine.heuristic import heuristic_file
 
     kin = _write(tmp_path / "kinematic.npz", make)
     out = tmp_path / "work" / "heuristic.npz"
@@ -251,7 +251,7 @@ def _eval_capture(tmp_path: Path) -> Path:
 
 
 def _evaluate(trajectory: Path, kinematic: Path, tmp_path: Path, out: Path) -> None:
-    from hoic.evaluate import evaluate_file
+    from hoic.eval.evaluate import evaluate_file
 
     evaluate_file(trajectory, kinematic, _eval_capture(tmp_path), tmp_path / "object", out, method="hoic")
 
@@ -328,7 +328,7 @@ def _case_labels_frames(tmp_path):
 
 
 def _case_dataset_train(tmp_path):
-    from hoic.train import train
+    from hoic.learn.train import train
 
     ref = demo_reference(tmp_path / "object", frames=T, clips=2)
     ref.fps = 0.0
@@ -375,7 +375,7 @@ class _Payload:
 def _train_setup(tmp_path: Path) -> tuple[Path, Path, Path, dict]:
     """dataset.npz, a tiny-profile config file, the policy folder with run.json of this run (so
     that the checkpoint in it is resumed, not discarded as another run's)."""
-    from hoic.train import run_fingerprint
+    from hoic.learn.train import run_fingerprint
 
     ref = demo_reference(tmp_path / "object", frames=T, clips=2)
     ds = tmp_path / "dataset.npz"
@@ -420,7 +420,7 @@ def _assert_not_resumed(out: Path, marker: Path) -> None:
 
 @pytest.mark.parametrize("kind", ["code_payload", "payload_legacy_format", "custom_class"])
 def test_resume_refuses_a_checkpoint_weights_only_cannot_load(tmp_path, kind):
-    from hoic.train import train
+    from hoic.learn.train import train
 
     ds, _, out, cfg = _train_setup(tmp_path)
     marker = tmp_path / "code_ran"

@@ -15,8 +15,8 @@ import pytest
 import trimesh
 from builders import write_object_yaml
 
-from hoic import object_model
 from hoic.capture import CaptureError, validate_object
+from hoic.object import model as object_model
 
 ROOT = Path(__file__).resolve().parents[2]
 BOX = (0.04, 0.06, 0.10)
@@ -176,7 +176,7 @@ def test_open_or_inverted_mesh_gets_a_stated_solid(tiny_object, tmp_path, case, 
 
         monkeypatch.setattr(object_model, "_run_coacd", no_coacd)
         volume = trimesh.load(f, force="mesh").convex_hull.volume
-    with caplog.at_level(logging.INFO, logger="hoic.object_model"):
+    with caplog.at_level(logging.INFO, logger="hoic.object.model"):
         props, n = object_model.model_from_mesh_file(
             f, tmp_path / "object", "thing", mass=0.02, shrink_mm=0.5
         )
@@ -204,7 +204,7 @@ def test_a_killed_runs_coacd_scratch_is_removed_by_the_next(tmp_path):
     import subprocess
     import sys
 
-    from hoic.object_model import COACD_SCRATCH_PREFIX, remove_stale_scratch
+    from hoic.object.model import COACD_SCRATCH_PREFIX, remove_stale_scratch
 
     gone = subprocess.run(
         [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True

@@ -10,9 +10,9 @@ import torch
 
 from hoic import geometry, hand
 from hoic.sim import observation as obs_mod
-from hoic.sim.demo import demo_reference
 from hoic.sim.env import ImitationEnv
 from hoic.sim.vec_env import HOIGymEnv, HOIVecEnv
+from hoic.testing.demo import demo_reference
 
 
 @pytest.fixture(scope="module")
@@ -382,8 +382,8 @@ def test_contact_normal_into_the_object_whichever_geom_comes_first(tmp_path):
 
 def _lifted_reference(tmp_path, frames=90, fps=30.0):
     """The demo box flying a sine path 10 cm above the table, the hand 30 cm away (no contact)."""
-    from hoic.dataset import Reference
-    from hoic.sim.demo import demo_object
+    from hoic.learn.dataset import Reference
+    from hoic.testing.demo import demo_object
 
     t = np.arange(frames) / fps
     hp = np.zeros((frames, 26))
@@ -437,8 +437,8 @@ def test_base_object_controller_schedule_decays_to_the_floor_used_after_training
 def test_pd_lead_removes_the_servo_lag_of_a_moving_reference(tmp_path):
     """A hand sweeping through free space at 0.3 m/s while curling its fingers: without the lead
     the position servo trails by kv / kp x speed (3 cm); with it the zero action keeps up."""
-    from hoic.dataset import Reference
-    from hoic.sim.demo import demo_object
+    from hoic.learn.dataset import Reference
+    from hoic.testing.demo import demo_object
 
     T, fps = 45, 30.0
     t = np.arange(T) / fps

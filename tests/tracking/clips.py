@@ -17,7 +17,7 @@ from hoic import geometry
 from hoic.capture import Intrinsics, write_json, write_png
 from hoic.hand import HandKinematics
 from hoic.synth.objects import make_mesh
-from hoic.tracking.render import SceneRenderer, add_sensor_noise, look_at_camera
+from hoic.testing.render import SceneRenderer, add_sensor_noise, look_at_camera
 
 FX, FY, CX, CY = 613.3, 613.3, 314.2, 234.4
 BOX_RGB, HAND_RGB = (200, 60, 45), (205, 155, 125)

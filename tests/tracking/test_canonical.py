@@ -10,9 +10,9 @@ import trimesh
 
 from hoic import config, geometry
 from hoic.capture import load_object_yaml, save_npz
+from hoic.eval.tracking import chamfer_mm
+from hoic.object.canonical import build_object, principal_frame, register_clouds, write_kinematic
 from hoic.synth.objects import make_mesh
-from hoic.tracking.canonical import build_object, principal_frame, register_clouds, write_kinematic
-from hoic.tracking.evaluation import chamfer_mm
 
 
 def test_register_clouds_recovers_a_rigid_transform_of_a_partial_surface():

@@ -11,8 +11,8 @@ from clips import write_clip
 
 from hoic import config, geometry
 from hoic.capture import Capture, load_object_yaml, write_png
-from hoic.live import LiveTracker
-from hoic.tracking.canonical import write_kinematic
+from hoic.object.canonical import write_kinematic
+from hoic.refine.live import LiveTracker
 from hoic.tracking.track import load_track, track_capture
 
 CFG = config.load("config.yaml")

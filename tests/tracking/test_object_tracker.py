@@ -7,8 +7,8 @@ from clips import BOX_RGB, camera
 
 from hoic import geometry
 from hoic.synth.objects import make_mesh
+from hoic.testing.render import SceneRenderer, add_sensor_noise
 from hoic.tracking.object_tracker import ObjectTracker
-from hoic.tracking.render import SceneRenderer, add_sensor_noise
 
 
 def test_icp_recovers_known_rigid_motion():

@@ -8,8 +8,8 @@ from clips import BOX_RGB, camera
 
 from hoic import geometry
 from hoic.synth.objects import make_mesh
+from hoic.testing.render import SceneRenderer, add_sensor_noise
 from hoic.tracking.reconstruction import ObjectVolume, boundary_loops, clean_mesh, close_holes, decimate
-from hoic.tracking.render import SceneRenderer, add_sensor_noise
 
 
 def signed_distance(mesh, points):

@@ -8,7 +8,7 @@ from clips import BOX_RGB, HAND_RGB, camera, clip_motion
 
 from hoic import geometry
 from hoic.synth.objects import make_mesh
-from hoic.tracking.render import SceneRenderer, add_sensor_noise
+from hoic.testing.render import SceneRenderer, add_sensor_noise
 from hoic.tracking.segmentation import (
     Segmenter,
     backproject,

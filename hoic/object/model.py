@@ -190,7 +190,7 @@ def _run_coacd_limited(v: np.ndarray, f: np.ndarray, time_limit_s: float, **kw) 
             k.update({n: x for n, x in fb.items() if n != "threshold_factor"})
             k["threshold"] = kw["threshold"] * fb.get("threshold_factor", 1.0)
             np.savez(Path(tmp) / "in.npz", v=v, f=f, kw=json.dumps(k))
-            code = f"from hoic.object_model import _coacd_worker; _coacd_worker({tmp!r})"
+            code = f"from hoic.object.model import _coacd_worker; _coacd_worker({tmp!r})"
             last = attempt == len(_COACD_FALLBACKS) - 1
             try:
                 r = subprocess.run(

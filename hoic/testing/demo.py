@@ -2,7 +2,7 @@
 
 The paper's demo box (39 x 61 x 106 mm, 21 g) stands on the table (z = 0); the hand lies palm
 down beside its top with the middle and ring fingers resting on it, and slowly presses and curls
-its fingers while the box stays put. The object model is the real one (``hoic.object_model``)
+its fingers while the box stays put. The object model is the real one (``hoic.object.model``)
 with the box itself as its single convex part (no CoACD run: a box is convex).
 """
 
@@ -13,8 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from hoic import geometry, object_model
-from hoic.dataset import Reference, assemble
+from hoic import geometry
+from hoic.learn.dataset import Reference, assemble
+from hoic.object import model as object_model
 from hoic.synth.objects import box
 
 BOX_MM = (39.0, 61.0, 106.0)

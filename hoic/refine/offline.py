@@ -55,7 +55,7 @@ import numpy as np
 import torch
 
 from hoic.capture import CaptureError, save_npz
-from hoic.dataset import Reference, read_sequence
+from hoic.learn.dataset import Reference, read_sequence
 from hoic.sim.env import ImitationEnv
 
 log = logging.getLogger(__name__)
@@ -89,7 +89,7 @@ class RefinedFrame:
 
 
 class Policy:
-    """The exported TorchScript policy (``hoic.train``): obs (1, D) float32 -> mean action (1, A).
+    """The exported TorchScript policy (``hoic.learn.train``): obs (1, D) float32 -> mean action (1, A).
 
     ``obs_dim`` / ``num_actions`` are the env's; a policy trained for another N or action layout
     fails here with one message naming the file."""
@@ -464,8 +464,8 @@ class StreamingRefiner:
 
 
 def read_kinematic(path: str | os.PathLike, hand_key: str = "hand_pose") -> dict[str, np.ndarray]:
-    """kinematic.npz (``hoic.tracking.canonical.write_kinematic``): hand_pose, object_pose, fps,
-    optional lost and world_from_camera, read and checked by ``hoic.dataset.read_sequence``
+    """kinematic.npz (``hoic.object.canonical.write_kinematic``): hand_pose, object_pose, fps,
+    optional lost and world_from_camera, read and checked by ``hoic.learn.dataset.read_sequence``
     (finite poses, fps > 0, consistent frame counts); errors name the file and the field.
     ``hand_key``: the array read as ``hand_pose``; "auto": heuristic.npz's
     ``reference_hand_pose`` (the contact-aware PD reference) where the file has one, else

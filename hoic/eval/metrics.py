@@ -2,7 +2,7 @@
 
 Every function maps arrays to arrays or floats: no MuJoCo data, no files. The stateful parts
 (contacts from the collision models, object masks rendered with hand occlusion, the surface
-contact QP per frame) live in ``hoic.evaluate``, which hands their plain arrays to these functions.
+contact QP per frame) live in ``hoic.eval.evaluate``, which hands their plain arrays to these functions.
 
 Units: metres, seconds, radians in; the reported numbers use the paper's units
 (pixels, percent, millimetres, cm/s^2, degrees). Frames follow CONTRIBUTING.md (world z up,
@@ -16,7 +16,7 @@ Conventions chosen here (the paper leaves them open; docs/metrics.md):
   angular acceleration about a fixed axis); the first and last frame have no acceleration (NaN).
 * Phys. is the percentage of interior frames (those with an acceleration) that are plausible;
   the per-frame test is ``hoic.sim.contact_model.phys_plausible`` on the residual of the surface
-  contact QP (``hoic.evaluate`` runs it), not re-implemented here.
+  contact QP (``hoic.eval.evaluate`` runs it), not re-implemented here.
 * Penetration: per frame with hand-object contact, the deepest contact point's depth inside the
   reconstructed mesh (max(0, signed distance), positive inside); averaged over those frames.
 * Smoothness: mean over interior frames and points of the acceleration magnitude.
@@ -233,7 +233,7 @@ def object_pose_errors(
     frame is world_from_true @ inv(object_from_true). NaN where the ground truth is NaN.
 
     ``object_from_true`` may also be (K, 4, 4): the alignment composed with each of the true shape's
-    symmetries (``hoic.tracking.evaluation.shape_symmetries``). A symmetric object's pose is only
+    symmetries (``hoic.eval.tracking.shape_symmetries``). A symmetric object's pose is only
     defined up to its symmetries (a plain box looks the same turned 180 degrees about any axis), so
     each frame takes the candidate with the smallest rotation error, as the symmetry-aware pose
     errors of the BOP benchmark do; the position error is measured with that same candidate.

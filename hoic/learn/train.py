@@ -37,8 +37,9 @@ import numpy as np
 import torch
 import yaml
 
-from hoic import atomic, dataset
+from hoic import atomic
 from hoic.capture import CaptureError, write_json
+from hoic.learn import dataset
 from hoic.sim import observation as obs_mod
 from hoic.sim.env import ImitationEnv
 from hoic.sim.vec_env import HOIVecEnv

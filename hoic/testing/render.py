@@ -38,7 +38,7 @@ class RenderedFrame:
 
 
 class SceneRenderer:
-    """Hand (hoic/assets/hand.xml, optionally with a thicker "skin") + one object mesh + a table.
+    """Hand (hoic/hand/hand.xml, optionally with a thicker "skin") + one object mesh + a table.
 
     Args:
         intr: camera intrinsics; ``intr.world_from_camera`` must be set.

@@ -1,4 +1,4 @@
-"""The 26-DoF physical hand: MJCF data in ``assets/hand.xml`` and a numpy forward kinematics.
+"""The 26-DoF physical hand: MJCF data in ``hand.xml`` beside this file and a numpy forward kinematics.
 
 Pose vector (26,), the project's ``q``: root translation (3, m, world) + root rotation vector
 (3, rad, world-from-hand axis-angle) + per finger (index, middle, ring, little, thumb)
@@ -21,7 +21,7 @@ import numpy as np
 
 from hoic import geometry
 
-HAND_XML = Path(__file__).parent / "assets" / "hand.xml"
+HAND_XML = Path(__file__).with_name("hand.xml")
 FINGERS = ("index", "middle", "ring", "little", "thumb")
 FINGER_JOINTS = ("mcp_abd", "mcp_flex", "pip", "dip")
 ROOT_DOFS = ("root_x", "root_y", "root_z", "root_rot_x", "root_rot_y", "root_rot_z")

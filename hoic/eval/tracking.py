@@ -2,7 +2,7 @@
 mesh, and mesh distances. Ground truth enters here and nowhere in the tracker.
 
 ``object_from_true`` (4, 4) maps true-mesh coordinates into the canonical (reconstructed) object
-frame, x_obj = object_from_true @ x_true, as ``hoic.metrics.object_pose_errors`` expects it; it is
+frame, x_obj = object_from_true @ x_true, as ``hoic.eval.metrics.object_pose_errors`` expects it; it is
 found by registering the true mesh's surface to the reconstructed one (``register_clouds``).
 A symmetric shape registers equally well in several ways, so the alignment is stored with the
 true shape's symmetries (``shape_symmetries``) and the pose errors take the closest of them.
@@ -17,7 +17,7 @@ import numpy as np
 import trimesh
 
 from hoic.capture import write_json
-from hoic.tracking.canonical import register_clouds
+from hoic.object.canonical import register_clouds
 
 
 def surface_points(mesh: trimesh.Trimesh, n: int, seed: int = 0) -> np.ndarray:

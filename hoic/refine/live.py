@@ -7,7 +7,7 @@ in for a camera that hands over raw buffers), segments it and tracks hand and ob
 (``LiveTracker``: the tracking stage's own per-frame estimator, ``hoic.tracking.track.FrameTracker``,
 so its poses are those of ``hoic track`` for the same frames; object poses put into the canonical
 mesh frame of the object model as ``canonical.write_kinematic`` does); the *refiner* thread pushes
-every tracked frame into a ``hoic.refine.StreamingRefiner`` and takes the refined frames out. Per
+every tracked frame into a ``hoic.refine.offline.StreamingRefiner`` and takes the refined frames out. Per
 refined frame the delay is its emission time minus its capture time: the N-frame lookahead
 (N / fps) plus tracking and refinement of the newest frame.
 Frames before the tracker has found both hand and object are not refined (counted as ``waiting``).
@@ -33,7 +33,7 @@ import numpy as np
 
 import hoic.tracking  # noqa: F401  (first: one OpenMP thread for open3d, before torch loads OpenMP)
 from hoic.capture import Capture, CaptureError, load_object_yaml
-from hoic.refine import RefinedFrame, StreamingRefiner
+from hoic.refine.offline import RefinedFrame, StreamingRefiner
 
 log = logging.getLogger(__name__)
 
@@ -41,7 +41,7 @@ log = logging.getLogger(__name__)
 class LiveTracker:
     """Per-frame kinematic estimator over one capture: ``hoic.tracking.track.FrameTracker`` (the
     estimator ``track_capture`` runs), with object poses in the canonical mesh frame (what
-    ``hoic.tracking.canonical.write_kinematic`` makes of ``track_capture``'s output).
+    ``hoic.object.canonical.write_kinematic`` makes of ``track_capture``'s output).
 
     Args:
         capture: the raw capture (its intrinsics and world frame).
@@ -54,7 +54,7 @@ class LiveTracker:
     def __init__(
         self, capture: Capture, object_meta: dict, canonical_from_local=None, *, seed: int = 0, **tracking
     ):
-        from hoic.tracking.canonical import canonical_object_pose
+        from hoic.object.canonical import canonical_object_pose
         from hoic.tracking.track import FrameTracker
 
         self._canonical = canonical_object_pose
@@ -136,7 +136,7 @@ def run_live(
     frames_json = object_dir / "frames.json"
     canon = None
     if frames_json.is_file():
-        from hoic.tracking.canonical import read_frames
+        from hoic.object.canonical import read_frames
 
         canon = read_frames(object_dir)["canonical_from_local"].get(cap.name)
         if canon is None:

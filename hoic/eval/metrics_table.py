@@ -1,6 +1,6 @@
 """results/<obj>/metrics.csv, metrics.md and metrics.png from evaluation rows (paper Table 2).
 
-``metrics.csv`` has one row per (method, test capture) with exactly ``hoic.evaluate.COLUMNS``;
+``metrics.csv`` has one row per (method, test capture) with exactly ``hoic.eval.evaluate.COLUMNS``;
 an empty cell means "not measurable here" (no labels, no ground truth, no alignment).
 ``metrics.md`` is a markdown table like the paper's Table 2: one column per method (mean over the
 test captures; ``TABLE2_ORDER`` first, as in the paper, then the others as they come) and, for the
@@ -17,8 +17,8 @@ import os
 
 import numpy as np
 
-from hoic import table
-from hoic.evaluate import COLUMNS
+from hoic.eval import table
+from hoic.eval.evaluate import COLUMNS
 
 TEXT_COLUMNS = ("method", "capture")
 

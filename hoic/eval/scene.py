@@ -1,6 +1,6 @@
 """The evaluation scene: hand + object models placed at a trajectory's poses (Sec. 4.2).
 
-Stateful helpers that turn a trajectory into the plain arrays ``hoic.metrics`` works on:
+Stateful helpers that turn a trajectory into the plain arrays ``hoic.eval.metrics`` works on:
 
 * ``ContactProbe``: the simulator's collision models (``hoic.sim.scene.build_scene``: hand
   capsules and boxes, the object's convex parts, the table) placed at each frame's poses with
@@ -31,7 +31,7 @@ import trimesh
 
 from hoic import geometry, hand
 from hoic.capture import Intrinsics
-from hoic.object_model import OBJECT_BODY
+from hoic.object.model import OBJECT_BODY
 from hoic.sim import scene as sim_scene
 
 
@@ -66,7 +66,7 @@ class ContactProbe:
     """Hand-object (and object-table) contacts of the collision models at given poses.
 
     Args:
-        object_xml: object MJCF (``hoic.object_model.write_object_model``).
+        object_xml: object MJCF (``hoic.object.model.write_object_model``).
         table_height: world z of the table top (m), or None when the scene has no table.
         margin: contact detection distance (m) added to the object's collision geoms.
     """
@@ -161,7 +161,7 @@ class ContactProbe:
         at ``object_pose`` (T, 7) with ``contacts``: (QP result, COM (T, 3), angular velocity (T, 3),
         valid (T,): frames with an acceleration). What both the Phys. metric and the heuristic's
         contact forces solve."""
-        from hoic import metrics
+        from hoic.eval import metrics
         from hoic.sim import contact_model
 
         T = len(object_pose)

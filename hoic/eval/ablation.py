@@ -7,7 +7,7 @@ the schema). A variant whose merged configuration is the main one (SCM and N = 5
 the main policy: it is not trained twice (``is_main``).
 
 ``results/<obj>/ablation.csv``: one row per (variant, test capture), columns ``COLUMNS``: the
-metrics of ``hoic.evaluate`` plus ``refine_reward`` (mean r_t of the refinement of the test
+metrics of ``hoic.eval.evaluate`` plus ``refine_reward`` (mean r_t of the refinement of the test
 capture with the final reward definition, the paper's Table 1 quantity on held-out data),
 ``resets`` (re-initialisations) and ``train_reward`` (mean per-step reward of the last training
 iteration). ``ablation.md``: the means per variant; ``ablation.png``: training reward curves.
@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from hoic import config as config_mod
-from hoic import table
-from hoic.evaluate import COLUMNS as METRIC_COLUMNS
+from hoic.eval import table
+from hoic.eval.evaluate import COLUMNS as METRIC_COLUMNS
 
 SECTIONS = ("env", "contact_model", "rewards")
 TEXT_COLUMNS = ("variant", "label", "capture")
@@ -83,7 +83,7 @@ def ablation_row(
     refined: str | os.PathLike,
     policy_summary: str | os.PathLike,
 ) -> dict:
-    """One ablation.csv row from the variant's evaluation row (``hoic.evaluate.read_row``), its
+    """One ablation.csv row from the variant's evaluation row (``hoic.eval.evaluate.read_row``), its
     refined.npz and its policy's summary.json."""
     with np.load(refined) as z:
         reward = z["reward"] if "reward" in z.files else np.full(1, np.nan)

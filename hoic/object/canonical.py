@@ -14,7 +14,7 @@ points, world-aligned axes). ``build_object``:
    (``reconstruction.clean_mesh``), re-centres the frame on it and re-registers each capture's
    surface to the final mesh by ICP;
 5. builds the CoACD collision model inside the mesh and the object MJCF
-   (``hoic.object_model``), with ``frames.json`` (canonical_from_local per capture) beside it.
+   (``hoic.object.model``), with ``frames.json`` (canonical_from_local per capture) beside it.
 
 ``write_kinematic`` then expresses a capture's object trajectory in the canonical frame.
 """
@@ -32,8 +32,9 @@ import open3d as o3d
 import trimesh
 from scipy.spatial import cKDTree
 
-from hoic import geometry, object_model
+from hoic import geometry
 from hoic.capture import CaptureError, save_npz
+from hoic.object import model as object_model
 from hoic.tracking.reconstruction import CarvedVolume, ObjectVolume, clean_mesh, decimate, largest_component
 
 log = logging.getLogger(__name__)

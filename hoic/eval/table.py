@@ -1,5 +1,5 @@
-"""The results tables' one writer and reader (metrics.csv of hoic/metrics_table.py, ablation.csv of
-hoic/ablation.py): rows are dicts; text columns stay strings, every other cell is a number written
+"""The results tables' one writer and reader (metrics.csv of hoic/eval/metrics_table.py, ablation.csv of
+hoic/eval/ablation.py): rows are dicts; text columns stay strings, every other cell is a number written
 with 4 decimals, an empty cell meaning "not measurable"; means per group over finite values only;
 the csv / md / png trio written atomically."""
 

@@ -293,7 +293,7 @@ def read_motion(
 
     ``source`` "kinematic": ``path`` = work/<obj>/<cap>/kinematic.npz (hand_pose, object_pose,
     lost, fps). "heuristic": ``path`` = work/<obj>/<cap>/heuristic.npz, the contact-aware
-    correction of the kinematic output (``hoic.heuristic``); its ``reference_hand_pose`` (pads
+    correction of the kinematic output (``hoic.refine.heuristic``); its ``reference_hand_pose`` (pads
     pressed into the object) is the hand to imitate. "ground_truth": ``path`` =
     raw/<obj>/<cap>/labels/labels.npz (hand_pose, object_pose), fps from the capture's
     intrinsics.json. Files are read by ``read_sequence`` (non-finite frames allowed: clips split

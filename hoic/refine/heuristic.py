@@ -51,10 +51,11 @@ from pathlib import Path
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from hoic import config, geometry, hand, metrics
+from hoic import config, geometry, hand
 from hoic.capture import CaptureError, save_npz
-from hoic.dataset import runs
-from hoic.eval_scene import ContactProbe
+from hoic.eval import metrics
+from hoic.eval.scene import ContactProbe
+from hoic.learn.dataset import runs
 
 log = logging.getLogger(__name__)
 
@@ -386,7 +387,7 @@ def heuristic_file(
     **cfg,
 ) -> dict:
     """The heuristic stage: kinematic.npz + work/<obj>/object/ -> heuristic.npz (atomic)."""
-    from hoic.refine import read_kinematic
+    from hoic.refine.offline import read_kinematic
 
     kin = read_kinematic(kinematic)
     object_dir = Path(object_dir)

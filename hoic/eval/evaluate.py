@@ -8,7 +8,7 @@ every method is one row computed by the same code::
                   method="hoic", **config["metrics"])
     -> out.npz: per-frame series (T,) + the row of metrics.csv (``ROW_KEY``, JSON)
 
-Metrics (``hoic.metrics`` has the definitions): APE with the capture's own camera, Object IoU of the
+Metrics (``hoic.eval.metrics`` has the definitions): APE with the capture's own camera, Object IoU of the
 hand-occluded render vs the label mask, Phys. by the surface contact model
 (``hoic.sim.contact_model``) on the final motion, penetration of the collision-model contacts into
 the reconstructed mesh, hand / object smoothness, and the 3-D errors where ground truth exists.
@@ -16,7 +16,7 @@ Where the trajectory has them (refined.npz: ``resets``, ``num_resets``, ``compen
 also its re-initialisations and the virtual (non-contact) force that held the object, as a
 fraction of its weight: a method that holds the object up by a force no contact explains shows
 there, not only in Phys.
-Tables over all rows: ``hoic.metrics_table``.
+Tables over all rows: ``hoic.eval.metrics_table``.
 """
 
 from __future__ import annotations
@@ -31,10 +31,11 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from hoic import hand, metrics
+from hoic import hand
 from hoic.capture import Capture, CaptureError, save_npz
-from hoic.dataset import read_sequence
-from hoic.eval_scene import ContactProbe, MaskRenderer, MeshSDF, points_in_object_frame
+from hoic.eval import metrics
+from hoic.eval.scene import ContactProbe, MaskRenderer, MeshSDF, points_in_object_frame
+from hoic.learn.dataset import read_sequence
 from hoic.sim import contact_model
 
 log = logging.getLogger(__name__)
@@ -100,7 +101,7 @@ def load_trajectory(path: str | os.PathLike, n_frames: int | None = None) -> dic
     """Read a trajectory npz (every array in it) and check hand_pose (T, 26) / object_pose (T, 7)
     and, when present, resets (T,), num_resets () and compensation_force (T, 3); errors name the
     file (and the first frame with a non-finite pose). Read and checked by
-    ``hoic.dataset.read_sequence`` (an fps field, where present, must be finite and > 0)."""
+    ``hoic.learn.dataset.read_sequence`` (an fps field, where present, must be finite and > 0)."""
     path = Path(path)
     data = read_sequence(path, require_fps=False, missing="trajectory file not found")
     T = len(data["hand_pose"])
@@ -133,7 +134,7 @@ def _check_optional(path: Path, data: dict[str, np.ndarray], T: int) -> None:
 def load_alignment(path: str | os.PathLike | None) -> np.ndarray | None:
     """``object_from_true`` from a JSON file {"object_from_true": [[...]]}: (4, 4), or (K, 4, 4) when
     the file also lists the alignment under each symmetry of the true shape
-    ("object_from_true_symmetric", see ``hoic.metrics.object_pose_errors``). None when the path is
+    ("object_from_true_symmetric", see ``hoic.eval.metrics.object_pose_errors``). None when the path is
     None or missing (the object's 3-D errors are then left empty)."""
     if path is None or not Path(path).is_file():
         return None
