@@ -123,6 +123,8 @@ class BatchContactModelResult:
     points: np.ndarray  # (P, 3) all extended points
     forces: np.ndarray  # (P, 3) net contact force at each
     point_env: np.ndarray  # (P,) environment of each point
+    normals: np.ndarray  # (P, 3) contact normal of each extended point
+    lambdas: np.ndarray  # (P, 4) friction-pyramid multipliers of each
 
 
 def _check(name: str, x, shape: tuple) -> np.ndarray:
@@ -175,47 +177,47 @@ def surface_contact_model(
     Solves min E_force + E_torque + E_rel (Eq. 10-13) over the friction-pyramid multipliers of
     the extended contact points, exactly (``hoic.sim.qp.solve``). Shapes in the module docstring.
     Mode "none" (the w/o CM ablation) has no contact model: the residual is the compensation
-    wrench itself, so r_phys then penalises the compensation magnitude.
+    wrench itself, so r_phys then penalises the compensation magnitude. The batch of one of
+    ``surface_contact_model_batch`` (one implementation of the model).
     """
-    if mode not in MODES:
-        raise ContactModelError(f"contact model: mode must be one of {MODES}, not {mode!r}")
-    _check_scalars(mu, mass)
     com = _check("com", com, (3,))
-    f_t, tau_t = target_wrench(
-        float(mass),
-        _check("inertia", inertia, (3, 3)),
-        _check("lin_acc", lin_acc, (3,)),
-        _check("ang_vel", ang_vel, (3,)),
-        _check("ang_acc", ang_acc, (3,)),
-        _check("gravity", gravity, (3,)),
-    )
-    if mode == "none":
-        f_c = _zeros_if_none("compensation_force", compensation_force, (3,))
-        tau_c = _zeros_if_none("compensation_torque", compensation_torque, (3,))
-        e = float(f_c @ f_c + tau_c @ tau_c)
-        z = np.zeros((0, 3))
-        return ContactModelResult(z, z, z, np.zeros((0, 4)), f_t, tau_t, f_c.copy(), tau_c.copy(), e, 0.0)
-    points = _check("points", points, (None, 3))
+    points = np.zeros((0, 3)) if mode == "none" else _check("points", points, (None, 3))
     K = len(points)
-    normals = unit_normals(_check("normals", normals, (K, 3)))
-    rv = None if rel_vel is None else _check("rel_vel", rel_vel, (K, 3))
-    rw = None if rel_ang_vel is None else _check("rel_ang_vel", rel_ang_vel, (K, 3))
-    if is_support is not None and not support_contacts:
-        keep = ~np.asarray(is_support, bool).reshape(K)
-        points, normals = points[keep], normals[keep]
-        rv = None if rv is None else rv[keep]
-        rw = None if rw is None else rw[keep]
-    g = np.asarray(gravity, float)
-    ext, J, q = qp_terms(
-        points, normals, com, g, float(mu), rv, rw, mode, point_offset, rel_weight, sliding_speed
+    one = lambda name, x: None if x is None else _check(name, x, (3,))[None]  # noqa: E731
+    r = surface_contact_model_batch(
+        np.zeros(K, int),
+        points,
+        normals,
+        com[None],
+        mass,
+        _check("inertia", inertia, (3, 3))[None],
+        one("lin_acc", lin_acc),
+        one("ang_vel", ang_vel),
+        one("ang_acc", ang_acc),
+        gravity,
+        mu=mu,
+        rel_vel=rel_vel,
+        rel_ang_vel=rel_ang_vel,
+        is_support=is_support,
+        compensation_force=one("compensation_force", compensation_force),
+        compensation_torque=one("compensation_torque", compensation_torque),
+        mode=mode,
+        point_offset=point_offset,
+        support_contacts=support_contacts,
+        rel_weight=rel_weight,
+        sliding_speed=sliding_speed,
     )
-    ext_n = np.repeat(normals, 5 if mode == "scm" else 1, axis=0)
-    b = np.concatenate([f_t, tau_t])
-    sol = qp.solve(J, b, q)
-    lam = sol.lambdas.reshape(-1, 4)
-    forces = (J[:3].reshape(3, -1, 4) * lam[None]).sum(axis=2).T  # sum_k edge_k lambda_k  (P, 3)
     return ContactModelResult(
-        ext, ext_n, forces, lam, f_t, tau_t, sol.residual[:3], sol.residual[3:], sol.energy, sol.e_rel
+        r.points,
+        r.normals,
+        r.forces,
+        r.lambdas,
+        r.f_target[0],
+        r.tau_target[0],
+        r.f_res[0],
+        r.tau_res[0],
+        float(r.energy[0]),
+        float(r.e_rel[0]),
     )
 
 
@@ -278,7 +280,18 @@ def surface_contact_model_batch(
         tau_c = _zeros_if_none("compensation_torque", compensation_torque, (B, 3))
         e = np.sum(f_c * f_c, axis=1) + np.sum(tau_c * tau_c, axis=1)
         return BatchContactModelResult(
-            f_t, tau_t, f_c.copy(), tau_c.copy(), e, np.zeros(B), np.zeros(B, int), z3, z3, np.zeros(0, int)
+            f_t,
+            tau_t,
+            f_c.copy(),
+            tau_c.copy(),
+            e,
+            np.zeros(B),
+            np.zeros(B, int),
+            z3,
+            z3,
+            np.zeros(0, int),
+            z3,
+            np.zeros((0, 4)),
         )
     points = _check("points", points, (None, 3))
     K = len(points)
@@ -315,7 +328,18 @@ def surface_contact_model_batch(
     res, energy, e_rel, lam = sol.residual, sol.energy, sol.e_rel, sol.lambdas
     forces = (J[:3].reshape(3, -1, 4) * lam.reshape(1, -1, 4)).sum(axis=2).T
     return BatchContactModelResult(
-        f_t, tau_t, res[:, :3], res[:, 3:], energy, e_rel, counts, ext, forces, np.repeat(env, per)
+        f_t,
+        tau_t,
+        res[:, :3],
+        res[:, 3:],
+        energy,
+        e_rel,
+        counts,
+        ext,
+        forces,
+        np.repeat(env, per),
+        np.repeat(normals, per, axis=0),
+        lam.reshape(-1, 4),
     )
 
 
