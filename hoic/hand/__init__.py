@@ -79,6 +79,37 @@ def clip_to_ranges(pose: np.ndarray) -> np.ndarray:
     return pose
 
 
+def hand_bodies(m: mujoco.MjModel) -> list[int]:
+    """Body ids of the hand in a model (the palm and its descendants), in MuJoCo's topological order."""
+    palm = m.body("palm").id
+    out = []
+    for b in range(m.nbody):
+        a = b
+        while a > 0 and a != palm:
+            a = int(m.body_parentid[a])
+        if a == palm:
+            out.append(b)
+    return out
+
+
+def collision_primitives(m: mujoco.MjModel, local: dict[int, int]) -> tuple[list, list]:
+    """The collision geometry of the bodies in ``local`` (MuJoCo body id -> index): capsules as
+    (index, local end point a, local end point b, radius) and boxes as (index, local centre, local
+    rotation, half sizes)."""
+    caps, boxes = [], []
+    for g in range(m.ngeom):
+        b = int(m.geom_bodyid[g])
+        if b not in local:
+            continue
+        R = geometry.quat_to_mat(m.geom_quat[g])
+        if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE:
+            half = R[:, 2] * m.geom_size[g, 1]
+            caps.append((local[b], m.geom_pos[g] - half, m.geom_pos[g] + half, m.geom_size[g, 0]))
+        elif m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
+            boxes.append((local[b], m.geom_pos[g].copy(), R, m.geom_size[g].copy()))
+    return caps, boxes
+
+
 @dataclass(frozen=True)
 class FKResult:
     """Forward kinematics of a batch of poses. Shapes: body_pos (..., B, 3), body_rot (..., B, 3, 3),
@@ -99,9 +130,7 @@ class HandKinematics:
 
     def __init__(self, model: mujoco.MjModel | None = None):
         m = model if model is not None else load_hand_model()
-        palm = m.body("palm").id
-        # The hand's bodies: the palm and its descendants, in MuJoCo's (topological) order.
-        ids = [b for b in range(m.nbody) if b == palm or self._descends(m, b, palm)]
+        ids = hand_bodies(m)
         self.body_ids = np.array(ids)
         self.body_names = tuple(m.body(b).name for b in ids)
         local = {b: i for i, b in enumerate(ids)}
@@ -126,17 +155,7 @@ class HandKinematics:
         self.tip_body = np.array([local[int(m.site_bodyid[m.site(s).id])] for s in FINGERTIP_SITES])
         self.tip_local = np.stack([m.site_pos[m.site(s).id] for s in FINGERTIP_SITES])
         # Collision capsules: (body index, local end points, radius); the palm boxes separately.
-        caps, boxes = [], []
-        for g in range(m.ngeom):
-            b = int(m.geom_bodyid[g])
-            if b not in local:
-                continue
-            R = geometry.quat_to_mat(m.geom_quat[g])
-            if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE:
-                half = R[:, 2] * m.geom_size[g, 1]
-                caps.append((local[b], m.geom_pos[g] - half, m.geom_pos[g] + half, m.geom_size[g, 0]))
-            elif m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
-                boxes.append((local[b], m.geom_pos[g].copy(), R, m.geom_size[g].copy()))
+        caps, boxes = collision_primitives(m, local)
         self.capsule_body = np.array([c[0] for c in caps])
         self.capsule_a = np.stack([c[1] for c in caps])
         self.capsule_b = np.stack([c[2] for c in caps])
@@ -146,13 +165,6 @@ class HandKinematics:
         self.box_rot = np.stack([b[2] for b in boxes])
         self.box_half = np.stack([b[3] for b in boxes])
 
-    @staticmethod
-    def _descends(m: mujoco.MjModel, b: int, root: int) -> bool:
-        while b > 0:
-            b = int(m.body_parentid[b])
-            if b == root:
-                return True
-        return False
 
     def forward(self, pose: np.ndarray) -> FKResult:
         """Body frames and fingertips for poses (..., 26)."""

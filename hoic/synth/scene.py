@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 
 from hoic.capture import Intrinsics
-from hoic.hand import NUM_DOF, hand_spec
+from hoic.hand import NUM_DOF, hand_bodies, hand_spec
 from hoic.object.model import OBJECT_BODY, OBJECT_JOINT
 from hoic.synth import skin as skin_mod
 from hoic.synth.camera import mujoco_camera_fields
@@ -221,10 +221,9 @@ def build_scene(object_dir: str | Path, intr: Intrinsics, app: Appearance, gains
         raise RuntimeError("the hand's joints must come first in the synthetic scene's qpos")
     body = m.body(OBJECT_PREFIX + OBJECT_BODY).id
     geoms = np.flatnonzero(m.geom_bodyid == body)
-    palm = m.body("palm").id
-    hand_bodies = np.array([b for b in range(m.nbody) if _descends(m, b, palm)])
+    hand_body_ids = np.array(hand_bodies(m))
     hand_geoms = np.array(
-        [g for g in range(m.ngeom) if m.geom_bodyid[g] in hand_bodies and m.geom_contype[g] != 0]
+        [g for g in range(m.ngeom) if m.geom_bodyid[g] in hand_body_ids and m.geom_contype[g] != 0]
     )
     return Scene(
         model=m,
@@ -234,17 +233,9 @@ def build_scene(object_dir: str | Path, intr: Intrinsics, app: Appearance, gains
         object_geoms=np.array([g for g in geoms if m.geom_contype[g] != 0]),
         object_visual=int(next(g for g in geoms if m.geom_group[g] == 1)),
         hand_geoms=hand_geoms,
-        hand_bodies=hand_bodies,
+        hand_bodies=hand_body_ids,
         skin_geoms=np.array([m.geom(n).id for n in skin_names], dtype=int),
         sleeve_geoms=np.array([m.geom(n).id for n in sleeve_names], dtype=int),
         table_geom=m.geom("table").id,
         camera=m.camera(CAMERA).id,
     )
-
-
-def _descends(m: mujoco.MjModel, b: int, root: int) -> bool:
-    while b > 0:
-        if b == root:
-            return True
-        b = int(m.body_parentid[b])
-    return False

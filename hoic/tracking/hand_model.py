@@ -21,7 +21,15 @@ import mujoco
 import numpy as np
 
 from hoic import geometry
-from hoic.hand import DOF_NAMES, FINGERTIP_SITES, NUM_DOF, ROOT_ROT_LIMIT, load_hand_model
+from hoic.hand import (
+    DOF_NAMES,
+    FINGERTIP_SITES,
+    NUM_DOF,
+    ROOT_ROT_LIMIT,
+    collision_primitives,
+    hand_bodies,
+    load_hand_model,
+)
 
 _SLIDE, _HINGE, _ROT = 0, 1, 2
 
@@ -86,8 +94,7 @@ class CapsuleHand:
 
     def __init__(self, model: mujoco.MjModel | None = None):
         m = model if model is not None else load_hand_model()
-        palm = m.body("palm").id
-        ids = [palm] + [b for b in range(m.nbody) if self._descends(m, b, palm)]
+        ids = hand_bodies(m)
         local = {b: i for i, b in enumerate(ids)}
         self.num_bodies = len(ids)
         self.parent = np.array([local.get(int(m.body_parentid[b]), -1) for b in ids])
@@ -118,25 +125,15 @@ class CapsuleHand:
         chains = [[c for c in np.flatnonzero(self.dof_mask[b]) if c >= 6] for b in range(self.num_bodies)]
         L = max(len(ch) for ch in chains)
         self._chain_cols = np.array([ch + [-1] * (L - len(ch)) for ch in chains])
-        caps, boxes = [], []
-        for g in range(m.ngeom):
-            b = int(m.geom_bodyid[g])
-            if b not in local:
-                continue
-            R = geometry.quat_to_mat(m.geom_quat[g])
-            if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE:
-                half = R[:, 2] * m.geom_size[g, 1]
-                caps.append((local[b], m.geom_pos[g] - half, m.geom_pos[g] + half, m.geom_size[g, 0]))
-            elif m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
-                boxes.append((local[b], m.geom_pos[g], m.geom_size[g]))
+        caps, boxes = collision_primitives(m, local)
         self.cap_body = np.array([c[0] for c in caps])
         self.cap_a_local = np.array([c[1] for c in caps])
         self.cap_b_local = np.array([c[2] for c in caps])
         self.cap_radius = np.array([c[3] for c in caps])
         self.num_capsules = len(caps)
         # The palm's boxes tile one box (hand.xml: 4 boxes of half-size .02 x .02 x .0135): fit it whole.
-        lo = np.min([p - h for _, p, h in boxes], axis=0)
-        hi = np.max([p + h for _, p, h in boxes], axis=0)
+        lo = np.min([p - h for _, p, _, h in boxes], axis=0)
+        hi = np.max([p + h for _, p, _, h in boxes], axis=0)
         self.box_body = boxes[0][0]
         self.box_center_local = (lo + hi) / 2
         self.box_half = (hi - lo) / 2
@@ -149,13 +146,6 @@ class CapsuleHand:
         for i, name in enumerate(DOF_NAMES[6:], start=6):
             self.lower[i], self.upper[i] = m.jnt_range[m.joint(name).id]
 
-    @staticmethod
-    def _descends(m: mujoco.MjModel, b: int, root: int) -> bool:
-        while b > 0:
-            b = int(m.body_parentid[b])
-            if b == root:
-                return True
-        return False
 
     # ------------------------------------------------------------------------------ kinematics
     def forward(self, pose: np.ndarray) -> HandState:
