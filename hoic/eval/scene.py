@@ -29,7 +29,7 @@ import mujoco
 import numpy as np
 import trimesh
 
-from hoic import geometry, hand
+from hoic import camera, geometry, hand
 from hoic.capture import Intrinsics
 from hoic.object.model import OBJECT_BODY
 from hoic.sim import scene as sim_scene
@@ -224,20 +224,6 @@ def points_in_object_frame(points: np.ndarray, object_pose: np.ndarray) -> np.nd
     return np.einsum("kji,kj->ki", R, np.asarray(points, float) - np.asarray(object_pose, float)[:, :3])
 
 
-def _add_camera(spec: mujoco.MjSpec, intr: Intrinsics) -> None:
-    """A MuJoCo camera ``eval`` with exactly the capture's pinhole model. MuJoCo cameras look along
-    -z with +y up (the OpenCV frame turned by pi about x); ``principal_pixel`` is the offset of
-    the image centre from the principal point (the convention hoic.synth's cameras use; the IoU
-    test checks it against an analytic projection with an off-centre principal point)."""
-    T = np.asarray(intr.world_from_camera, float)
-    cam = spec.worldbody.add_camera(name="eval", pos=T[:3, 3])
-    cam.quat = geometry.mat_to_quat(T[:3, :3] @ np.diag([1.0, -1.0, -1.0]))
-    cam.sensor_size = [intr.width * 1e-3, intr.height * 1e-3]  # any size once focal/principal are pixels
-    cam.resolution = [intr.width, intr.height]
-    cam.focal_pixel = [intr.fx, intr.fy]
-    cam.principal_pixel = [(intr.width - 1) / 2 - intr.cx, (intr.height - 1) / 2 - intr.cy]
-
-
 class MaskRenderer:
     """Object masks occluded by the hand, through the capture's camera (MuJoCo, headless EGL).
 
@@ -273,7 +259,7 @@ class MaskRenderer:
                 contype=0,
                 conaffinity=0,
             )
-        _add_camera(spec, self.intr)
+        camera.add_camera(spec, self.intr, "eval")
         spec.visual.global_.offwidth = max(self.intr.width, 64)
         spec.visual.global_.offheight = max(self.intr.height, 64)
         self.model = spec.compile()

@@ -40,13 +40,13 @@ import trimesh
 
 import hoic
 from hoic import atomic
+from hoic.camera import camera_intrinsics, project
 from hoic.capture import CaptureError, load_object_yaml, save_npz, write_json, write_png
 from hoic.geometry import quat_to_mat
 from hoic.hand import HandKinematics
 from hoic.object import model as object_model
 from hoic.synth import programs
 from hoic.synth import sensor as sensor_mod
-from hoic.synth.camera import camera_intrinsics, project
 from hoic.synth.grasp_ik import GraspIK
 from hoic.synth.grasps import REST_ROTATION
 from hoic.synth.programs import Context, object_rest_pose, start_pose

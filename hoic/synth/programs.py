@@ -25,10 +25,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hoic.camera import project
 from hoic.geometry import mat_to_rotvec, quat_to_mat, rotvec_to_mat
 from hoic.hand import joint_ranges
 from hoic.synth import grasps as grasp_mod
-from hoic.synth.camera import project
 from hoic.synth.grasp_ik import GraspIK
 from hoic.synth.motion import Move, duration_for, rotation_angle
 from hoic.synth.take import Hold, Rejected, Take

@@ -18,11 +18,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from hoic.camera import add_camera
 from hoic.capture import Intrinsics
 from hoic.hand import NUM_DOF, hand_bodies, hand_spec
 from hoic.object.model import OBJECT_BODY, OBJECT_JOINT
 from hoic.synth import skin as skin_mod
-from hoic.synth.camera import mujoco_camera_fields
 
 CAMERA = "rgbd"
 OBJECT_PREFIX = "obj_"  # names of the attached object spec: obj_object, obj_object_root, ...
@@ -210,9 +210,7 @@ def build_scene(object_dir: str | Path, intr: Intrinsics, app: Appearance, gains
         if g.parent.name == OBJECT_PREFIX + OBJECT_BODY and g.group == 1:
             g.material = "object_surface"
 
-    cam = spec.worldbody.add_camera(name=CAMERA)
-    for k, v in mujoco_camera_fields(intr).items():
-        setattr(cam, k, v)
+    add_camera(spec, intr, CAMERA)
 
     m = spec.compile()
     jid = m.joint(OBJECT_PREFIX + OBJECT_JOINT).id

@@ -20,10 +20,10 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from hoic.camera import project
 from hoic.capture import Intrinsics
 from hoic.geometry import mat_to_quat, quat_to_mat
 from hoic.hand import FINGERS, FINGERTIP_SITES, NUM_DOF, HandKinematics, pose_to_qpos, qpos_to_pose
-from hoic.synth.camera import project
 from hoic.synth.scene import Scene
 
 

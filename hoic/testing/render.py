@@ -19,11 +19,10 @@ import mujoco
 import numpy as np
 import trimesh
 
-from hoic import geometry, hand
+from hoic import camera, hand
 from hoic.capture import Intrinsics
 
 # MuJoCo cameras look along -z with y up; OpenCV cameras along +z with y down.
-_CV_FROM_MJ = np.diag([1.0, -1.0, -1.0])
 
 
 @dataclass
@@ -96,14 +95,7 @@ class SceneRenderer:
                 conaffinity=0,
             )
         T = np.asarray(intr.world_from_camera, float)
-        cam = spec.worldbody.add_camera(name="rgbd", pos=T[:3, 3])
-        cam.quat = geometry.mat_to_quat(T[:3, :3] @ _CV_FROM_MJ)
-        pix = 1e-5  # sensor size is arbitrary once focal length and principal point are in pixels
-        cam.sensor_size = [intr.width * pix, intr.height * pix]
-        cam.resolution = [intr.width, intr.height]
-        cam.focal_pixel = [intr.fx, intr.fy]
-        # MuJoCo's principal point: an offset of the image centre from the principal point (measured)
-        cam.principal_pixel = [(intr.width - 1) / 2.0 - intr.cx, (intr.height - 1) / 2.0 - intr.cy]
+        camera.add_camera(spec, intr, "rgbd")
         spec.worldbody.add_light(pos=T[:3, 3] + [0, 0, 0.5], dir=[0, 0.3, -1], diffuse=[0.7] * 3)
         spec.worldbody.add_light(pos=[0.5, 0.5, 1.5], dir=[-0.3, -0.3, -1], diffuse=[0.4] * 3)
         self.model = spec.compile()
@@ -172,15 +164,3 @@ def add_sensor_noise(depth: np.ndarray, rng: np.random.Generator, hole_frac: flo
     return z.astype(np.float32)
 
 
-def look_at_camera(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
-    """world_from_camera (4, 4) of an OpenCV camera at ``eye`` looking at ``target``."""
-    eye, target, up = (np.asarray(v, float) for v in (eye, target, up))
-    z = target - eye
-    z /= np.linalg.norm(z)
-    x = np.cross(z, up)
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    T = np.eye(4)
-    T[:3, :3] = np.stack([x, y, z], axis=1)
-    T[:3, 3] = eye
-    return T

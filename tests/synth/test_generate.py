@@ -13,9 +13,10 @@ import numpy as np
 import pytest
 import trimesh
 
+from hoic import camera
 from hoic.capture import Capture, CaptureError, validate_object
 from hoic.hand import HandKinematics, pose_to_qpos
-from hoic.synth import camera, scene
+from hoic.synth import scene
 from hoic.synth.generate import build_object_model, generate_capture
 from hoic.synth.sensor import axial_sigma
 

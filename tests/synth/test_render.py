@@ -7,8 +7,9 @@ import mujoco
 import numpy as np
 import pytest
 
+from hoic import camera
 from hoic.hand import load_hand_model, pose_to_qpos
-from hoic.synth import camera, scene
+from hoic.synth import scene
 from hoic.synth.generate import build_object_model, camera_intrinsics
 from hoic.synth.objects import make_mesh
 from hoic.synth.render import CameraRenderer

@@ -14,17 +14,18 @@ import numpy as np
 import yaml
 
 from hoic import geometry
+from hoic.camera import look_at
 from hoic.capture import Intrinsics, write_json, write_png
 from hoic.hand import HandKinematics
 from hoic.synth.objects import make_mesh
-from hoic.testing.render import SceneRenderer, add_sensor_noise, look_at_camera
+from hoic.testing.render import SceneRenderer, add_sensor_noise
 
 FX, FY, CX, CY = 613.3, 613.3, 314.2, 234.4
 BOX_RGB, HAND_RGB = (200, 60, 45), (205, 155, 125)
 
 
 def camera() -> Intrinsics:
-    T = look_at_camera([0.05, -0.5, 0.4], [0.05, 0.0, 0.06])
+    T = look_at([0.05, -0.5, 0.4], [0.05, 0.0, 0.06])
     return Intrinsics(640, 480, FX, FY, CX, CY, world_from_camera=T)
 
 

@@ -1,16 +1,19 @@
-"""The synthetic captures' fixed RGBD camera: placement, projection, and MuJoCo's camera fields.
+"""The RGBD camera model of every scene the project renders (the synthetic captures, the evaluation's
+masks, the test fixtures): placement (``look_at``), projection, and a MuJoCo camera with exactly the
+pinhole model of ``Intrinsics`` (``add_camera``).
 
 Camera frame = OpenCV's (x right, y down, z forward), as ``intrinsics.json``'s
 ``world_from_camera`` stores it (CONTRIBUTING.md). MuJoCo's cameras look along their -z with +y
 up, so the MuJoCo camera frame is the OpenCV frame turned by pi about x.
 
-Pure array functions; ``mujoco_camera_fields`` gives what ``scene.build_scene`` writes into the
-MjSpec camera so that MuJoCo renders with exactly the pinhole model of ``Intrinsics``
-(off-centre principal point included; checked against projected points in tests/synth).
+Pure array functions; ``mujoco_camera_fields`` gives what ``add_camera`` writes into an MjSpec
+camera so that MuJoCo renders with exactly the pinhole model of ``Intrinsics`` (off-centre
+principal point included; checked against projected points in tests/synth and tests/test_evaluate).
 """
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
 from hoic.capture import Intrinsics
@@ -95,3 +98,11 @@ def mujoco_camera_fields(intr: Intrinsics) -> dict:
         # any physical size works with pixel units; 1 um pixels keep the numbers readable
         "sensor_size": [intr.width * 1e-3, intr.height * 1e-3],
     }
+
+
+def add_camera(spec: mujoco.MjSpec, intr: Intrinsics, name: str) -> mujoco.MjsCamera:
+    """A camera ``name`` in the world body of ``spec`` that renders ``intr`` (``mujoco_camera_fields``)."""
+    cam = spec.worldbody.add_camera(name=name)
+    for k, v in mujoco_camera_fields(intr).items():
+        setattr(cam, k, v)
+    return cam
