@@ -245,9 +245,6 @@ def refine_and_evaluate(policy: Path, obj: str, caps: list[str], cfg: dict, out:
             xml,
             refined,
             table_height=cfg["package"]["table_height"],
-            env=cfg["env"],
-            rewards=cfg["rewards"],
-            contact_model=cfg["contact_model"],
             **refine_kw,
         )
         t1 = time.time()

@@ -52,7 +52,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import hoic.tracking  # noqa: E402, F401  (one OpenMP thread for open3d, before torch loads OpenMP)
 from hoic import config as config_mod  # noqa: E402
 from hoic.learn import dataset  # noqa: E402
-from hoic.refine.offline import offline as refine
+from hoic.refine import offline as refine
 from hoic.testing.demo import demo_motion, demo_reference  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -191,33 +191,17 @@ def cmd_synth(args) -> int:
     return 0
 
 
-def _policy_sections(policy: Path, cfg: dict) -> dict:
-    """``cfg`` with the env / rewards / contact_model sections the policy was trained with (its
-    folder's config.yaml, written by the train stage), so that the simulation matches the policy."""
-    trained = policy.parent.parent / "config.yaml"
-    if trained.is_file():
-        import yaml
-
-        saved = yaml.safe_load(trained.read_text())
-        cfg = {**cfg, **{k: saved[k] for k in ("env", "rewards", "contact_model") if k in saved}}
-    return cfg
-
-
 def cmd_refine(args) -> int:
     """Offline refinement of one kinematic sequence with a trained policy -> refined.npz."""
     from hoic.refine.offline import refine_file
 
-    policy = Path(args.policy)
-    cfg = _policy_sections(policy, _config(args))
+    cfg = _config(args)
     s = refine_file(
         args.kinematic,
-        policy,
+        Path(args.policy),
         Path(args.object) / "object.xml",
         args.out,
         table_height=cfg["package"]["table_height"],
-        env=cfg["env"],
-        rewards=cfg["rewards"],
-        contact_model=cfg["contact_model"],
         **cfg["refine"],
     )
     print(
@@ -235,7 +219,7 @@ def cmd_live(args) -> int:
     cap = Path(args.capture)
     work = Path(args.work) if args.work else Path("work") / cap.resolve().parent.name
     policy = Path(args.policy) if args.policy else work / "policy" / "exported" / "policy.pt"
-    cfg = _policy_sections(policy, _config(args))
+    cfg = _config(args)
     live = cfg["refine"]["live"]
     stats = run_live(
         cap,

@@ -49,7 +49,7 @@ rule refine_ablation:
     wildcard_constraints:
         variant="|".join(ABLATION_TRAINED) or "^$",
     params:
-        **{k: (lambda w, k=k: refine_params(ABLATION_CONFIG[w.variant])[k]) for k in refine_params(config)},
+        **refine_params(config),  # the variant's env / rewards / contact_model come with its policy
     threads: 1
     resources:
         **rule_resources("refine_ablation", config),

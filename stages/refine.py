@@ -13,9 +13,6 @@ def refine(smk):
         smk.input.object_xml,
         smk.output[0],
         table_height=p.table_height,
-        env=p.env,
-        rewards=p.rewards,
-        contact_model=p.contact_model,
         **p.refine,
     )
 

@@ -9,7 +9,7 @@ import pytest
 
 from hoic import geometry
 from hoic.eval.scene import ContactProbe
-from hoic.refine.offline import heuristic
+from hoic.refine import heuristic
 from hoic.testing import demo
 
 

@@ -13,7 +13,7 @@ from hoic.eval import ablation
 from hoic.eval.evaluate import load_trajectory
 from hoic.learn import dataset
 from hoic.learn.train import train
-from hoic.refine.offline import offline as refine
+from hoic.refine import offline as refine
 from hoic.testing.demo import BOX_MASS, demo_motion, demo_reference
 
 SECTIONS = ("env", "rewards", "contact_model")
@@ -201,7 +201,7 @@ def test_refine_file_contract_and_bad_input(tiny, tmp_path):
         policy,
         root / "object" / "object.xml",
         out,
-        **_kwargs(cfg),
+        table_height=0.0,
         **config_mod.section_defaults("refine"),
     )
     assert s["frames"] == 20 and s["resets"] == 0
@@ -215,10 +215,10 @@ def test_refine_file_contract_and_bad_input(tiny, tmp_path):
     bad[3, 7] = np.nan
     save_npz(kin, hand_pose=bad, object_pose=o, fps=np.float64(30.0))
     with pytest.raises(CaptureError, match=r"kinematic\.npz: frame 3: pose is not finite"):
-        refine.refine_file(kin, policy, root / "object" / "object.xml", out, **_kwargs(cfg))
+        refine.refine_file(kin, policy, root / "object" / "object.xml", out, table_height=0.0)
     save_npz(kin, hand_pose=h, object_pose=o)
     with pytest.raises(CaptureError, match="missing array 'fps'"):
-        refine.refine_file(kin, policy, root / "object" / "object.xml", out, **_kwargs(cfg))
+        refine.refine_file(kin, policy, root / "object" / "object.xml", out, table_height=0.0)
     # a policy trained for N = 5 cannot drive an N = 1 observation
     with pytest.raises(CaptureError, match=r"policy\.pt: the policy does not map"):
         refine.refine_sequence(
@@ -260,3 +260,23 @@ def test_ablation_variants_merge_validate_and_tables(tmp_path):
     assert back[1]["resets"] == 2.0 and back[1]["train_reward"] == 0.8
     assert "(91.06)" in out[1].read_text()  # the paper's SCM Phys. for the box, for reference
     assert out[2].read_bytes()[:4] == b"\x89PNG"
+
+
+def test_refine_file_simulates_with_the_policys_own_configuration(tiny_n1, tmp_path):
+    """The policy bundle: refine_file takes env / rewards / contact_model from the policy's folder
+    (what it was trained with), so the N = 1 policy refines with N = 1 although nobody says so, and
+    a policy without its configuration is one error naming the missing file."""
+    root, _ = tiny_n1  # beside the N = 5 policy of ``tiny``
+    h, o = _motion(12)
+    kin = tmp_path / "kinematic.npz"
+    save_npz(kin, hand_pose=h, object_pose=o, fps=np.float64(30.0))
+    xml = root / "object" / "object.xml"
+    for folder, n in (("policy", 5), ("policy_n1", 1)):
+        out = tmp_path / folder / "refined.npz"
+        refine.refine_file(kin, root / folder / "exported" / "policy.pt", xml, out, table_height=0.0)
+        assert int(np.load(out)["future_frames"]) == n
+    lone = tmp_path / "lone" / "exported" / "policy.pt"
+    lone.parent.mkdir(parents=True)
+    lone.write_bytes((root / "policy" / "exported" / "policy.pt").read_bytes())
+    with pytest.raises(CaptureError, match=r"lone/config\.yaml: missing"):
+        refine.refine_file(kin, lone, xml, tmp_path / "x.npz", table_height=0.0)

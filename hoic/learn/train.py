@@ -132,8 +132,14 @@ def run_fingerprint(dataset_path: str | os.PathLike, config: dict, profile: str,
     for k in ("profiles", "profile", "save_interval", "torch_threads"):
         tcfg.pop(k, None)
     env_cfg = {k: v for k, v in config["env"].items() if k not in ("num_threads", "stepper")}
-    shaped = {"seed": seed, "profile": prof, "train": tcfg, "env": env_cfg,
-              "rewards": config.get("rewards"), "contact_model": config.get("contact_model")}
+    shaped = {
+        "seed": seed,
+        "profile": prof,
+        "train": tcfg,
+        "env": env_cfg,
+        "rewards": config.get("rewards"),
+        "contact_model": config.get("contact_model"),
+    }
     h.update(json.dumps(shaped, sort_keys=True, default=str).encode())
     return h.hexdigest()
 
@@ -144,8 +150,12 @@ def _discard_other_run(out: Path, fingerprint: str) -> None:
     old = json.loads(run.read_text()).get("fingerprint") if run.is_file() else None
     stale = [p for p, _ in checkpoints(out)] + list(out.glob("events.out.tfevents.*"))
     if old != fingerprint and stale:
-        log.warning("%s: %d checkpoint/log files of a different training run (dataset or configuration "
-                    "changed) deleted; training starts afresh", out, len(stale))
+        log.warning(
+            "%s: %d checkpoint/log files of a different training run (dataset or configuration "
+            "changed) deleted; training starts afresh",
+            out,
+            len(stale),
+        )
         for p in stale:
             p.unlink()
         (out / "summary.json").unlink(missing_ok=True)
@@ -348,6 +358,31 @@ def _start_at_reference(runner, env: ImitationEnv, force_std: float, torque_std:
         if env.compensation:
             policy.distribution.log_std_param[26:29] = math.log(force_std)
             policy.distribution.log_std_param[29:32] = math.log(torque_std)
+
+
+# The sections a policy's simulation must have as in its training: the policy bundle (policy/config.yaml
+# beside exported/) gives them to refine, live, the CLI and the ablation stage alike.
+POLICY_SECTIONS = ("env", "rewards", "contact_model")
+
+
+def policy_config(policy: str | os.PathLike) -> dict:
+    """The ``env`` / ``rewards`` / ``contact_model`` sections an exported policy
+    (``<policy folder>/exported/policy.pt``) was trained with: its folder's config.yaml, written by
+    ``train`` from the validated configuration. Errors (CaptureError) name the file."""
+    path = Path(policy).parent.parent / "config.yaml"
+    if not path.is_file():
+        raise CaptureError(
+            [f"{path}: missing: the configuration policy {policy} was trained with (re-run its training)"]
+        )
+    saved = yaml.safe_load(path.read_text())
+    missing = [
+        k for k in POLICY_SECTIONS if not isinstance(saved, dict) or not isinstance(saved.get(k), dict)
+    ]
+    if missing:
+        raise CaptureError(
+            [f"{path}: no section(s) {', '.join(missing)} (written by an older version: re-train)"]
+        )
+    return {k: saved[k] for k in POLICY_SECTIONS}
 
 
 def load_policy(path: str | os.PathLike) -> torch.jit.ScriptModule:

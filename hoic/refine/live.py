@@ -33,6 +33,7 @@ import numpy as np
 
 import hoic.tracking  # noqa: F401  (first: one OpenMP thread for open3d, before torch loads OpenMP)
 from hoic.capture import Capture, CaptureError, load_object_yaml
+from hoic.learn.train import policy_config
 from hoic.refine.offline import RefinedFrame, StreamingRefiner
 
 log = logging.getLogger(__name__)
@@ -121,8 +122,8 @@ def run_live(
 
     Args:
         object_dir: work/<obj>/object (object.xml; frames.json for the capture's canonical frame).
-        policy: the exported policy; ``config``: the configuration it was trained with (sections
-            seed, tracking, env, rewards, contact_model, package, refine).
+        policy: the exported policy; its simulation is its bundle's (``policy_config``).
+        config: the pipeline configuration (sections seed, tracking, package, refine).
         realtime: deliver frames at the capture's rate (False: as fast as the tracker goes).
         max_frames: > 0 plays only the first frames.
         log_every: seconds between status lines.
@@ -156,9 +157,7 @@ def run_live(
         policy,
         fps,
         table_height=config["package"]["table_height"],
-        env=config["env"],
-        rewards=config["rewards"],
-        contact_model=config["contact_model"],
+        **policy_config(policy),
         reset_on_deviation=rcfg["reset_on_deviation"],
         num_threads=rcfg["num_threads"],
         name=f"live {cap.path}",

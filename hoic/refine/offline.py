@@ -56,6 +56,7 @@ import torch
 
 from hoic.capture import CaptureError, save_npz
 from hoic.learn.dataset import Reference, read_sequence
+from hoic.learn.train import load_policy, policy_config
 from hoic.sim.env import ImitationEnv
 
 log = logging.getLogger(__name__)
@@ -98,7 +99,7 @@ class Policy:
         self.path = Path(path)
         if not self.path.is_file():
             raise CaptureError([f"{self.path}: policy not found (run the train stage)"])
-        self.module = torch.jit.load(str(self.path), map_location="cpu").eval()
+        self.module = load_policy(self.path)
         try:
             with torch.inference_mode():
                 out = self.module(torch.zeros((1, obs_dim)))
@@ -226,8 +227,11 @@ def reset_reason(res, thresholds: dict) -> str:
     if res.diverged[0]:
         return "diverged"
     out = []
-    for key, term in (("object_position", "object_position_error"), ("object_rotation", "object_rotation_error"),
-                      ("hand_joint", "hand_joint_error")):
+    for key, term in (
+        ("object_position", "object_position_error"),
+        ("object_rotation", "object_rotation_error"),
+        ("hand_joint", "hand_joint_error"),
+    ):
         v = float(res.terms[term][0])
         if not np.isfinite(v) or v > thresholds[key]:
             out.append(f"{key} {v:.3g} > {thresholds[key]:g}")
@@ -312,8 +316,12 @@ def refine_sequence(
         for t in range(1, T):
             frames.append(stepper.advance(t))
             if frames[-1].reset:
-                log.warning("%s: frame %d: simulation re-initialised from the kinematic pose (%s)", name, t,
-                            frames[-1].reset_reason)
+                log.warning(
+                    "%s: frame %d: simulation re-initialised from the kinematic pose (%s)",
+                    name,
+                    t,
+                    frames[-1].reset_reason,
+                )
             if log_every and (t % log_every == 0 or t == T - 1):
                 el = time.perf_counter() - t0
                 log.info(
@@ -456,8 +464,12 @@ class StreamingRefiner:
         frame = self._stepper.advance(t + 1)
         if frame.reset:
             self.num_resets += 1
-            log.warning("%s: frame %d: simulation re-initialised from the kinematic pose (%s)", self.name, t + 1,
-                        frame.reset_reason)
+            log.warning(
+                "%s: frame %d: simulation re-initialised from the kinematic pose (%s)",
+                self.name,
+                t + 1,
+                frame.reset_reason,
+            )
         self._t = t + 1
         out.append(frame)
         return out
@@ -482,9 +494,6 @@ def refine_file(
     out: str | os.PathLike,
     *,
     table_height: float | None,
-    env: dict,
-    rewards: dict | None = None,
-    contact_model: dict | None = None,
     reset_on_deviation: bool = True,
     num_threads: int = 1,
     torch_threads: int = 1,
@@ -495,10 +504,12 @@ def refine_file(
     ``kinematic`` may be the capture's heuristic.npz instead (``package.source: heuristic``): its
     contact-aware ``reference_hand_pose`` and object poses are the reference then.
 
-    Keyword arguments after ``table_height``: the policy's ``env`` / ``rewards`` /
-    ``contact_model`` sections, then config.yaml's ``refine`` section. Returns a summary (frames,
+    The simulation is the policy's (its bundle, ``hoic.learn.train.policy_config``); keyword
+    arguments after ``table_height``: config.yaml's ``refine`` section. Returns a summary (frames,
     resets and their frames, frames/s)."""
     kin = read_kinematic(kinematic, hand_key="auto")
+    sections = policy_config(policy)
+    env, rewards, contact_model = sections["env"], sections["rewards"], sections["contact_model"]
     torch.set_num_threads(max(1, int(torch_threads)))
     fps = float(kin["fps"])
     t0 = time.perf_counter()

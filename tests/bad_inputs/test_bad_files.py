@@ -184,9 +184,6 @@ def _refine(kinematic: Path, out: Path, tmp_path: Path) -> None:
         tmp_path / "object" / "object.xml",
         out,
         table_height=0.0,
-        env=cfg["env"],
-        rewards=cfg["rewards"],
-        contact_model=cfg["contact_model"],
         **cfg["refine"],
     )
 
