@@ -54,6 +54,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from hoic import config
 from hoic.capture import CaptureError, save_npz
 from hoic.learn.dataset import Reference, read_sequence
 from hoic.learn.train import load_policy, policy_config
@@ -364,7 +365,7 @@ class StreamingRefiner:
         self.policy_path = policy_path
         self.fps = float(fps)
         self.table_height = table_height
-        self.N = int(env.get("future_frames", 5))
+        self.N = int(config.with_defaults("env", env)["future_frames"])
         self.name = name
         self._env_args = dict(
             env=env,
@@ -532,7 +533,7 @@ def refine_file(
     T = len(arrays["hand_pose"])
     arrays["kinematic_lost"] = kin.get("lost", np.zeros(T, bool)).astype(bool)
     arrays["fps"] = np.float64(fps)
-    arrays["future_frames"] = np.int64(env.get("future_frames", 5))
+    arrays["future_frames"] = np.int64(config.with_defaults("env", env)["future_frames"])
     if "world_from_camera" in kin:
         arrays["world_from_camera"] = kin["world_from_camera"]
     save_npz(out, **arrays)

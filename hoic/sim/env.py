@@ -30,9 +30,6 @@ from hoic.sim import observation as obs_mod
 from hoic.sim.batch import BatchSim, SimFrame
 from hoic.sim.scene import SceneIndex, build_scene
 
-ACTION_DEFAULTS = {"root_position": 0.03, "root_rotation": 0.3, "finger": 0.6, "force": 2.5, "torque": 0.125}
-TERMINATION_DEFAULTS = {"object_position": 0.1, "object_rotation": 1.0, "hand_joint": 0.1}
-
 
 @lru_cache(maxsize=1)
 def _kinematics() -> hand.HandKinematics:
@@ -76,8 +73,8 @@ class ImitationEnv:
         num_threads: stepping threads, 0 = one per core.
         stepper: "rollout" | "threads" (``hoic.sim.batch.BatchSim``).
         max_qvel: |qvel| beyond this (m/s, rad/s) counts as a diverging simulation.
-        action: residual / wrench scales (``ACTION_DEFAULTS``).
-        termination: deviation thresholds (``TERMINATION_DEFAULTS``): object position (m),
+        action: residual / wrench scales (config ``env.action``; missing keys: the schema's defaults).
+        termination: deviation thresholds (config ``env.termination``, defaults as ``action``): object position (m),
             object rotation (rad), mean hand joint position (m).
         terminate: False disables early termination on deviation (refinement).
         rewards / contact_model: config sections of ``hoic.sim.rewards`` /
@@ -120,13 +117,8 @@ class ImitationEnv:
         self.max_episode_steps = max_episode_steps
         self.max_qvel = max_qvel
         self.terminate_on_deviation = terminate
-        self.action_scales = {**ACTION_DEFAULTS, **(action or {})}
-        self.thresholds = {**TERMINATION_DEFAULTS, **(termination or {})}
-        unknown = set(self.action_scales) - set(ACTION_DEFAULTS) | set(self.thresholds) - set(
-            TERMINATION_DEFAULTS
-        )
-        if unknown:
-            raise ValueError(f"unknown env keys {sorted(unknown)}")
+        self.action_scales = config.with_defaults("env.action", action)  # defaults: the schema's
+        self.thresholds = config.with_defaults("env.termination", termination)
         self.rng = np.random.default_rng(seed)
         self.controller = oc.settings(object_controller)
         self.progress: float | None = None  # training progress 0..1 (HOIVecEnv), None = refinement

@@ -436,7 +436,9 @@ def test_base_object_controller_schedule_decays_to_the_floor_used_after_training
 
 def test_pd_lead_removes_the_servo_lag_of_a_moving_reference(tmp_path):
     """A hand sweeping through free space at 0.3 m/s while curling its fingers: without the lead
-    the position servo trails by kv / kp x speed (3 cm); with it the zero action keeps up."""
+    a finger servo trails by kv / kp x its speed (0.1 s of motion at hand.xml's 1 / 0.1); with it
+    the zero action keeps up. The stiff root (500 / 15.8: 0.03 s) follows within the 1 cm its
+    piecewise-constant target moves per frame either way."""
     from hoic.learn.dataset import Reference
     from hoic.testing.demo import demo_object
 
@@ -459,6 +461,5 @@ def test_pd_lead_removes_the_servo_lag_of_a_moving_reference(tmp_path):
                       np.abs(env.hand_pose()[0, 7::4] - hp[f, 7::4]).mean()))
         err[lead] = np.array(e)[10:].mean(axis=0)  # after the start-up transient
         env.close()
-    assert err[False][0] > 0.02
-    assert err[True][0] < 0.3 * err[False][0]
-    assert err[True][1] < 0.5 * err[False][1]
+    assert err[True][0] < 0.006 and err[False][0] < 0.01
+    assert err[False][1] > 0.05 and err[True][1] < 0.5 * err[False][1]
