@@ -153,16 +153,26 @@ def quat_conj(q: np.ndarray) -> np.ndarray:
     return q * np.array([1.0, -1.0, -1.0, -1.0])
 
 
-def quat_angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Rotation angle (rad, in [0, pi]) of a^-1 b; sign-invariant in both quaternions."""
-    d = np.abs(np.sum(np.asarray(a, float) * np.asarray(b, float), axis=-1))
-    return 2.0 * np.arccos(np.clip(d, 0.0, 1.0))
+def quat_angle_between(qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
+    """Rotation angle (rad, in [0, pi]) of qa^-1 qb for (..., 4) wxyz quaternions; sign-invariant in
+    both, by atan2 of the relative rotation's vector and scalar parts (exact near 0, where
+    2 arccos |qa . qb| loses half its digits)."""
+    qa, qb = np.asarray(qa, float), np.asarray(qb, float)
+    w = np.sum(qa * qb, axis=-1)
+    v = qa[..., :1] * qb[..., 1:] - qb[..., :1] * qa[..., 1:] - np.cross(qa[..., 1:], qb[..., 1:])
+    return 2.0 * np.arctan2(np.linalg.norm(v, axis=-1), np.abs(w))
 
 
 def rot_angle_between(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
-    """Rotation angle (rad) of Ra^T Rb for (..., 3, 3) matrices (the paper's R (-) R~)."""
-    tr = np.einsum("...ji,...ji->...", Ra, Rb)
-    return np.arccos(np.clip((tr - 1.0) * 0.5, -1.0, 1.0))
+    """Rotation angle (rad, [0, pi]) of Ra^T Rb for (..., 3, 3) matrices (the paper's R (-) R~), by
+    atan2 of its sine and cosine: exact to ~1e-16 near 0, where arccos((tr - 1) / 2) loses 8 digits
+    (1e-8 rad for R = R)."""
+    Rr = np.swapaxes(np.asarray(Ra, float), -1, -2) @ np.asarray(Rb, float)
+    c = 0.5 * (Rr[..., 0, 0] + Rr[..., 1, 1] + Rr[..., 2, 2] - 1.0)
+    ax = np.stack(
+        [Rr[..., 2, 1] - Rr[..., 1, 2], Rr[..., 0, 2] - Rr[..., 2, 0], Rr[..., 1, 0] - Rr[..., 0, 1]], -1
+    )
+    return np.arctan2(0.5 * np.linalg.norm(ax, axis=-1), c)
 
 
 def pose_to_mat(pose: np.ndarray) -> np.ndarray:

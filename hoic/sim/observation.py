@@ -45,18 +45,7 @@ def rot6d(R: np.ndarray) -> np.ndarray:
     return np.concatenate([R[..., :, 0], R[..., :, 1]], axis=-1)
 
 
-def quat_to_mat(q: np.ndarray) -> np.ndarray:
-    """Batched (..., 4) wxyz -> (..., 3, 3) (closed form, normalises)."""
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        axis=-2,
-    )
+quat_to_mat = geometry.quat_to_mat  # (..., 4) wxyz -> (..., 3, 3), for the env's batched state
 
 
 def observation_size(future_frames: int, root_rotation: str = "gravity") -> int:

@@ -38,6 +38,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hoic import geometry
+
 HAND_TERMS = ("pose", "joint", "orient", "vel")
 OBJECT_TERMS = ("opos", "orot", "ovel")
 TERMS = HAND_TERMS + OBJECT_TERMS + ("phys",)
@@ -137,25 +139,6 @@ def _norm(x: np.ndarray) -> np.ndarray:
     return np.sqrt(np.sum(x.reshape(len(x), -1) ** 2, axis=1))
 
 
-def rotation_angle(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
-    """Angle (rad, [0, pi]) of Ra^T Rb for (..., 3, 3) matrices, by atan2 of its sine and cosine:
-    exact to ~1e-16 near 0, where arccos((tr - 1) / 2) loses 8 digits (1e-8 rad for R = R)."""
-    Rr = np.swapaxes(Ra, -1, -2) @ Rb
-    c = 0.5 * (Rr[..., 0, 0] + Rr[..., 1, 1] + Rr[..., 2, 2] - 1.0)
-    ax = np.stack(
-        [Rr[..., 2, 1] - Rr[..., 1, 2], Rr[..., 0, 2] - Rr[..., 2, 0], Rr[..., 1, 0] - Rr[..., 0, 1]], -1
-    )
-    return np.arctan2(0.5 * np.linalg.norm(ax, axis=-1), c)
-
-
-def quat_angle(qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
-    """Angle (rad, [0, pi]) of qa^-1 qb for (..., 4) wxyz quaternions, sign-invariant, by atan2."""
-    qa, qb = np.asarray(qa, float), np.asarray(qb, float)
-    w = np.sum(qa * qb, axis=-1)
-    v = qa[..., :1] * qb[..., 1:] - qb[..., :1] * qa[..., 1:] - np.cross(qa[..., 1:], qb[..., 1:])
-    return 2.0 * np.arctan2(np.linalg.norm(v, axis=-1), np.abs(w))
-
-
 def mimic_errors(sim: MotionState, ref: MotionState) -> dict[str, np.ndarray]:
     """The error e_x (B,) behind each mimic term (Eq. 6-9), keyed by term name."""
     for name in MotionState.__dataclass_fields__:
@@ -165,10 +148,10 @@ def mimic_errors(sim: MotionState, ref: MotionState) -> dict[str, np.ndarray]:
     return {
         "pose": _norm(sim.finger_angles - ref.finger_angles),
         "joint": _norm(sim.hand_points - ref.hand_points),
-        "orient": np.sum(rotation_angle(sim.bone_rot, ref.bone_rot), axis=1),
+        "orient": np.sum(geometry.rot_angle_between(sim.bone_rot, ref.bone_rot), axis=1),
         "vel": _norm(sim.hand_vel - ref.hand_vel),
         "opos": _norm(sim.object_pos - ref.object_pos),
-        "orot": quat_angle(sim.object_quat, ref.object_quat),
+        "orot": geometry.quat_angle_between(sim.object_quat, ref.object_quat),
         "ovel": _norm(
             np.concatenate(
                 [sim.object_lin_vel - ref.object_lin_vel, sim.object_ang_vel - ref.object_ang_vel], 1
