@@ -46,18 +46,7 @@ def run_take(cfg: dict, name: str, seconds: float, render_frames: int | None, se
         "color_hints": {"object_rgb": [200, 60, 45], "hand_rgb": [205, 155, 125]},
     }
     c = cfg["camera"]
-    intr = gen.camera_intrinsics(
-        c["width"],
-        c["height"],
-        c["fx"],
-        c["fy"],
-        c["cx"],
-        c["cy"],
-        cfg["fps"],
-        c["depth_scale"],
-        eye=c["eye"],
-        target=c["target"],
-    )
+    intr = gen.camera_intrinsics(c, cfg["fps"])
     gen.build_object_model(mesh, meta, work / f"{name}_object", cfg["coacd_threshold"])
     stats = {"attempts": 0, **{f"rejected_{r}": 0 for r in REJECT_REASONS}}
     take, _, _, render_seq = gen.simulate_take(

@@ -40,20 +40,21 @@ def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray = (0.0, 0.0, 1.0
     return T
 
 
-def camera_intrinsics(
-    width: int,
-    height: int,
-    fx: float,
-    fy: float,
-    cx: float,
-    cy: float,
-    fps: float,
-    depth_scale: float,
-    eye: np.ndarray,
-    target: np.ndarray,
-) -> Intrinsics:
-    """The capture's ``Intrinsics`` including ``world_from_camera``."""
-    return Intrinsics(width, height, fx, fy, cx, cy, depth_scale, fps, look_at(eye, target))
+def camera_intrinsics(camera: dict, fps: float) -> Intrinsics:
+    """The capture's ``Intrinsics`` (``world_from_camera`` included) of a camera configuration
+    (config.yaml ``synth.camera``: width, height, fx, fy, cx, cy, depth_scale, eye, target)."""
+    c = camera
+    return Intrinsics(
+        c["width"],
+        c["height"],
+        c["fx"],
+        c["fy"],
+        c["cx"],
+        c["cy"],
+        c["depth_scale"],
+        fps,
+        look_at(c["eye"], c["target"]),
+    )
 
 
 def project(points: np.ndarray, intr: Intrinsics) -> np.ndarray:

@@ -165,18 +165,7 @@ def generate_capture(
     mesh = trimesh.load(mesh_path, force="mesh")
     shape = objects[name]["shape"]
     cfg_used = {k: v for k, v in locals().items() if k in _CONFIG_KEYS}
-    intr = camera_intrinsics(
-        camera["width"],
-        camera["height"],
-        camera["fx"],
-        camera["fy"],
-        camera["cx"],
-        camera["cy"],
-        fps,
-        camera["depth_scale"],
-        eye=camera["eye"],
-        target=camera["target"],
-    )
+    intr = camera_intrinsics(camera, fps)
     n_frames = int(round(seconds * fps))
     stats = {"frames": n_frames, "attempts": 0, **{f"rejected_{r}": 0 for r in REJECT_REASONS}}
     with _sigterm_as_exit():

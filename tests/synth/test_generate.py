@@ -188,18 +188,7 @@ def test_take_with_a_grasp_cycle_is_deterministic(synth_cfg, tmp_path):
     c = synth_cfg["camera"]
     from hoic.synth.generate import camera_intrinsics
 
-    intr = camera_intrinsics(
-        c["width"],
-        c["height"],
-        c["fx"],
-        c["fy"],
-        c["cx"],
-        c["cy"],
-        30.0,
-        1000.0,
-        eye=c["eye"],
-        target=c["target"],
-    )
+    intr = camera_intrinsics(c, 30.0)
     keys = (
         "max_attempts",
         "substeps",

@@ -25,18 +25,7 @@ def world(tmp_path_factory, synth_cfg):
     out = tmp_path_factory.mktemp("obj") / "object"
     build_object_model(mesh, {"name": "box", "mass": 0.021}, out, synth_cfg["coacd_threshold"])
     c = synth_cfg["camera"]
-    intr = camera_intrinsics(
-        c["width"],
-        c["height"],
-        c["fx"],
-        c["fy"],
-        c["cx"],
-        c["cy"],
-        30.0,
-        1000.0,
-        eye=c["eye"],
-        target=c["target"],
-    )
+    intr = camera_intrinsics(c, 30.0)
     sc = scene.build_scene(out, intr, APP, synth_cfg["gains"], synth_cfg["skin"])
     d = mujoco.MjData(sc.model)
     q = np.zeros(26)
@@ -52,9 +41,7 @@ def world(tmp_path_factory, synth_cfg):
 
 def test_look_at_puts_the_target_on_the_principal_point(synth_cfg):
     c = synth_cfg["camera"]
-    intr = camera_intrinsics(
-        640, 480, 600.0, 600.0, 300.0, 250.0, 30.0, 1000.0, eye=c["eye"], target=c["target"]
-    )
+    intr = camera_intrinsics({**c, "fx": 600.0, "fy": 600.0, "cx": 300.0, "cy": 250.0}, 30.0)
     R = intr.world_from_camera[:3, :3]
     assert np.allclose(R.T @ R, np.eye(3)) and np.linalg.det(R) == pytest.approx(1.0)
     assert np.allclose(camera.project(np.array(c["target"]), intr), [300.0, 250.0])

@@ -32,18 +32,7 @@ def _world(tmp_path, cfg, seed=0):
     mesh = make_mesh("box", (39, 61, 106))
     build_object_model(mesh, META, tmp_path / "object", cfg["coacd_threshold"])
     c = cfg["camera"]
-    intr = camera_intrinsics(
-        c["width"],
-        c["height"],
-        c["fx"],
-        c["fy"],
-        c["cx"],
-        c["cy"],
-        cfg["fps"],
-        c["depth_scale"],
-        eye=c["eye"],
-        target=c["target"],
-    )
+    intr = camera_intrinsics(c, cfg["fps"])
     rng = np.random.default_rng(seed)
     sc = build_scene(tmp_path / "object", intr, sample_appearance(rng, META), cfg["gains"], cfg["skin"])
     _set_contact(sc, **cfg["contact"])
