@@ -209,6 +209,11 @@ def test_refine_file_contract_and_bad_input(tiny, tmp_path):
     for k in (*refine.WRENCH_KEYS, "contact_frame", "contact_pos", "contact_force", "resets"):
         assert k in traj, k
     assert traj["kinematic_lost"][5] and traj["fps"] == 30.0 and traj["future_frames"] == 5
+    # every simulated contact carries its share of the contact model's net force (the demo hand rests on the box)
+    assert len(traj["contact_frame"]) > 20
+    for t in range(20):
+        at = traj["contact_frame"] == t
+        np.testing.assert_allclose(traj["contact_force"][at].sum(axis=0), traj["net_contact_force"][t], atol=1e-9)
     assert not list(out.parent.glob(".*"))  # written atomically, no temporary left
 
     bad = h.copy()

@@ -204,15 +204,8 @@ class _Stepper:
         frame.wrench["residual_force"] = res.residual[0, :3].copy()
         frame.wrench["residual_torque"] = res.residual[0, 3:].copy()
         c = env.contacts(0)
-        k = len(c["pos"])
-        force = np.zeros((k, 3))
+        force = env.rewards.contact_forces(0, c["hand_body"] < 0)  # support contacts: no hand body
         if len(phys.forces):
-            # extended points are contact-major (5 or 1 per kept contact, hoic.sim.contact_geometry)
-            keep = np.ones(k, bool)
-            if not env.rewards.cm_cfg.get("support_contacts", True):
-                keep = c["hand_body"] >= 0
-            per = len(phys.forces) // max(int(keep.sum()), 1)
-            force[keep] = phys.forces.reshape(-1, per, 3).sum(axis=1)
             frame.wrench["net_contact_force"] = phys.forces.sum(axis=0)
             frame.wrench["net_contact_torque"] = np.cross(phys.points - fr.object_com[0], phys.forces).sum(
                 axis=0

@@ -20,6 +20,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from hoic import config
 from hoic.sim import contact_model as cm
 from hoic.sim import rewards as rw
 from hoic.sim.batch import SimFrame
@@ -41,7 +42,7 @@ class RewardWiring:
         self.mu = simulator_mu(model, index)
         self.gravity = model.opt.gravity.copy()
         self.reward_cfg = rw.RewardConfig.from_section(**rewards)
-        self.cm_cfg = dict(contact_model)
+        self.cm_cfg = config.with_defaults("contact_model", contact_model)
         # PPO iteration for the reward curriculum (set by the learner's adapter)
         self.iteration = 0
         self.residual = np.zeros((0, 6))
@@ -111,6 +112,21 @@ class RewardWiring:
         self.residual = np.concatenate([phys.f_res, phys.tau_res], axis=1)
         self.contact_model_result = phys
         return terms["reward"], terms
+
+
+    def contact_forces(self, e: int, is_support: np.ndarray) -> np.ndarray:
+        """The last step's net contact-model force (K, 3) at each simulated contact of env ``e``
+        (``is_support`` (K,): its contacts in the simulator's order); zero at a contact the model
+        left out (support contacts with ``contact_model.support_contacts`` false)."""
+        is_support = np.asarray(is_support, bool)
+        out = np.zeros((len(is_support), 3))
+        phys = self.contact_model_result
+        keep = ~is_support if not self.cm_cfg["support_contacts"] else np.ones(len(is_support), bool)
+        mine = phys.point_env == e if phys is not None else np.zeros(0, bool)
+        if mine.any() and keep.any():
+            # extended points are contact-major (5 or 1 per kept contact, hoic.sim.contact_geometry)
+            out[keep] = phys.forces[mine].reshape(int(keep.sum()), -1, 3).sum(axis=1)
+        return out
 
 
 def simulated_motion(fr: SimFrame) -> rw.MotionState:
