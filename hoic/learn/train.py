@@ -169,10 +169,12 @@ def make_env(
     env_cfg: dict,
     rewards_cfg: dict,
     contact_model_cfg: dict,
+    env_class: type[ImitationEnv] = ImitationEnv,
     **overrides,
 ) -> ImitationEnv:
-    """The training env from config sections (``overrides`` e.g. terminate=False for refinement)."""
-    return ImitationEnv(
+    """The imitation env from config sections (``overrides`` e.g. terminate=False; ``env_class`` a
+    subclass such as refinement's streaming-window env)."""
+    return env_class(
         reference,
         num_envs=num_envs,
         seed=seed,

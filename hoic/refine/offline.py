@@ -56,6 +56,7 @@ import torch
 
 from hoic import config
 from hoic.capture import CaptureError, save_npz
+from hoic.learn import train
 from hoic.learn.dataset import Reference, read_sequence
 from hoic.learn.train import load_policy, policy_config
 from hoic.sim.env import ImitationEnv
@@ -142,15 +143,7 @@ def make_env(
     """One-env imitation env from config sections (``env`` as in config.yaml; its num_threads is
     replaced by ``num_threads``)."""
     cfg = {**env, "num_threads": num_threads}
-    sim = _WindowEnv(
-        reference,
-        num_envs=1,
-        seed=0,
-        **cfg,
-        terminate=reset_on_deviation,
-        rewards=rewards,
-        contact_model=contact_model,
-    )
+    sim = train.make_env(reference, 1, 0, cfg, rewards, contact_model, _WindowEnv, terminate=reset_on_deviation)
     # the reward diagnostic with the trained policy's final definition (the curriculum's end)
     sim.rewards.iteration = int(sim.rewards.reward_cfg.curriculum.get("iterations", 0))
     return sim
