@@ -196,6 +196,8 @@ env:
   num_threads: 0              # stepping threads, 0 = one per CPU core
   stepper: rollout            # rollout (mujoco.rollout, C++ threads) | threads (Python thread pool)
   pd_lead: true               # PD targets lead the reference by kv/kp along its velocity (no servo lag)
+  pd_interpolate: true        # PD targets ramp from the last step's to the new ones over the substeps (held: the stiff
+                              # root chases a target that jumps once per frame: 2.3 -> 0.6-0.8 mm fingertip error at zero action)
   max_qvel: 200.0             # |qvel| beyond this counts as a diverging simulation (m/s, rad/s)
   action:                     # scales of the [-1, 1] action (authors' public code)
     root_position: 0.03       # m, residual around the reference root position (root axes); x 500 N/m: 15 N

@@ -1,8 +1,9 @@
 """Many MuJoCo instances of one scene stepped in parallel, with no Python inside a substep.
 
 One policy step = ``n_substeps`` physics steps (15 at 450 Hz / 30 Hz) with the PD targets in
-``ctrl`` and the compensation wrench in ``xfrc_applied`` of the object (world frame, at the
-centre of mass) held constant across them, all inside MuJoCo: either ``mujoco.rollout`` (one
+``ctrl`` (held, or with ``interpolate`` moved linearly from the last step's targets to the new ones
+across the substeps) and the compensation wrench in ``xfrc_applied`` of the object (world frame,
+at the centre of mass) held constant across them, all inside MuJoCo: either ``mujoco.rollout`` (one
 call for every env, ctrl + xfrc_applied as its control vector, MuJoCo's C++ threads) or a Python
 thread pool calling ``mj_step2`` / ``mj_step(n - 1)`` per env (MuJoCo releases the GIL inside).
 Either way each env's own MjData then holds the new state after ``mj_step1`` (kinematics,
@@ -166,6 +167,9 @@ class BatchSim:
             contacts) or "threads" (a Python thread pool running ``mj_step2``, ``mj_step(n-1)``,
             ``mj_step1`` per env). benchmarks/env.py measures both; rollout wins on the shared
             2-core machine because its threads never wait for Python's GIL.
+        interpolate: the PD targets move linearly from the last step's to the new ones over the
+            substeps (the first step after ``set_state`` holds them): a stiff servo then follows the
+            reference's motion instead of a staircase that jumps once per policy step.
     """
 
     def __init__(
@@ -176,6 +180,7 @@ class BatchSim:
         max_contacts: int = 32,
         num_threads: int = 0,
         stepper: str = "rollout",
+        interpolate: bool = False,
     ):
         if stepper not in ("rollout", "threads"):
             raise ValueError(f"stepper must be 'rollout' or 'threads', got {stepper!r}")
@@ -206,11 +211,18 @@ class BatchSim:
                 mujoco.mjtState.mjSTATE_TIME | mujoco.mjtState.mjSTATE_QPOS | mujoco.mjtState.mjSTATE_QVEL
             )
             assert mujoco.mj_stateSize(model, prefix) == 1 + model.nq + model.nv  # state layout
-            self._control = np.zeros((num_envs, 1, mujoco.mj_stateSize(model, _CONTROL)))
+            steps = index.n_substeps if interpolate else 1
+            self._control = np.zeros((num_envs, steps, mujoco.mj_stateSize(model, _CONTROL)))
             self._trajectory = None
             self._rejected = np.zeros(num_envs, bool)
         self._ctrl = np.zeros((num_envs, model.nu))
         self._wrench = np.zeros((num_envs, 6))
+        self.interpolate = interpolate
+        self._prev_ctrl = np.zeros((num_envs, model.nu))  # the targets a step starts from
+        self._fresh = np.ones(num_envs, bool)  # no targets yet since set_state: hold the new ones
+        # substep k of n reaches (k + 1) / n of the way from the previous targets to the new ones
+        n = index.n_substeps
+        self._ramp = (np.arange(1, n + 1) / n) if interpolate else np.ones(1)
         self._hand_bodies = index.hand_bodies
         self._tips = index.tip_sites
         self._obj = index.object_body
@@ -285,6 +297,7 @@ class BatchSim:
         m = self.model
         ids = np.asarray(env_ids, int)
         self._ctrl[ids] = 0.0
+        self._fresh[ids] = True
         self._wrench[ids] = 0.0
         for row, e in enumerate(ids):
             d = self._datas[e if self.stepper == "threads" else 0]
@@ -302,6 +315,8 @@ class BatchSim:
     def step(self, ctrl: np.ndarray, wrench: np.ndarray) -> SimFrame:
         """One policy step of every env: PD targets ``ctrl`` (E, nu) and the object wrench
         ``wrench`` (E, 6: force N, torque N m, world frame, at the centre of mass)."""
+        self._prev_ctrl[:] = np.where(self._fresh[:, None], ctrl, self._ctrl)
+        self._fresh[:] = False
         self._ctrl[:] = ctrl
         self._wrench[:] = wrench
         if self._rollout is not None:
@@ -317,9 +332,10 @@ class BatchSim:
     def _step_rollout(self) -> None:
         m, n, nu = self.model, self.index.n_substeps, self.model.nu
         c = self._control
-        c[:, 0, :nu] = self._ctrl
+        p = self._prev_ctrl[:, None]
+        c[:, :, :nu] = p + self._ramp[None, :, None] * (self._ctrl[:, None] - p)
         w0 = nu + 6 * self._obj  # xfrc_applied rows follow ctrl in the control vector
-        c[:, 0, w0 : w0 + 6] = self._wrench
+        c[:, :, w0 : w0 + 6] = self._wrench[:, None]
         t0 = self._state[:, 0].copy()
         self._trajectory, _ = self._rollout.rollout(
             m, self._rollout_datas, self._state, c, control_spec=_CONTROL, nstep=n, state=self._trajectory
@@ -363,11 +379,19 @@ class BatchSim:
         m, n, obj = self.model, self.index.n_substeps, self._obj
         for e in envs:
             d = self._datas[e]
-            d.ctrl[:] = self._ctrl[e]
             d.xfrc_applied[obj] = self._wrench[e]
-            mujoco.mj_step2(m, d)
-            if n > 1:
-                mujoco.mj_step(m, d, n - 1)
+            if self.interpolate:
+                p, dc = self._prev_ctrl[e], self._ctrl[e] - self._prev_ctrl[e]
+                d.ctrl[:] = p + self._ramp[0] * dc
+                mujoco.mj_step2(m, d)
+                for a in self._ramp[1:]:
+                    d.ctrl[:] = p + a * dc
+                    mujoco.mj_step(m, d)
+            else:
+                d.ctrl[:] = self._ctrl[e]
+                mujoco.mj_step2(m, d)
+                if n > 1:
+                    mujoco.mj_step(m, d, n - 1)
             mujoco.mj_step1(m, d)
             self._gather(e, d)
 

@@ -82,6 +82,8 @@ class ImitationEnv:
         pd_lead: the PD targets lead the reference by each actuator's kv / kp along its velocity
             (``hoic.sim.observation.action_to_control``), so that the zero action follows a
             moving reference instead of lagging 0.1 s behind it.
+        pd_interpolate: the PD targets move linearly from the last policy step's to the new ones
+            over the substeps (``hoic.sim.batch.BatchSim``) instead of jumping once per step.
         object_controller: the base object controller (``hoic.sim.object_controller``) that the
             compensation is a residual on; its gain scale follows ``progress`` (the training
             adapter sets it, 0..1), None = after training: the schedule's floor.
@@ -108,6 +110,7 @@ class ImitationEnv:
         contact_model: dict | None = None,
         object_controller: dict | None = None,
         pd_lead: bool = True,
+        pd_interpolate: bool = True,
     ):
         self.ref = reference
         self.num_envs = num_envs
@@ -125,7 +128,7 @@ class ImitationEnv:
 
         self.model = build_scene(reference.object_xml, reference.table_height)
         self.index = SceneIndex.from_model(self.model, reference.fps)
-        self.sim = BatchSim(self.model, self.index, num_envs, max_contacts, num_threads, stepper)
+        self.sim = BatchSim(self.model, self.index, num_envs, max_contacts, num_threads, stepper, pd_interpolate)
         m = self.model  # position actuators: gain kp = gainprm[0], bias -kv = biasprm[2]
         kv = -m.actuator_biasprm[:26, 2]
         self.pd_lead = kv / m.actuator_gainprm[:26, 0] if pd_lead else None

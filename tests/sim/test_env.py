@@ -337,6 +337,25 @@ def test_rollout_and_thread_steppers_agree(ref):
     np.testing.assert_array_equal(envs[0].sim.control_vector()[2], c)
 
 
+def test_steppers_agree_on_interpolated_targets(ref):
+    """With pd_interpolate the second step ramps from the first step's targets to its own, in both
+    steppers alike; the first step after a reset holds its targets (nothing to ramp from)."""
+    rng = np.random.default_rng(6)
+    a1, a2 = rng.uniform(-0.3, 0.3, (2, 3, 32))
+    runs = {}
+    for s, interp in (("rollout", True), ("threads", True), ("rollout", False)):
+        env = make(ref, 3, stepper=s, pd_interpolate=interp)
+        env.reset_to([0, 1, 2], [0, 7, 30])
+        env.step(a1)
+        first = env.frame.qpos.copy()
+        env.step(a2)
+        runs[s, interp] = first, env.frame.qpos.copy()
+        env.close()
+    np.testing.assert_array_equal(runs["rollout", True][0], runs["rollout", False][0])  # held after reset
+    np.testing.assert_allclose(runs["rollout", True][1], runs["threads", True][1], atol=1e-9)
+    assert np.abs(runs["rollout", True][1] - runs["rollout", False][1]).max() > 1e-4  # the ramp acts
+
+
 def test_set_reference_keeps_the_simulation(ref, tmp_path):
     env = make(ref, 1)
     env.reset_to([0], [5])
@@ -438,7 +457,8 @@ def test_pd_lead_removes_the_servo_lag_of_a_moving_reference(tmp_path):
     """A hand sweeping through free space at 0.3 m/s while curling its fingers: without the lead
     a finger servo trails by kv / kp x its speed (0.1 s of motion at hand.xml's 1 / 0.1); with it
     the zero action keeps up. The stiff root (500 / 15.8: 0.03 s) follows within the 1 cm its
-    piecewise-constant target moves per frame either way."""
+    piecewise-constant target moves per frame either way, and close to exactly once the target is
+    ramped over the substeps (pd_interpolate)."""
     from hoic.learn.dataset import Reference
     from hoic.testing.demo import demo_object
 
@@ -463,3 +483,12 @@ def test_pd_lead_removes_the_servo_lag_of_a_moving_reference(tmp_path):
         env.close()
     assert err[True][0] < 0.006 and err[False][0] < 0.01
     assert err[False][1] > 0.05 and err[True][1] < 0.5 * err[False][1]
+    # targets ramped over the substeps instead of held: the stiff root follows the reference itself
+    env = make(ref, 1, terminate=False, pd_lead=True, pd_interpolate=True)
+    env.reset_to([0], [0])
+    e = []
+    for _ in range(30):
+        env.step(np.zeros((1, 32)))
+        e.append(np.linalg.norm(env.hand_pose()[0, :3] - hp[env.frame_idx[0], :3]))
+    env.close()
+    assert np.mean(e[10:]) < 0.3 * err[True][0]
