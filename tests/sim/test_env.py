@@ -471,7 +471,7 @@ def test_pd_lead_removes_the_servo_lag_of_a_moving_reference(tmp_path):
     ref = Reference.from_motion(hp, op, fps, str(demo_object(tmp_path)), 0.0)
     err = {}
     for lead in (False, True):
-        env = make(ref, 1, terminate=False, pd_lead=lead)
+        env = make(ref, 1, terminate=False, pd_lead=lead, pd_interpolate=False)
         env.reset_to([0], [0])
         e = []
         for _ in range(30):
