@@ -1,4 +1,4 @@
-"""The 26-DoF physical hand: MJCF data in ``hand.xml`` beside this file and a numpy forward kinematics.
+"""The 26-DoF physical hand (Sec. 4.1): MJCF data in ``hand.xml`` beside this file, numpy forward kinematics.
 
 Pose vector (26,), the project's ``q``: root translation (3, m, world) + root rotation vector
 (3, rad, world-from-hand axis-angle) + per finger (index, middle, ring, little, thumb)

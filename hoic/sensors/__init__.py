@@ -1,5 +1,5 @@
-"""Import camera recordings into the raw capture format (``hoic import``, docs/capture.md,
-"Importing real recordings").
+"""Real sensors in (Sec. 4.1: the single RGBD camera): camera recordings imported into the raw capture
+format (``hoic import``, docs/capture.md, "Importing real recordings").
 
 A reader (``realsense``, ``kinect``, ``folder``) opens a recording as a ``Recording``: the colour
 camera's intrinsics and the colour/depth pairs in time order, depth already in the colour camera.
