@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from hoic import config as config_mod
+from hoic import paths
 from hoic.capture import CaptureError
 
 
@@ -217,8 +218,8 @@ def cmd_live(args) -> int:
     from hoic.refine.live import run_live
 
     cap = Path(args.capture)
-    work = Path(args.work) if args.work else Path("work") / cap.resolve().parent.name
-    policy = Path(args.policy) if args.policy else work / "policy" / "exported" / "policy.pt"
+    work = Path(args.work) if args.work else paths.object_work(cap)
+    policy = Path(args.policy) if args.policy else paths.policy_file(work)
     cfg = _config(args)
     live = cfg["refine"]["live"]
     stats = run_live(
