@@ -1,21 +1,4 @@
 # Rules: ablations (own target).
-# results/<obj>/ablation.csv: one policy per variant of config ablation.variants, trained with the
-# main policy's budget; a variant equal to the main configuration is the main policy (hoic/eval/ablation.py).
-ABLATION = config["ablation"]["variants"]
-ABLATION_CONFIG = {v: variant_config(config, v) for v in ABLATION}
-ABLATION_TRAINED = [v for v in ABLATION if not is_main(config, v)]
-
-
-def variant_policy(obj, v):
-    if v in ABLATION_TRAINED:
-        return f"work/{obj}/ablation/{v}/policy/exported/policy.pt"
-    return f"work/{obj}/policy/exported/policy.pt"
-
-
-def variant_method(v):
-    return f"ablation_{v}" if v in ABLATION_TRAINED else "hoic"
-
-
 rule train_ablation:
     input:
         dataset="work/{obj}/dataset.npz",

@@ -1,26 +1,4 @@
 # Rules: evaluation and recordings.
-# Methods compared in results/<obj>/metrics.csv: name -> trajectory file of a test capture.
-# Ablation variants evaluate through the same rule as methods ablation_<variant> (ablation.csv).
-MAIN_METHODS = {
-    "kinematic": "work/{obj}/{cap}/kinematic.npz",
-    "heuristic": "work/{obj}/{cap}/heuristic.npz",
-    "hoic": "results/{obj}/{cap}/refined.npz",
-}
-EVAL_METHODS = {
-    **MAIN_METHODS,
-    **{f"ablation_{v}": f"results/{{obj}}/ablation/{v}/{{cap}}/refined.npz" for v in ABLATION_TRAINED},
-}
-
-
-def alignment_file(obj):
-    """work/<obj>/object/object_from_true.json when the object has a true mesh (demo objects, or a
-    user object whose object.yaml names one), else nothing: its object 3-D errors stay empty."""
-    meta = load_object_yaml(RAW / obj)
-    if obj in DEMO_OBJECTS or "mesh" in meta:
-        return [f"work/{obj}/object/object_from_true.json"]
-    return []
-
-
 rule evaluate:
     input:
         trajectory=lambda w: EVAL_METHODS[w.method].format(obj=w.obj, cap=w.cap),

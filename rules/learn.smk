@@ -1,35 +1,4 @@
 # Rules: reference dataset and policy.
-# References: ground truth of synthetic captures (labels.npz, with the true object model) or the
-# kinematic tracker's output (with the reconstructed object model), config package.source.
-PACKAGE_SOURCE = config["package"]["source"]
-
-
-def reference_file(obj, cap):
-    if PACKAGE_SOURCE == "ground_truth":
-        return f"raw/{obj}/{cap}/labels/labels.npz"
-    return f"work/{obj}/{cap}/{PACKAGE_SOURCE}.npz"
-
-
-# What refinement follows on a test capture: the contact-aware reference when training used one,
-# else the tracker's output (also for ground-truth training: a test capture has no truth to use).
-REFINE_REFERENCE = "work/{obj}/{cap}/heuristic.npz" if PACKAGE_SOURCE == "heuristic" else "work/{obj}/{cap}/kinematic.npz"
-
-
-def package_inputs(w):
-    caps = captures(w.obj)
-    if PACKAGE_SOURCE == "ground_truth":  # labels come with the capture (synth or user-made)
-        refs = [f"raw/{w.obj}/{c}/intrinsics.json" for c in caps] + [f"work/{w.obj}/validated.txt"]
-        xml = f"work/{w.obj}/object_gt/object.xml"
-    else:
-        refs = [reference_file(w.obj, c) for c in caps]
-        xml = f"work/{w.obj}/object/object.xml"
-    return {"references": refs, "object_xml": xml}
-
-
-def object_mesh(w):
-    return str(RAW / w.obj / load_object_yaml(RAW / w.obj).get("mesh", "mesh.obj"))
-
-
 # The true mesh's object model (CoACD parts, object.yaml mass), for ground-truth references.
 rule ground_truth_object:
     input:

@@ -1,12 +1,6 @@
 # Rules: refinement.
-# The policy rolled deterministically over a test capture's kinematic sequence (hoic/refine/offline.py),
-# in the reconstructed object model the kinematic object poses refer to.
-# The simulation's sections (env, rewards, contact_model) come with the policy (its bundle,
-# hoic.learn.train.policy_config): the rule reads only what refinement itself is configured by.
-def refine_params(cfg):
-    return dict(table_height=cfg["package"]["table_height"], refine=cfg["refine"])
-
-
+# The policy rolled deterministically over a test capture's reference (hoic/refine/offline.py), in the
+# reconstructed object model the kinematic object poses refer to; the simulation comes with the policy.
 rule refine:
     input:
         kinematic=REFINE_REFERENCE,
