@@ -274,7 +274,9 @@ train:
 # Refinement (rule refine, hoic/refine/offline.py; `hoic refine`, `hoic live`): the trained policy run
 # deterministically over each test capture's kinematic sequence -> results/<obj>/<cap>/refined.npz.
 refine:
-  reset_on_deviation: true    # re-initialise from the kinematic pose past env.termination (false: only on divergence)
+  reset_on_deviation: false   # true: also re-initialise from the reference past env.termination; false: only
+                              # when the simulation diverges. With the base object controller holding the object a
+                              # deviation means the tracker's pose left physics (bottle: 14 snaps onto a wrong pose)
   num_threads: 1              # stepping threads of the one simulated hand
   torch_threads: 1            # policy inference threads
   log_every: 300              # frames between progress lines
