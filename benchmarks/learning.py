@@ -193,13 +193,19 @@ class ZeroAction(torch.nn.Module):
         return torch.zeros((obs.shape[0], self.num_actions), dtype=obs.dtype)
 
 
-def zero_policy(path: Path, env_cfg: dict) -> Path:
-    """A TorchScript zero-action policy of the env's action size, saved to ``path``."""
+def zero_policy(folder: Path, cfg: dict) -> Path:
+    """A TorchScript zero-action policy of the env's action size as a policy bundle in ``folder``
+    (``exported/policy.pt`` + the config.yaml that refinement simulates with); its path."""
+    import yaml
+
+    from hoic.learn.train import POLICY_SECTIONS
     from hoic.sim import observation
 
-    n = observation.action_size(bool(env_cfg.get("compensation", True)))
+    n = observation.action_size(bool(cfg["env"]["compensation"]))
+    path = folder / "exported" / "policy.pt"
     path.parent.mkdir(parents=True, exist_ok=True)
     torch.jit.script(ZeroAction(n)).save(str(path))
+    (folder / "config.yaml").write_text(yaml.safe_dump({k: cfg[k] for k in POLICY_SECTIONS}, sort_keys=False))
     return path
 
 
@@ -320,7 +326,7 @@ def kinematic_report(args, cfg: dict, tmp: Path) -> None:
     print(f"refining and evaluating {', '.join(caps)} with the trained policy")
     trained = refine_and_evaluate(out / "exported" / "policy.pt", obj, caps, cfg, work / "trained")
     print("... and with the zero action")
-    zero_pt = zero_policy(work / "zero_action" / "policy.pt", cfg["env"])
+    zero_pt = zero_policy(work / "zero_action", cfg)
     zero = refine_and_evaluate(zero_pt, obj, caps, cfg, work / "zero_action")
     res.update({f"eval_{k}": v for k, v in trained.items()})
     res.update({f"zero_policy_{k}": v for k, v in zero.items()})
