@@ -196,8 +196,8 @@ env:
   num_threads: 0              # stepping threads, 0 = one per CPU core
   stepper: rollout            # rollout (mujoco.rollout, C++ threads) | threads (Python thread pool)
   pd_lead: true               # PD targets lead the reference by kv/kp along its velocity (no servo lag)
-  pd_interpolate: true        # PD targets ramp from the last step's to the new ones over the substeps (held: the stiff
-                              # root chases a target that jumps once per frame: 2.3 -> 0.6-0.8 mm fingertip error at zero action)
+  pd_interpolate: true        # PD targets ramp from the last step's to the new ones over the substeps (held: the
+                              # stiff root chases a target that jumps once per frame; docs/physics.md)
   max_qvel: 200.0             # |qvel| beyond this counts as a diverging simulation (m/s, rad/s)
   action:                     # scales of the [-1, 1] action (authors' public code)
     root_position: 0.03       # m, residual around the reference root position (root axes); x 500 N/m: 15 N
@@ -275,8 +275,8 @@ train:
 # deterministically over each test capture's kinematic sequence -> results/<obj>/<cap>/refined.npz.
 refine:
   reset_on_deviation: false   # true: also re-initialise from the reference past env.termination; false: only
-                              # when the simulation diverges. With the base object controller holding the object a
-                              # deviation means the tracker's pose left physics (bottle: 14 snaps onto a wrong pose)
+                              # when the simulation diverges (a deviation is the tracker's pose leaving physics;
+                              # snapping onto it is a jump: docs/refinement.md)
   num_threads: 1              # stepping threads of the one simulated hand
   torch_threads: 1            # policy inference threads
   log_every: 300              # frames between progress lines

@@ -26,6 +26,7 @@ import numpy as np
 from hoic import config as config_mod
 from hoic.eval import table
 from hoic.eval.evaluate import COLUMNS as METRIC_COLUMNS
+from hoic.eval.evaluate import PAPER_METRICS
 
 SECTIONS = ("env", "contact_model", "rewards")
 TEXT_COLUMNS = ("variant", "label", "capture")
@@ -108,17 +109,7 @@ def csv_text(rows: list[dict]) -> str:
 
 def markdown_text(obj: str, rows: list[dict]) -> str:
     means = variant_means(rows)
-    shown = (
-        "ape_px",
-        "obj_iou",
-        "phys_pct",
-        "pen_mm",
-        "hand_smo",
-        "obj_smo",
-        "refine_reward",
-        "resets",
-        "train_reward",
-    )
+    shown = (*PAPER_METRICS, "refine_reward", "resets", "train_reward")
     lines = [
         f"# Ablations: {obj}",
         "",

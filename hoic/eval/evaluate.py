@@ -40,15 +40,12 @@ from hoic.sim import contact_model
 
 log = logging.getLogger(__name__)
 
+# the paper's six metrics (Table 2), in its order
+PAPER_METRICS = ("ape_px", "obj_iou", "phys_pct", "pen_mm", "hand_smo", "obj_smo")
 COLUMNS = (
     "method",
     "capture",
-    "ape_px",
-    "obj_iou",
-    "phys_pct",
-    "pen_mm",
-    "hand_smo",
-    "obj_smo",
+    *PAPER_METRICS,
     "fingertip_err_mm",
     "obj_pos_err_mm",
     "obj_rot_err_deg",

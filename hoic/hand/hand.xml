@@ -17,9 +17,8 @@
   capsule radii / half-lengths below, palm of 4 boxes of half-size .02 x .02 x .0135, palm 0.3 kg,
   phalanges 10-16 g, friction 1.0, condim 3, PD kp/kv/force limit 1/0.1/1 N m on the fingers;
   docs/hand.md), except the root's gains: 500/15.8/50 N on the slides and 20/1/5 N m on the wrist
-  (the public model's 50/5 and 5/0.5, the same damping ratios). With the public gains the root sat
-  3 mm off its reference with no policy at all (contacts and the fingers' reactions against a
-  1.6 Hz spring), which alone cost the refined motion 1-2 px of fingertip error (docs/hand.md).
+  (the public model's 50/5 and 5/0.5, the same damping ratios): with the public gains the root is a
+  1.6 Hz spring that contacts and the fingers' reactions push off its reference (docs/hand.md).
 
   Self-collision only between neighbouring fingers and between the thumb and each finger,
   through contype/conaffinity bits (a pair collides when ct1 & ca2 or ct2 & ca1 is non-zero):

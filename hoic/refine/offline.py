@@ -58,7 +58,6 @@ from hoic import config
 from hoic.capture import CaptureError, save_npz
 from hoic.learn import train
 from hoic.learn.dataset import Reference, read_sequence
-from hoic.learn.train import load_policy, policy_config
 from hoic.sim.env import ImitationEnv
 
 log = logging.getLogger(__name__)
@@ -101,7 +100,7 @@ class Policy:
         self.path = Path(path)
         if not self.path.is_file():
             raise CaptureError([f"{self.path}: policy not found (run the train stage)"])
-        self.module = load_policy(self.path)
+        self.module = train.load_policy(self.path)
         try:
             with torch.inference_mode():
                 out = self.module(torch.zeros((1, obs_dim)))
@@ -495,7 +494,7 @@ def refine_file(
     arguments after ``table_height``: config.yaml's ``refine`` section. Returns a summary (frames,
     resets and their frames, frames/s)."""
     kin = read_kinematic(kinematic, hand_key="auto")
-    sections = policy_config(policy)
+    sections = train.policy_config(policy)
     env, rewards, contact_model = sections["env"], sections["rewards"], sections["contact_model"]
     torch.set_num_threads(max(1, int(torch_threads)))
     fps = float(kin["fps"])

@@ -328,6 +328,7 @@ def track_capture(
     obj_pose = _fill_held(obj_pose)
     lost = hand_lost | obj_lost
     track_fps = T / max(c_proc, 1e-9)
+    cloud = ft.obj.volume.point_cloud()  # the TSDF's surface, extracted once
     save_npz(
         out_fusion,
         depth=np.array(fus_depth, np.uint16).reshape(-1, hp, wp),
@@ -336,8 +337,8 @@ def track_capture(
         frames=np.array(fus_frames, int),
         K_proc=ft.K_proc,
         world_from_camera=ft.world_from_camera,
-        cloud_points=np.asarray(ft.obj.volume.point_cloud().points),
-        cloud_normals=np.asarray(ft.obj.volume.point_cloud().normals),
+        cloud_points=np.asarray(cloud.points),
+        cloud_normals=np.asarray(cloud.normals),
     )
     save_npz(
         out_track,
