@@ -26,8 +26,8 @@ Keys written to benchmarks/out/env.json:
     mem_mb_per_env               resident memory per env (MjData + buffers)
     num_envs, threads, contacts_per_env
 
-Targets: env_samples_per_s_per_core >= 1000 (the paper: about 72 per core),
-env_vs_raw_ratio >= 0.7. The reference is the box ground truth packaged by
+Targets: env_samples_per_s_per_core >= 1800 (the paper: about 72 per core),
+env_vs_raw_ratio >= 0.75, qp_share_of_step <= 0.1. The reference is the box ground truth packaged by
 benchmarks/learning.py (benchmarks/out/learning/dataset.npz), else the pipeline's
 work/box/dataset.npz, else the scripted demo clip (hoic.testing.demo).
 """
@@ -35,6 +35,7 @@ work/box/dataset.npz, else the scripted demo clip (hoic.testing.demo).
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import os
 import sys
@@ -148,7 +149,9 @@ def main() -> None:
 
     from mujoco import rollout
 
-    m = env.model
+    # bare physics: the env's scene with its read-out sensors switched off (the env pays for them)
+    m = copy.copy(env.model)
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_SENSOR
     n_sub = env.index.n_substeps
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     cspec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
@@ -256,7 +259,7 @@ def main() -> None:
     print(f"{'key':32s} {'value':>12s}")
     for k, v in res.items():
         print(f"{k:32s} {v:12.3f}")
-    print("targets: env_samples_per_s_per_core >= 1000, env_vs_raw_ratio >= 0.7")
+    print("targets: env_samples_per_s_per_core >= 1800, env_vs_raw_ratio >= 0.75, qp_share_of_step <= 0.1")
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(res, indent=1))
 

@@ -1,17 +1,29 @@
-"""Many MuJoCo instances of one scene stepped in parallel, with no Python inside a substep.
+"""Many MuJoCo instances of one scene stepped in parallel, with no Python per env inside a step.
 
 One policy step = ``n_substeps`` physics steps (15 at 450 Hz / 30 Hz) with the PD targets in
 ``ctrl`` (held, or with ``interpolate`` moved linearly from the last step's targets to the new ones
 across the substeps) and the compensation wrench in ``xfrc_applied`` of the object (world frame,
 at the centre of mass) held constant across them, all inside MuJoCo: either ``mujoco.rollout`` (one
 call for every env, ctrl + xfrc_applied as its control vector, MuJoCo's C++ threads) or a Python
-thread pool calling ``mj_step2`` / ``mj_step(n - 1)`` per env (MuJoCo releases the GIL inside).
-Either way each env's own MjData then holds the new state after ``mj_step1`` (kinematics,
-contacts, ``cvel``), so every position, contact and velocity read belongs to the returned
-``qpos``/``qvel``. ``benchmarks/env.py`` measures the two.
+thread pool calling ``mj_step2`` / ``mj_step(n - 1)`` / ``mj_step1`` per env (MuJoCo releases the
+GIL inside). ``benchmarks/env.py`` measures the two.
 
-After every step the per-env results are gathered into batched arrays (``SimFrame``) that the
-observation and rewards read with array math.
+What the env reads of the new state - body frames and velocities, fingertips, the object and its
+contacts with each hand body and the table - is the scene's read-out sensors
+(``hoic.sim.scene.add_readout_sensors``), so it comes back with the step as ``sensordata``:
+
+* rollout: the substeps run on ``physics_model``, the same scene without the sensors (computing
+  and copying them at every substep cost about a quarter of the physics); then one more
+  ``mujoco.rollout`` step of every env on the model with the sensors, from the new state. MuJoCo
+  computes sensors in the forward pass at the start of ``mj_step``, i.e. of the state *before*
+  that step's integration, so the sensor data of that read-out step is exactly the new state's;
+  the read-out step's own integration is discarded. Those forward passes run in MuJoCo's threads
+  and replace a Python loop of ``mj_step1`` and copies per env.
+* threads: ``mj_step1`` after the substeps computes the position and velocity sensors.
+
+Either way every position, contact and velocity read belongs to the returned ``qpos``/``qvel``,
+and the decoding into the batched arrays that the observation and rewards read (``SimFrame``)
+is array operations on (E, nsensordata).
 """
 
 from __future__ import annotations
@@ -23,7 +35,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from hoic.sim.scene import OBJECT, SceneIndex
+from hoic.sim.scene import CONTACT_SLOT_SIZE, SceneIndex
 
 _BAD = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -39,8 +51,7 @@ class SimFrame:
             position, quaternion wxyz; linear velocity of the object origin in world, angular
             velocity in the object frame - MuJoCo's convention; use ``object_angvel``).
         body_pos (E, 16, 3), body_rot (E, 16, 3, 3): palm + phalanges (HandKinematics order).
-        body_cvel (E, 16, 6): MuJoCo cvel (angular; linear at ``hand_com``).
-        hand_com (E, 3): centre of mass of the hand's kinematic tree (cvel's reference point).
+        body_vel (E, 16, 6): angular velocity and linear velocity of the body frame's origin.
         tip_pos (E, 5, 3): fingertip sites.
         object_pos (E, 3), object_rot (E, 3, 3): object frame; object_com (E, 3).
         object_cvel (E, 6): object angular velocity and linear velocity of its centre of mass.
@@ -49,7 +60,8 @@ class SimFrame:
             signed distance (m, < 0 = overlap); contact_hand_body (E, K): index into the 16 hand
             bodies (0 for a table contact); contact_support (E, K) bool: a table contact;
             contact_valid (E, K) bool: slot in use.
-        contact_overflow (E,): object contacts dropped beyond K (the deepest K are kept).
+        contact_overflow (E,): object contacts dropped (a hand body's or the table's beyond its
+            sensor slots, then beyond K; the deepest are kept).
         unstable (E,): MuJoCo reported a bad qacc/qpos/qvel (it resets such data itself).
     """
 
@@ -57,8 +69,7 @@ class SimFrame:
     qvel: np.ndarray
     body_pos: np.ndarray
     body_rot: np.ndarray
-    body_cvel: np.ndarray
-    hand_com: np.ndarray
+    body_vel: np.ndarray
     tip_pos: np.ndarray
     object_pos: np.ndarray
     object_rot: np.ndarray
@@ -83,7 +94,6 @@ class SimFrame:
             z((E, 16, 3)),
             z((E, 16, 3, 3)),
             z((E, 16, 6)),
-            z((E, 3)),
             z((E, 5, 3)),
             z((E, 3)),
             z((E, 3, 3)),
@@ -113,9 +123,9 @@ class SimFrame:
         """Velocity (E, K, 3) of the other body's material point at each contact and that body's
         angular velocity (E, K, 3), world frame: the hand body's rigid velocity field from cvel,
         zero for the (static) table and for unused slots."""
-        cv = np.take_along_axis(self.body_cvel, self.contact_hand_body[..., None], axis=1)
-        r_h = self.contact_pos - self.hand_com[:, None]
-        v = cv[..., 3:] + np.cross(cv[..., :3], r_h)
+        cv = np.take_along_axis(self.body_vel, self.contact_hand_body[..., None], axis=1)
+        origin = np.take_along_axis(self.body_pos, self.contact_hand_body[..., None], axis=1)
+        v = cv[..., 3:] + np.cross(cv[..., :3], self.contact_pos - origin)
         moving = (self.contact_valid & ~self.contact_support)[..., None]
         return np.where(moving, v, 0.0), np.where(moving, cv[..., :3], 0.0)
 
@@ -125,8 +135,9 @@ class SimFrame:
         object's angular velocity minus the other body's (n, 3), world frame."""
         p = self.contact_pos[e, k]
         moving = (~self.contact_support[e, k])[:, None]
-        cv = self.body_cvel[e, self.contact_hand_body[e, k]]
-        v_other = np.where(moving, cv[:, 3:] + np.cross(cv[:, :3], p - self.hand_com[e]), 0.0)
+        b = self.contact_hand_body[e, k]
+        cv = self.body_vel[e, b]
+        v_other = np.where(moving, cv[:, 3:] + np.cross(cv[:, :3], p - self.body_pos[e, b]), 0.0)
         w_other = np.where(moving, cv[:, :3], 0.0)
         oc = self.object_cvel[e]
         v_obj = oc[:, 3:] + np.cross(oc[:, :3], p - self.object_com[e])
@@ -140,17 +151,12 @@ class SimFrame:
 
 
 class _RawBuffers:
-    """Per-env copies of MjData arrays (E leading), filled by the stepping threads."""
+    """Per-env copies of the new states (E leading), filled by the stepper."""
 
-    def __init__(self, E: int, m: mujoco.MjModel, capacity: int):
-        z = np.zeros
-        self.qpos, self.qvel = z((E, m.nq)), z((E, m.nv))
-        self.xpos, self.xmat, self.xipos = z((E, m.nbody, 3)), z((E, m.nbody, 9)), z((E, m.nbody, 3))
-        self.cvel, self.subtree_com = z((E, m.nbody, 6)), z((E, 3))
-        self.site_xpos = z((E, m.nsite, 3))
-        self.unstable, self.ncon = z(E, bool), z(E, np.int64)
-        self.geom = z((E, capacity, 2), np.int64)
-        self.pos, self.normal, self.dist = z((E, capacity, 3)), z((E, capacity, 3)), z((E, capacity))
+    def __init__(self, E: int, m: mujoco.MjModel):
+        self.qpos, self.qvel = np.zeros((E, m.nq)), np.zeros((E, m.nv))
+        self.sensordata = np.zeros((E, m.nsensordata))
+        self.unstable = np.zeros(E, bool)
 
 
 class BatchSim:
@@ -162,14 +168,16 @@ class BatchSim:
         num_envs: number of parallel instances.
         max_contacts: object contacts kept per env (K).
         num_threads: worker threads; 0 = one per CPU core.
-        stepper: "rollout" (``mujoco.rollout``: the substeps of all envs in MuJoCo's own C++
-            thread pool, then per env one ``mj_step1`` for the new state's kinematics and
-            contacts) or "threads" (a Python thread pool running ``mj_step2``, ``mj_step(n-1)``,
-            ``mj_step1`` per env). benchmarks/env.py measures both; rollout wins on the shared
-            2-core machine because its threads never wait for Python's GIL.
+        stepper: "rollout" (``mujoco.rollout``: the substeps of all envs and the read-out
+            substep in MuJoCo's own C++ thread pool) or "threads" (a Python thread pool running
+            ``mj_step2``, ``mj_step(n-1)``, ``mj_step1`` per env). benchmarks/env.py measures
+            both; rollout wins on the shared 2-core machine because its threads never wait for
+            Python's GIL.
         interpolate: the PD targets move linearly from the last step's to the new ones over the
             substeps (the first step after ``set_state`` holds them): a stiff servo then follows the
             reference's motion instead of a staircase that jumps once per policy step.
+        physics_model: ``model`` without the read-out sensors (``build_scene(..., readout=False)``)
+            for the rollout stepper's substeps; None: ``model`` itself (the same result, slower).
     """
 
     def __init__(
@@ -181,6 +189,7 @@ class BatchSim:
         num_threads: int = 0,
         stepper: str = "rollout",
         interpolate: bool = False,
+        physics_model: mujoco.MjModel | None = None,
     ):
         if stepper not in ("rollout", "threads"):
             raise ValueError(f"stepper must be 'rollout' or 'threads', got {stepper!r}")
@@ -205,7 +214,11 @@ class BatchSim:
             from mujoco import rollout
 
             self._rollout = rollout.Rollout(nthread=self.num_threads if self.num_threads > 1 else 0)
+            self._physics = model if physics_model is None else physics_model
+            if (self._physics.nq, self._physics.nv, self._physics.nu) != (model.nq, model.nv, model.nu):
+                raise ValueError("physics_model is not the same scene as model")
             self._rollout_datas = [mujoco.MjData(model) for _ in range(self.num_threads)]
+            self._physics_datas = [mujoco.MjData(self._physics) for _ in range(self.num_threads)]
             self._state = np.zeros((num_envs, mujoco.mj_stateSize(model, _STATE)))
             prefix = (
                 mujoco.mjtState.mjSTATE_TIME | mujoco.mjtState.mjSTATE_QPOS | mujoco.mjtState.mjSTATE_QVEL
@@ -213,7 +226,9 @@ class BatchSim:
             assert mujoco.mj_stateSize(model, prefix) == 1 + model.nq + model.nv  # state layout
             steps = index.n_substeps if interpolate else 1
             self._control = np.zeros((num_envs, steps, mujoco.mj_stateSize(model, _CONTROL)))
-            self._trajectory = None
+            self._trajectory = np.zeros((num_envs, index.n_substeps, self._state.shape[1]))
+            self._readout_state = np.zeros((num_envs, 1, self._state.shape[1]))
+            self._sensordata = np.zeros((num_envs, 1, model.nsensordata))
             self._rejected = np.zeros(num_envs, bool)
         self._ctrl = np.zeros((num_envs, model.nu))
         self._wrench = np.zeros((num_envs, 6))
@@ -223,14 +238,9 @@ class BatchSim:
         # substep k of n reaches (k + 1) / n of the way from the previous targets to the new ones
         n = index.n_substeps
         self._ramp = (np.arange(1, n + 1) / n) if interpolate else np.ones(1)
-        self._hand_bodies = index.hand_bodies
-        self._tips = index.tip_sites
         self._obj = index.object_body
-        self._palm = index.palm_body
-        self._gclass = index.geom_class
-        self._ghand = index.geom_hand_body
-        self._raw_capacity = max(4 * max_contacts, 64)
-        self._raw = _RawBuffers(num_envs, model, self._raw_capacity)
+        self._readout = index.readout
+        self._raw = _RawBuffers(num_envs, model)
 
     def close(self) -> None:
         if self._pool is not None:
@@ -337,42 +347,22 @@ class BatchSim:
         w0 = nu + 6 * self._obj  # xfrc_applied rows follow ctrl in the control vector
         c[:, :, w0 : w0 + 6] = self._wrench[:, None]
         t0 = self._state[:, 0].copy()
-        self._trajectory, _ = self._rollout.rollout(
-            m, self._rollout_datas, self._state, c, control_spec=_CONTROL, nstep=n, state=self._trajectory
-        )
+        ro = self._rollout
+        ro.rollout(self._physics, self._physics_datas, self._state, c, control_spec=_CONTROL, nstep=n,
+                   state=self._trajectory)  # fmt: skip
         self._state[:] = self._trajectory[:, -1]
-        # MuJoCo resets a diverging simulation (bad qacc) to qpos0 and time 0 and goes on
+        # the read-out step: its sensor data is the new state's (its integration is discarded)
+        ro.rollout(m, self._rollout_datas, self._state, c[:, -1:], control_spec=_CONTROL, nstep=1,
+                   state=self._readout_state, sensordata=self._sensordata)  # fmt: skip
+        r, nq, nv = self._raw, m.nq, m.nv
+        r.qpos[:] = self._state[:, 1 : 1 + nq]  # state vectors begin with time, qpos, qvel
+        r.qvel[:] = self._state[:, 1 + nq : 1 + nq + nv]
+        r.sensordata[:] = self._sensordata[:, 0]
+        # MuJoCo resets a diverging simulation (bad qacc) to qpos0 and time 0 and goes on: in the
+        # policy step, or in the read-out step (whose sensors then describe the reset state)
         dt = m.opt.timestep
-        reset = ~(self._state[:, 0] > t0 + (n - 0.5) * dt) | ~np.isfinite(self._state).all(axis=1)
-        # the new states' kinematics, contacts and cvel, one env after the other in the scratch
-        # data (hot loop: locals only; qpos/qvel come straight from the state vectors, which
-        # begin with time, qpos, qvel; ctrl and xfrc_applied do not enter mj_step1)
-        r, d, state = self._raw, self._datas[0], self._state
-        nq, nv = m.nq, m.nv
-        r.qpos[:] = state[:, 1 : 1 + nq]
-        r.qvel[:] = state[:, 1 + nq : 1 + nq + nv]
-        set_state, step1 = mujoco.mj_setState, mujoco.mj_step1
-        xpos, xmat, xipos, cvel, sub, site = r.xpos, r.xmat, r.xipos, r.cvel, r.subtree_com, r.site_xpos
-        ncon, geom, pos, normal, dist = r.ncon, r.geom, r.pos, r.normal, r.dist
-        palm, cap = self._palm, self._raw_capacity
-        for e in range(self.num_envs):
-            set_state(m, d, state[e], _STATE)
-            step1(m, d)
-            xpos[e] = d.xpos
-            xmat[e] = d.xmat
-            xipos[e] = d.xipos
-            cvel[e] = d.cvel
-            sub[e] = d.subtree_com[palm]
-            site[e] = d.site_xpos
-            nc = d.ncon
-            ncon[e] = nc
-            if nc:
-                k = min(nc, cap)
-                con = d.contact
-                geom[e, :k] = con.geom[:k]
-                pos[e, :k] = con.pos[:k]
-                normal[e, :k] = con.frame[:k, :3]
-                dist[e, :k] = con.dist[:k]
+        t_end = self._readout_state[:, 0, 0]
+        reset = ~(t_end > t0 + (n + 0.5) * dt) | ~np.isfinite(self._state).all(axis=1)
         r.unstable[:] = reset | self._rejected
 
     def _run(self, envs: range) -> None:
@@ -396,69 +386,55 @@ class BatchSim:
             self._gather(e, d)
 
     def _gather(self, e: int, d: mujoco.MjData) -> None:
-        """Copy env e's raw arrays into the batch buffers (in the worker thread, while the other
-        threads step: whole-array copies only, the selection happens batched in ``_assemble``)."""
+        """Copy env e's new state and sensor data (after ``mj_step1``) into the batch buffers."""
         r = self._raw
         r.qpos[e] = d.qpos
         r.qvel[e] = d.qvel
-        r.xpos[e] = d.xpos
-        r.xmat[e] = d.xmat
-        r.xipos[e] = d.xipos
-        r.cvel[e] = d.cvel
-        r.subtree_com[e] = d.subtree_com[self._palm]
-        r.site_xpos[e] = d.site_xpos
+        r.sensordata[e] = d.sensordata
         w = d.warning
         r.unstable[e] = w[_BAD[0]].number > 0 or w[_BAD[1]].number > 0 or w[_BAD[2]].number > 0
-        n = min(d.ncon, self._raw_capacity)
-        r.ncon[e] = d.ncon
-        if n:
-            con = d.contact
-            r.geom[e, :n] = con.geom[:n]
-            r.pos[e, :n] = con.pos[:n]
-            r.normal[e, :n] = con.frame[:n, :3]
-            r.dist[e, :n] = con.dist[:n]
 
     def _assemble(self, ids: np.ndarray | slice) -> None:
-        """Batched selection of the raw buffers of envs ``ids`` into ``self.frame``."""
-        r, f, K = self._raw, self.frame, self.max_contacts
+        """Decode the read-out sensors of envs ``ids`` into ``self.frame`` (array operations)."""
+        r, f, K, ro = self._raw, self.frame, self.max_contacts, self._readout
+        sd = r.sensordata[ids]
+        n = len(sd)
+
+        def block(name):
+            a, b = ro.blocks[name]
+            return sd[:, a:b]
+
         f.qpos[ids] = r.qpos[ids]
         f.qvel[ids] = r.qvel[ids]
-        hb, obj = self._hand_bodies, self._obj
-        f.body_pos[ids] = r.xpos[ids][:, hb]
-        f.body_rot[ids] = r.xmat[ids][:, hb].reshape(-1, len(hb), 3, 3)
-        f.body_cvel[ids] = r.cvel[ids][:, hb]
-        f.hand_com[ids] = r.subtree_com[ids]
-        f.tip_pos[ids] = r.site_xpos[ids][:, self._tips]
-        f.object_pos[ids] = r.xpos[ids][:, obj]
-        f.object_rot[ids] = r.xmat[ids][:, obj].reshape(-1, 3, 3)
-        f.object_com[ids] = r.xipos[ids][:, obj]
-        f.object_cvel[ids] = r.cvel[ids][:, obj]
+        f.body_pos[ids] = block("body_pos").reshape(n, -1, 3)
+        # rows of the sensor block are the x, y, z axes: the rotation's columns
+        f.body_rot[ids] = block("body_rot").reshape(n, -1, 3, 3).swapaxes(-1, -2)
+        f.body_vel[ids] = np.concatenate(
+            [block("body_angvel").reshape(n, -1, 3), block("body_linvel").reshape(n, -1, 3)], axis=2
+        )
+        f.tip_pos[ids] = block("tip_pos").reshape(n, -1, 3)
+        f.object_pos[ids] = block("object_pos")
+        f.object_rot[ids] = block("object_rot").reshape(n, 3, 3).swapaxes(-1, -2)
+        f.object_com[ids] = block("object_com")
+        f.object_cvel[ids] = np.concatenate([block("object_angvel"), block("object_linvel")], axis=1)
         f.unstable[ids] = r.unstable[ids]
-        # object contacts (with the hand or the table), deepest K first
-        ncon_all = r.ncon[ids]
-        ncon = np.minimum(ncon_all, self._raw_capacity)
-        C = max(int(ncon.max(initial=0)), 1)  # only the columns some env uses
-        g = r.geom[ids, :C]
-        c1, c2 = self._gclass[g[..., 0]], self._gclass[g[..., 1]]
-        used = np.arange(C)[None] < ncon[:, None]
-        fwd = (c2 == OBJECT) & (c1 != OBJECT)  # MuJoCo's normal points from geom1 to geom2
-        sel = used & (fwd | ((c1 == OBJECT) & (c2 != OBJECT)))
-        key = np.where(sel, r.dist[ids, :C], np.inf)
-        k = min(K, C)
+        # object contacts: each sensor's slots hold its deepest ones; the deepest K over all kept
+        slots = block("contact").reshape(n, ro.num_contact_slots, CONTACT_SLOT_SIZE)
+        found = slots[..., 0]  # the sensor's whole count, in each of its used slots
+        valid = found > 0
+        key = np.where(valid, slots[..., 1], np.inf)
+        k = min(K, ro.num_contact_slots)
         order = np.argsort(key, axis=1, kind="stable")[:, :k]
-
-        def take(a):
-            return np.take_along_axis(a, order.reshape(order.shape + (1,) * (a.ndim - 2)), axis=1)
-
-        valid = take(sel)
-        fw = take(fwd)
-        other = np.where(fw, take(g[..., 0]), take(g[..., 1]))
-        hand_body = self._ghand[other]
+        kept = np.take_along_axis(slots, order[..., None], axis=1)
+        owner = ro.contact_body[order]
+        valid_k = np.take_along_axis(valid, order, axis=1)
         f.contact_valid[ids] = False
-        f.contact_valid[ids, :k] = valid
-        f.contact_pos[ids, :k] = take(r.pos[ids, :C])
-        f.contact_normal[ids, :k] = take(r.normal[ids, :C]) * np.where(fw, 1.0, -1.0)[..., None]
-        f.contact_dist[ids, :k] = take(r.dist[ids, :C])
-        f.contact_hand_body[ids, :k] = np.maximum(hand_body, 0)
-        f.contact_support[ids, :k] = valid & (hand_body < 0)
-        f.contact_overflow[ids] = np.maximum(sel.sum(axis=1) - K, 0) + (ncon_all - ncon)
+        f.contact_valid[ids, :k] = valid_k
+        f.contact_dist[ids, :k] = kept[..., 1]
+        f.contact_pos[ids, :k] = kept[..., 2:5]
+        f.contact_normal[ids, :k] = kept[..., 5:8]  # from side 1 (hand body, table) into the object
+        f.contact_hand_body[ids, :k] = np.maximum(owner, 0)
+        f.contact_support[ids, :k] = valid_k & (owner < 0)
+        first = found[:, ro.first_slots]
+        dropped_by_sensors = np.maximum(first - ro.slots_per_sensor, 0).sum(axis=1)
+        f.contact_overflow[ids] = dropped_by_sensors + np.maximum(valid.sum(axis=1) - K, 0)

@@ -128,7 +128,10 @@ class ImitationEnv:
 
         self.model = build_scene(reference.object_xml, reference.table_height)
         self.index = SceneIndex.from_model(self.model, reference.fps)
-        self.sim = BatchSim(self.model, self.index, num_envs, max_contacts, num_threads, stepper, pd_interpolate)
+        physics = build_scene(reference.object_xml, reference.table_height, readout=False)
+        self.sim = BatchSim(
+            self.model, self.index, num_envs, max_contacts, num_threads, stepper, pd_interpolate, physics
+        )
         m = self.model  # position actuators: gain kp = gainprm[0], bias -kv = biasprm[2]
         kv = -m.actuator_biasprm[:26, 2]
         self.pd_lead = kv / m.actuator_gainprm[:26, 0] if pd_lead else None
@@ -329,7 +332,7 @@ class ImitationEnv:
             finger_q=fr.qpos[:, 7:27],
             finger_qd=fr.qvel[:, 6:26],
             root_linvel=fr.qvel[:, :3],
-            root_angvel=fr.body_cvel[:, 0, :3],
+            root_angvel=fr.body_vel[:, 0, :3],
             points=points,
             object_pos=fr.object_pos,
             object_rot=fr.object_rot,

@@ -136,7 +136,7 @@ def simulated_motion(fr: SimFrame) -> rw.MotionState:
         finger_angles=fr.qpos[:, 7:27],
         hand_points=np.concatenate([fr.body_pos[:, 1:], fr.tip_pos], axis=1),
         bone_rot=fr.body_rot,
-        hand_vel=np.concatenate([fr.qvel[:, :3], fr.body_cvel[:, 0, :3], fr.qvel[:, 6:26]], axis=1),
+        hand_vel=np.concatenate([fr.qvel[:, :3], fr.body_vel[:, 0, :3], fr.qvel[:, 6:26]], axis=1),
         object_pos=fr.object_pos,
         object_quat=q / np.linalg.norm(q, axis=1, keepdims=True),
         object_lin_vel=fr.object_linvel,

@@ -176,9 +176,10 @@ def action_to_control(
         rot_lead = lead[3:6] * (np.swapaxes(ref_R, -1, -2) @ ref_vel[:, 3:6, None])[..., 0]
     ctrl[:, :3] = base[:, :3] + root_pos_scale * world(a[:, :3])
     # target rotation = exp(delta_world) * R_ref, delta given about the current root axes
+    # (composed as quaternions: the same rotation, without a matrix -> rotation vector solve)
     delta = root_rot_scale * world(a[:, 3:6])
-    target = geometry.rotvec_to_mat(delta) @ ref_R
-    ctrl[:, 3:6] = geometry.mat_to_rotvec(target) + rot_lead
+    target = geometry.quat_mul(geometry.rotvec_to_quat(delta), geometry.rotvec_to_quat(ref_pose[:, 3:6]))
+    ctrl[:, 3:6] = geometry.quat_to_rotvec(target) + rot_lead
     ctrl[:, 6:] = base[:, 6:] + finger_scale * finger_half_range * a[:, 6:26]
     wrench = np.zeros((a.shape[0], 6))
     if compensation:

@@ -126,7 +126,7 @@ def test_contact_normals_and_point_velocities(ref):
     ks = np.flatnonzero(valid)
     rel, rel_w = fr.contact_relative_velocity(np.zeros(len(ks), int), ks)
     np.testing.assert_allclose(rel, v_obj[0, ks] - v_other[0, ks], atol=1e-12)
-    w_hand = np.where(fr.contact_support[0, ks, None], 0.0, fr.body_cvel[0, fr.contact_hand_body[0, ks], :3])
+    w_hand = np.where(fr.contact_support[0, ks, None], 0.0, fr.body_vel[0, fr.contact_hand_body[0, ks], :3])
     np.testing.assert_allclose(rel_w, fr.object_cvel[0, :3] - w_hand, atol=1e-12)
     for k in np.flatnonzero(hand_c):
         body = env.index.hand_bodies[fr.contact_hand_body[0, k]]
@@ -337,6 +337,41 @@ def test_rollout_and_thread_steppers_agree(ref):
     np.testing.assert_array_equal(envs[0].sim.control_vector()[2], c)
 
 
+@pytest.mark.parametrize("stepper", ["rollout", "threads"])
+def test_readout_sensors_are_mujocos_own_state(ref, stepper):
+    """What the step returns (decoded from the read-out sensors; rollout: of its extra read-out
+    substep) is MuJoCo's own kinematics and contacts of the returned qpos / qvel."""
+    env = make(ref, 2, stepper=stepper)
+    env.reset_to([0, 1], [0, 9])
+    rng = np.random.default_rng(3)
+    seen_contacts = 0
+    for _ in range(4):
+        env.step(rng.uniform(-0.2, 0.2, (2, 32)))
+        fr, idx = env.frame, env.index
+        for e in range(2):
+            d = env.sim.env_data(e)  # mj_step1 at the returned state
+            np.testing.assert_array_equal(d.qpos, fr.qpos[e])
+            np.testing.assert_allclose(fr.body_pos[e], d.xpos[idx.hand_bodies], atol=1e-12)
+            np.testing.assert_allclose(fr.body_rot[e], d.xmat[idx.hand_bodies].reshape(-1, 3, 3), atol=1e-12)
+            np.testing.assert_allclose(fr.tip_pos[e], d.site_xpos[idx.tip_sites], atol=1e-12)
+            np.testing.assert_allclose(fr.object_pos[e], d.xpos[idx.object_body], atol=1e-12)
+            np.testing.assert_allclose(fr.object_rot[e], d.xmat[idx.object_body].reshape(3, 3), atol=1e-12)
+            np.testing.assert_allclose(fr.object_com[e], d.xipos[idx.object_body], atol=1e-12)
+            # the object's contacts in MuJoCo's list: the same points and depths
+            cls = idx.geom_class
+            own = sorted(
+                (round(c.dist, 12), *np.round(c.pos, 12))
+                for c in d.contact[: d.ncon]
+                if (cls[c.geom[0]] == 2) != (cls[c.geom[1]] == 2)
+            )
+            v = fr.contact_valid[e]
+            pairs = zip(fr.contact_dist[e][v], fr.contact_pos[e][v], strict=True)
+            got = sorted((round(dd, 12), *np.round(p, 12)) for dd, p in pairs)
+            assert got == own
+            seen_contacts += len(own)
+    assert seen_contacts > 0  # the clip's grasp and the table: contacts were compared
+
+
 def test_steppers_agree_on_interpolated_targets(ref):
     """With pd_interpolate the second step ramps from the first step's targets to its own, in both
     steppers alike; the first step after a reset holds its targets (nothing to ramp from)."""
@@ -477,8 +512,12 @@ def test_pd_lead_removes_the_servo_lag_of_a_moving_reference(tmp_path):
         for _ in range(30):
             env.step(np.zeros((1, 32)))
             f = env.frame_idx[0]
-            e.append((np.linalg.norm(env.hand_pose()[0, :3] - hp[f, :3]),
-                      np.abs(env.hand_pose()[0, 7::4] - hp[f, 7::4]).mean()))
+            e.append(
+                (
+                    np.linalg.norm(env.hand_pose()[0, :3] - hp[f, :3]),
+                    np.abs(env.hand_pose()[0, 7::4] - hp[f, 7::4]).mean(),
+                )
+            )
         err[lead] = np.array(e)[10:].mean(axis=0)  # after the start-up transient
         env.close()
     assert err[True][0] < 0.006 and err[False][0] < 0.01
