@@ -195,6 +195,8 @@ env:
   max_contacts: 32            # object contacts kept per env and step
   num_threads: 0              # stepping threads, 0 = one per CPU core
   stepper: rollout            # rollout (mujoco.rollout, C++ threads) | threads (Python thread pool)
+  backend: mujoco             # mujoco (the C engine) | warp (MuJoCo Warp: a GPU, else the CPU; pip install -e '.[warp]')
+  warp_device: auto           # backend warp: cuda:0, cpu, ... (auto: the first GPU, else the CPU)
   pd_lead: true               # PD targets lead the reference by kv/kp along its velocity (no servo lag)
   pd_interpolate: true        # PD targets ramp from the last step's to the new ones over the substeps (held: the
                               # stiff root chases a target that jumps once per frame; docs/physics.md)
@@ -323,4 +325,3 @@ ablation:
     n5:     {label: "N = 5", overrides: {env: {future_frames: 5}}}
     n10:    {label: "N = 10", overrides: {env: {future_frames: 10}}}
     no_base_controller: {label: "learned compensation only (base controller off)", overrides: {env: {compensation: true, object_controller: {enabled: false}}}}
-    residual_compensation: {label: "base controller + learned residual", overrides: {env: {compensation: true}}}

@@ -97,12 +97,69 @@ def qp_medians(repeats: int) -> tuple[float, float]:
     return float(np.median(t_own) * 1e6), float(np.median(t_osqp) * 1e6)
 
 
+def warp_benchmark(ref, source: str, cfg: dict, args, steps: int) -> None:
+    """The full env step on MuJoCo Warp: samples/s, and how much of the step is the device's
+    physics (the rest - observation, rewards, the contact-model QP - runs on the host)."""
+    t0 = time.perf_counter()
+    env = ImitationEnv(
+        ref,
+        num_envs=args.envs,
+        seed=0,
+        **{**cfg["env"], "backend": "warp"},
+        rewards=cfg["rewards"],
+        contact_model=cfg["contact_model"],
+    )
+    vec = HOIVecEnv(env, steps_per_iteration=24)
+    rng = np.random.default_rng(0)
+    acts = [
+        torch.from_numpy(rng.normal(0.0, 0.1, (args.envs, env.num_actions)).astype(np.float32))
+        for _ in range(steps)
+    ]
+    vec.step(acts[0])  # the first step compiles / loads the kernels
+    setup_s = time.perf_counter() - t0
+    phys = [0.0]
+    orig = env.sim._step_warp
+
+    def timed():
+        t = time.perf_counter()
+        orig()
+        phys[0] += time.perf_counter() - t
+
+    env.sim._step_warp = timed
+    t = time.perf_counter()
+    for a in acts:
+        vec.step(a)
+    wall = time.perf_counter() - t
+    res = {
+        "env_samples_per_s": steps * args.envs / wall,
+        "physics_share_of_step": phys[0] / wall,
+        "physics_samples_per_s": steps * args.envs / phys[0],
+        "setup_and_first_step_s": setup_s,
+        "num_envs": float(args.envs),
+    }
+    print(f"reference: {source}; {args.envs} worlds on {env.sim._warp.device}, {steps} policy steps")
+    print(f"{'key':32s} {'value':>12s}")
+    for k, v in res.items():
+        print(f"{k:32s} {v:12.3f}")
+    print("target (a GPU, 4096 worlds): env_samples_per_s >= 100000")
+    out = OUT.parent / "env_warp.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({**res, "device": str(env.sim._warp.device)}, indent=1))
+    env.close()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="short run (< 60 s)")
     ap.add_argument("--envs", type=int, default=64)
     ap.add_argument("--threads", type=int, default=0, help="0 = one per core")
     ap.add_argument("--profile", action="store_true", help="cProfile the env step, print the top")
+    ap.add_argument(
+        "--backend",
+        choices=["mujoco", "warp"],
+        default="mujoco",
+        help="warp: the MuJoCo Warp env (a GPU, else the CPU) at --envs worlds -> out/env_warp.json",
+    )
     args = ap.parse_args()
     steps = 20 if args.quick else 60
     threads = args.threads or os.cpu_count() or 1
@@ -119,6 +176,10 @@ def main() -> None:
     else:
         ref, source = demo_reference(tmp.name, frames=90, clips=4), "scripted demo clip"
 
+    if args.backend == "warp":
+        warp_benchmark(ref, source, cfg, args, steps)
+        tmp.cleanup()
+        return
     mem0 = rss_mb()
     env = ImitationEnv(
         ref,

@@ -178,6 +178,8 @@ class BatchSim:
             reference's motion instead of a staircase that jumps once per policy step.
         physics_model: ``model`` without the read-out sensors (``build_scene(..., readout=False)``)
             for the rollout stepper's substeps; None: ``model`` itself (the same result, slower).
+        warp_device: stepper "warp" (``hoic.sim.warp_backend``: MuJoCo Warp, the GPU engine): its
+            device ("cuda:0", "cpu"); None = the first CUDA device, else the CPU.
     """
 
     def __init__(
@@ -190,9 +192,10 @@ class BatchSim:
         stepper: str = "rollout",
         interpolate: bool = False,
         physics_model: mujoco.MjModel | None = None,
+        warp_device: str | None = None,
     ):
-        if stepper not in ("rollout", "threads"):
-            raise ValueError(f"stepper must be 'rollout' or 'threads', got {stepper!r}")
+        if stepper not in ("rollout", "threads", "warp"):
+            raise ValueError(f"stepper must be 'rollout', 'threads' or 'warp', got {stepper!r}")
         self.model = model
         self.index = index
         self.num_envs = num_envs
@@ -208,6 +211,18 @@ class BatchSim:
         self._chunks = [range(a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
         self._pool = None
         self._rollout = None
+        self._warp = None
+        if stepper != "threads":  # the envs' states as state vectors (rollout's layout)
+            self._state = np.zeros((num_envs, mujoco.mj_stateSize(model, _STATE)))
+            prefix = (
+                mujoco.mjtState.mjSTATE_TIME | mujoco.mjtState.mjSTATE_QPOS | mujoco.mjtState.mjSTATE_QVEL
+            )
+            assert mujoco.mj_stateSize(model, prefix) == self._state.shape[1]  # time, qpos, qvel only
+            self._rejected = np.zeros(num_envs, bool)
+        if stepper == "warp":
+            from hoic.sim.warp_backend import WarpStepper
+
+            self._warp = WarpStepper(model, num_envs, index.n_substeps, index.object_body, warp_device)
         if stepper == "threads" and self.num_threads > 1:
             self._pool = ThreadPoolExecutor(self.num_threads)
         if stepper == "rollout":
@@ -219,17 +234,11 @@ class BatchSim:
                 raise ValueError("physics_model is not the same scene as model")
             self._rollout_datas = [mujoco.MjData(model) for _ in range(self.num_threads)]
             self._physics_datas = [mujoco.MjData(self._physics) for _ in range(self.num_threads)]
-            self._state = np.zeros((num_envs, mujoco.mj_stateSize(model, _STATE)))
-            prefix = (
-                mujoco.mjtState.mjSTATE_TIME | mujoco.mjtState.mjSTATE_QPOS | mujoco.mjtState.mjSTATE_QVEL
-            )
-            assert mujoco.mj_stateSize(model, prefix) == 1 + model.nq + model.nv  # state layout
             steps = index.n_substeps if interpolate else 1
             self._control = np.zeros((num_envs, steps, mujoco.mj_stateSize(model, _CONTROL)))
             self._trajectory = np.zeros((num_envs, index.n_substeps, self._state.shape[1]))
             self._readout_state = np.zeros((num_envs, 1, self._state.shape[1]))
             self._sensordata = np.zeros((num_envs, 1, model.nsensordata))
-            self._rejected = np.zeros(num_envs, bool)
         self._ctrl = np.zeros((num_envs, model.nu))
         self._wrench = np.zeros((num_envs, 6))
         self.interpolate = interpolate
@@ -278,7 +287,7 @@ class BatchSim:
 
     def physics_state(self) -> np.ndarray:
         """(E, n) MuJoCo full physics state (mjSTATE_FULLPHYSICS) of every env."""
-        if self.stepper == "rollout":
+        if self.stepper != "threads":
             return self._state.copy()
         out = np.empty((self.num_envs, mujoco.mj_stateSize(self.model, _STATE)))
         for e, d in enumerate(self._datas):
@@ -316,10 +325,12 @@ class BatchSim:
             d.qvel[:] = qvel[row]
             mujoco.mj_step1(m, d)
             self._gather(e, d)
-            if self._rollout is not None:
+            if self.stepper != "threads":
                 mujoco.mj_getState(m, d, self._state[e], _STATE)
                 # a state MuJoCo rejected (NaN, huge) stays flagged until the next set_state
                 self._rejected[e] = self._raw.unstable[e]
+        if self._warp is not None:
+            self._warp.set_rows(ids, self._raw.qpos[ids], self._raw.qvel[ids])
         self._assemble(ids)
 
     def step(self, ctrl: np.ndarray, wrench: np.ndarray) -> SimFrame:
@@ -331,6 +342,8 @@ class BatchSim:
         self._wrench[:] = wrench
         if self._rollout is not None:
             self._step_rollout()
+        elif self._warp is not None:
+            self._step_warp()
         elif self._pool is None:
             self._run(self._chunks[0])
         else:
@@ -364,6 +377,18 @@ class BatchSim:
         t_end = self._readout_state[:, 0, 0]
         reset = ~(t_end > t0 + (n + 0.5) * dt) | ~np.isfinite(self._state).all(axis=1)
         r.unstable[:] = reset | self._rejected
+
+    def _step_warp(self) -> None:
+        p = self._prev_ctrl[None]
+        ramp = p + self._ramp[:, None, None] * (self._ctrl[None] - p)  # (n or 1, E, nu)
+        qpos, qvel, sensordata, overflowed = self._warp.step(ramp, self._wrench)
+        r, nq = self._raw, self.model.nq
+        r.qpos[:], r.qvel[:], r.sensordata[:] = qpos, qvel, sensordata
+        self._state[:, 0] += self.index.n_substeps * self.model.opt.timestep
+        self._state[:, 1 : 1 + nq] = qpos
+        self._state[:, 1 + nq :] = qvel
+        finite = np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1)
+        r.unstable[:] = overflowed | ~finite | self._rejected
 
     def _run(self, envs: range) -> None:
         m, n, obj = self.model, self.index.n_substeps, self._obj

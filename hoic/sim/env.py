@@ -84,6 +84,8 @@ class ImitationEnv:
             moving reference instead of lagging 0.1 s behind it.
         pd_interpolate: the PD targets move linearly from the last policy step's to the new ones
             over the substeps (``hoic.sim.batch.BatchSim``) instead of jumping once per step.
+        backend: "mujoco" (the C engine, ``stepper``) | "warp" (MuJoCo Warp, ``hoic.sim.warp_backend``)
+            on ``warp_device`` ("auto": the first CUDA device, else the CPU).
         object_controller: the base object controller (``hoic.sim.object_controller``) that the
             compensation is a residual on; its gain scale follows ``progress`` (the training
             adapter sets it, 0..1), None = after training: the schedule's floor.
@@ -111,6 +113,8 @@ class ImitationEnv:
         object_controller: dict | None = None,
         pd_lead: bool = True,
         pd_interpolate: bool = True,
+        backend: str = "mujoco",
+        warp_device: str = "auto",
     ):
         self.ref = reference
         self.num_envs = num_envs
@@ -128,9 +132,19 @@ class ImitationEnv:
 
         self.model = build_scene(reference.object_xml, reference.table_height)
         self.index = SceneIndex.from_model(self.model, reference.fps)
+        if backend not in ("mujoco", "warp"):
+            raise ValueError(f"env.backend must be 'mujoco' or 'warp', got {backend!r}")
         physics = build_scene(reference.object_xml, reference.table_height, readout=False)
         self.sim = BatchSim(
-            self.model, self.index, num_envs, max_contacts, num_threads, stepper, pd_interpolate, physics
+            self.model,
+            self.index,
+            num_envs,
+            max_contacts,
+            num_threads,
+            "warp" if backend == "warp" else stepper,
+            pd_interpolate,
+            physics,
+            None if warp_device == "auto" else warp_device,
         )
         m = self.model  # position actuators: gain kp = gainprm[0], bias -kv = biasprm[2]
         kv = -m.actuator_biasprm[:26, 2]
