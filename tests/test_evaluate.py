@@ -74,6 +74,10 @@ def test_tables_have_the_paper_columns_and_numbers(tmp_path):
     assert out[2].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "(paper)" not in markdown_text("mug", rows)  # no paper numbers for other objects
     assert not list(tmp_path.glob(".*tmp"))
+    # the rotation error's symmetry handling is stated (evaluations that came with an alignment)
+    assert "symmetries" not in md
+    sym_rows = [{**r, "obj_symmetries": 4, "obj_symmetry_tol_mm": 1.31} for r in rows]
+    assert "the true shape's 4 rotation symmetries (decided at 1.31 mm" in markdown_text("box", sym_rows)
 
 
 def test_tables_put_the_methods_in_table2_order(tmp_path):

@@ -324,3 +324,61 @@ def test_symmetric_object_rotation_error_is_the_closest_symmetry():
     _, rot_sym = metrics.object_pose_errors(est, gt, sym, np.zeros(3))
     assert rot_plain[0] > 170
     assert rot_sym[0] == pytest.approx(3.0, abs=1e-6)
+
+
+def _scan_like(mesh, rng, noise_mm=0.5, bump_mm=1.5):
+    """A scan of ``mesh``: finely tessellated, a low-frequency bump that breaks its exact symmetry,
+    millimetre noise along the normals, the bottom left open (as a turntable scan)."""
+    import trimesh
+
+    m = mesh.copy()
+    for _ in range(3):
+        m = m.subdivide()
+    v, nrm = m.vertices.copy(), m.vertex_normals
+    bump = bump_mm * 1e-3 * np.sin(37 * v[:, 0] + 11) * np.cos(23 * v[:, 1])
+    v += nrm * (bump + rng.normal(0.0, noise_mm * 1e-3, len(v)))[:, None]
+    m = trimesh.Trimesh(v, m.faces, process=False)
+    m.update_faces(m.triangles_center[:, 2] > v[:, 2].min() + 1e-3)
+    m.remove_unreferenced_vertices()
+    return m
+
+
+def _angles_deg(sym):
+    tr = np.trace(sym[:, :3, :3], axis1=1, axis2=2)
+    return np.degrees(np.arccos(np.clip((tr - 1.0) / 2.0, -1.0, 1.0)))
+
+
+def test_symmetries_of_scans_are_decided_at_the_mesh_accuracy():
+    """A scan-like box is not exactly symmetric: at 0.5 mm only one of its half turns passes (the
+    others swap the open bottom or the bump), at its accuracy (1 mm) all three do, and a small
+    real turn never does; a scan-like cylinder keeps its axis of revolution but not a tilt."""
+    import trimesh
+
+    from hoic.eval.tracking import shape_symmetries
+
+    rng = np.random.default_rng(0)
+    box = _scan_like(trimesh.creation.box(extents=(0.039, 0.061, 0.106)), rng)
+    assert not box.is_watertight
+    tight = shape_symmetries(box, tol_mm=0.5, n=1500)
+    loose = shape_symmetries(box, tol_mm=1.0, n=1500)
+    assert len(tight) == 2 and len(loose) == 4
+    np.testing.assert_allclose(_angles_deg(loose)[1:], 180.0, atol=1e-6)  # half turns, no turn beside one
+    assert len(shape_symmetries(box, tol_mm=2.0, n=1500)) == 4  # a looser tolerance adds no slope
+    # the estimate: the truth turned by a half turn only the looser tolerance accepts (one that
+    # swaps the open bottom) plus 3 deg about x: a 3 deg error, not a 177 deg one
+    extra = [S for S in loose if not any(np.allclose(S, T, atol=1e-6) for T in tight)]
+    gt = np.array([[0.1, 0.2, 0.3, 1, 0, 0, 0]])
+    tilt = geometry.pose_to_mat(np.r_[0, 0, 0, geometry.rotvec_to_quat([np.radians(3), 0, 0])])
+    est = geometry.mat_to_pose(geometry.pose_to_mat(gt) @ extra[0] @ tilt)
+    _, rot_tight = metrics.object_pose_errors(est, gt, tight, np.zeros(3))
+    _, rot_loose = metrics.object_pose_errors(est, gt, loose, np.zeros(3))
+    assert rot_tight[0] > 170
+    assert rot_loose[0] == pytest.approx(3.0, abs=0.5)
+
+    cyl = _scan_like(trimesh.creation.cylinder(radius=0.033, height=0.13, sections=64), rng)
+    sym = shape_symmetries(cyl, tol_mm=1.0, n=1500)
+    assert len(sym) >= 72  # every 5 deg about the axis (and flipped, the open bottom within 1 mm or not)
+    # every symmetry keeps the axis on itself (up to its sign): no tilt of the axis passes
+    axis = np.array([0.0, 0.0, 1.0])  # trimesh's cylinder stands on z
+    moved = np.abs(np.einsum("kij,j->ki", sym[:, :3, :3], axis) @ axis)
+    np.testing.assert_allclose(moved, 1.0, atol=1e-6)

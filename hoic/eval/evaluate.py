@@ -403,6 +403,12 @@ def evaluate_file(
         object_from_true=load_alignment(alignment),
         **metrics_cfg,
     )
+    if alignment is not None and Path(alignment).is_file():
+        # how the rotation error treats symmetry (stated in metrics.md; not a metric column)
+        d = json.loads(Path(alignment).read_text())
+        if "symmetry_tol_mm" in d:
+            ev.row["obj_symmetries"] = int(d["symmetries"])
+            ev.row["obj_symmetry_tol_mm"] = float(d["symmetry_tol_mm"])
     save_npz(out, **{k: ev.series[k] for k in SERIES}, **{ROW_KEY: np.array(json.dumps(ev.row))})
     return ev
 

@@ -86,6 +86,19 @@ def method_means(rows: list[dict]) -> dict[str, dict[str, float]]:
     return table.group_means(rows, "method", METRICS, order=method_order(r["method"] for r in rows))
 
 
+def _symmetry_note(rows: list[dict]) -> list[str]:
+    """The line saying how the object rotation error treats the true shape's symmetries."""
+    sym = {(r["obj_symmetries"], r["obj_symmetry_tol_mm"]) for r in rows if "obj_symmetry_tol_mm" in r}
+    if len(sym) != 1:
+        return []
+    k, tol = sym.pop()
+    return [
+        f"Obj rot. err.: the closest of the true shape's {k} rotation symmetries (decided at {tol:.2f} mm, "
+        "the reconstruction's Chamfer distance to the true mesh: turns it matches itself under to that "
+        "accuracy are not errors)."
+    ]
+
+
 def csv_text(rows: list[dict]) -> str:
     return table.csv_text(rows, COLUMNS, TEXT_COLUMNS)
 
@@ -102,6 +115,7 @@ def markdown_text(obj: str, rows: list[dict]) -> str:
         f"Test captures: {', '.join(caps)} (mean over captures); arrows: better direction; bold: our best; "
         "-: not measurable.",
         "Paper columns: the numbers of the paper's Table 2 on its own recordings, for reference only.",
+        *_symmetry_note(rows),
         "Videos (each method's projections on the colour image, side by side) and rerun recordings: "
         + ", ".join(f"[{c}.mp4]({c}.mp4) ([{c}.rrd]({c}.rrd))" for c in caps),
         "",

@@ -62,13 +62,20 @@ def _axis_rotations(axis: int, step_deg: float) -> np.ndarray:
 def shape_symmetries(
     mesh: trimesh.Trimesh, *, step_deg: float = 5.0, tol_mm: float = 0.5, n: int = 3000, seed: int = 0
 ) -> np.ndarray:
-    """Rotations about the centre of mass that map the shape onto itself, (K, 4, 4) in the mesh's
-    own frame, identity first.
+    """Rotations about the centre of mass that map the shape onto itself to ``tol_mm``, (K, 4, 4) in
+    the mesh's own frame, identity first.
 
     Searched on a grid, in the principal frame: the 24 axis-permuting rotations, each composed with
-    turns of ``step_deg`` about every principal axis (a body of revolution is then symmetric on the
-    whole grid about its axis, to half a step). A candidate is a symmetry when the mean distance of
-    the turned surface samples to the surface exceeds the unturned one's by at most ``tol_mm``.
+    turns of ``step_deg`` about every principal axis. A candidate's discrepancy is the mean distance
+    of the turned surface samples to the surface, less the unturned one's (the sampling floor).
+    A principal axis about which every turn has a discrepancy within ``tol_mm`` is an axis of
+    revolution (every turn about it is a symmetry, to half a step). Any other candidate is a
+    symmetry when its discrepancy is within ``tol_mm`` *and* it is a minimum: no grid neighbour
+    (one step about a principal axis that is not of revolution) is better. A scan that is not
+    exactly symmetric matches itself flipped to about its noise, which a tolerance tied to the
+    mesh's accuracy accepts, while the turns a few degrees beside a symmetry - real rotation errors
+    with discrepancies of the same size - lie on its slope, not at a minimum (as BOP's discrete
+    symmetries, decided at a stated tolerance).
     Hand-written because no library at hand (trimesh, open3d) finds a mesh's rotation symmetries.
     """
     from scipy.spatial import cKDTree
@@ -85,10 +92,22 @@ def shape_symmetries(
     # the composition visits many rotations more than once: one of each
     _, first = np.unique(np.round(cands.reshape(len(cands), 9), 6), axis=0, return_index=True)
     cands = cands[np.sort(first)]
+    tol = 1e-3 * tol_mm
+    noise = 2e-5  # m: a mean over n samples varies by ~(distance spread) / sqrt(n), well below this
+
+    def discrepancy(R, samples=pts):
+        return tree.query(samples @ R.T)[0].mean() - floor
+
+    revolution = [all(discrepancy(R) <= tol for R in _axis_rotations(a, step_deg)) for a in range(3)]
     # a coarse pass on a tenth of the samples rejects most candidates cheaply
     few = pts[: max(n // 10, 50)]
-    coarse = [R for R in cands if tree.query(few @ R.T)[0].mean() <= floor + 3e-3 * tol_mm]
-    keep = [R for R in coarse if tree.query(pts @ R.T)[0].mean() <= floor + 1e-3 * tol_mm]
+    coarse = [R for R in cands if discrepancy(R, few) <= 3.0 * tol]
+    steps = np.concatenate([_axis_rotations(a, step_deg)[[1, -1]] for a in range(3) if not revolution[a]])
+    keep = []
+    for R in coarse:
+        e = discrepancy(R)
+        if e <= tol and all(discrepancy(S @ R) >= e - noise for S in steps):
+            keep.append(R)
     out = [np.eye(4)]
     back = np.linalg.inv(to_principal)
     for R in keep:
@@ -105,8 +124,10 @@ def surface_distance(points: np.ndarray, mesh: trimesh.Trimesh) -> np.ndarray:
     import open3d as o3d
 
     scene = o3d.t.geometry.RaycastingScene()
-    tm = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(np.asarray(mesh.vertices, float)),
-                                   o3d.utility.Vector3iVector(np.asarray(mesh.faces, np.int32)))
+    tm = o3d.geometry.TriangleMesh(
+        o3d.utility.Vector3dVector(np.asarray(mesh.vertices, float)),
+        o3d.utility.Vector3iVector(np.asarray(mesh.faces, np.int32)),
+    )
     scene.add_triangles(o3d.t.geometry.TriangleMesh.from_legacy(tm))
     return scene.compute_distance(o3d.core.Tensor(np.asarray(points, np.float32))).numpy()
 
@@ -119,17 +140,32 @@ def chamfer_mm(a: trimesh.Trimesh, b: trimesh.Trimesh, n: int = 20000, seed: int
     return 1e3 * 0.5 * (float(da.mean()) + float(db.mean()))
 
 
+# symmetries are decided at the reconstruction's accuracy, and never finer than this (mm)
+SYMMETRY_TOL_FLOOR_MM = 0.5
+
+
 def write_alignment(
     object_dir: str | os.PathLike, true_mesh_path: str | os.PathLike, out: str | os.PathLike, seed: int = 0
 ) -> dict:
-    """object_from_true.json for the evaluation (with fitness and the aligned Chamfer distance)."""
+    """object_from_true.json for the evaluation: the alignment, its fitness, the aligned Chamfer
+    distance, and the alignment under each rotation symmetry of the true shape, decided at the
+    reconstruction's accuracy (its Chamfer distance; ``SYMMETRY_TOL_FLOOR_MM`` at least): poses the
+    reconstruction cannot tell apart are not counted as rotation errors."""
     mesh = trimesh.load(Path(object_dir) / "mesh.obj", force="mesh")
     true = trimesh.load(true_mesh_path, force="mesh")
     T, fit = align_to_true(mesh, true, seed=seed)
     aligned = true.copy()
     aligned.apply_transform(T)
-    sym = shape_symmetries(true, seed=seed)
-    res = {"object_from_true": T.tolist(), "fitness": fit, "chamfer_mm": chamfer_mm(mesh, aligned, seed=seed),
-           "symmetries": len(sym), "object_from_true_symmetric": (T @ sym).tolist()}
+    chamfer = chamfer_mm(mesh, aligned, seed=seed)
+    tol = max(SYMMETRY_TOL_FLOOR_MM, chamfer)
+    sym = shape_symmetries(true, tol_mm=tol, seed=seed)
+    res = {
+        "object_from_true": T.tolist(),
+        "fitness": fit,
+        "chamfer_mm": chamfer,
+        "symmetries": len(sym),
+        "symmetry_tol_mm": tol,
+        "object_from_true_symmetric": (T @ sym).tolist(),
+    }
     write_json(Path(out), res)
     return res
