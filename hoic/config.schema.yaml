@@ -454,6 +454,7 @@ properties:
       num_threads: {type: integer, minimum: 1, default: 1, description: "stepping threads of the one simulated hand"}
       torch_threads: {type: integer, minimum: 1, default: 1, description: "policy inference threads"}
       log_every: {type: integer, minimum: 0, default: 300, description: "frames between progress lines (0 = none)"}
+      object_controller_hz: {type: [number, "null"], exclusiveMinimum: 0, default: null, description: "natural frequency (Hz) of the base object controller in refinement; null = the policy's env.object_controller.frequency_hz"}
       live:
         type: object
         description: "hoic live: a raw capture through tracker + policy, one frame at a time"

@@ -213,7 +213,9 @@ def test_refine_file_contract_and_bad_input(tiny, tmp_path):
     assert len(traj["contact_frame"]) > 20
     for t in range(20):
         at = traj["contact_frame"] == t
-        np.testing.assert_allclose(traj["contact_force"][at].sum(axis=0), traj["net_contact_force"][t], atol=1e-9)
+        np.testing.assert_allclose(
+            traj["contact_force"][at].sum(axis=0), traj["net_contact_force"][t], atol=1e-9
+        )
     assert not list(out.parent.glob(".*"))  # written atomically, no temporary left
 
     bad = h.copy()
@@ -285,3 +287,23 @@ def test_refine_file_simulates_with_the_policys_own_configuration(tiny_n1, tmp_p
     lone.write_bytes((root / "policy" / "exported" / "policy.pt").read_bytes())
     with pytest.raises(CaptureError, match=r"lone/config\.yaml: missing"):
         refine.refine_file(kin, lone, xml, tmp_path / "x.npz", table_height=0.0)
+
+
+def test_refinement_controller_frequency_holds_the_object_closer(tiny, tmp_path):
+    """refine.object_controller_hz: a stiffer base object controller in refinement than in training
+    keeps the simulated object closer to a reference that moves it (in the air, out of the hand's
+    reach: the controller alone carries it)."""
+    root, _ = tiny
+    h, o = _motion(30)
+    o = o.copy()
+    o[:, 2] += 0.15
+    o[:, 0] += 0.03 * np.sin(np.linspace(0.0, 2.0 * np.pi, len(o)))
+    kin = tmp_path / "kinematic.npz"
+    save_npz(kin, hand_pose=h, object_pose=o, fps=np.float64(30.0))
+    err = {}
+    for hz in (None, 4.0):
+        out = tmp_path / f"refined_{hz}.npz"
+        refine.refine_file(kin, root / "policy" / "exported" / "policy.pt", root / "object" / "object.xml",
+                           out, table_height=0.0, object_controller_hz=hz)  # fmt: skip
+        err[hz] = np.linalg.norm(np.load(out)["object_pose"][:, :3] - o[:, :3], axis=1).mean()
+    assert err[4.0] < 0.9 * err[None], err

@@ -34,7 +34,7 @@ import numpy as np
 import hoic.tracking  # noqa: F401  (first: one OpenMP thread for open3d, before torch loads OpenMP)
 from hoic.capture import Capture, CaptureError, load_object_yaml
 from hoic.learn.train import policy_config
-from hoic.refine.offline import RefinedFrame, StreamingRefiner
+from hoic.refine.offline import RefinedFrame, StreamingRefiner, refinement_env
 
 log = logging.getLogger(__name__)
 
@@ -152,12 +152,13 @@ def run_live(
     fps = float(cap.intrinsics.fps)
     T = len(cap) if max_frames <= 0 else min(len(cap), max_frames)
     tracker = LiveTracker(cap, meta, canon, seed=config["seed"], **config["tracking"])
+    sections = policy_config(policy)
     refiner = StreamingRefiner(
         object_dir / "object.xml",
         policy,
         fps,
         table_height=config["package"]["table_height"],
-        **policy_config(policy),
+        **{**sections, "env": refinement_env(sections["env"], rcfg["object_controller_hz"])},
         reset_on_deviation=rcfg["reset_on_deviation"],
         num_threads=rcfg["num_threads"],
         name=f"live {cap.path}",

@@ -130,6 +130,18 @@ class _WindowEnv(ImitationEnv):
         self.frame_idx[:] = frame
 
 
+def refinement_env(env: dict, object_controller_hz: float | None) -> dict:
+    """The policy's ``env`` section as refinement runs it: the base object controller's natural
+    frequency set to ``object_controller_hz`` (config ``refine``; None: the policy's own). The
+    controller's wrench is held over a policy step, so it stays stable up to about 4-5 Hz at 30 Hz;
+    refinement can hold the simulated object closer to its reference than training needed (the
+    measured effect: docs/refinement.md)."""
+    if object_controller_hz is None:
+        return env
+    ctl = {**env.get("object_controller", {}), "frequency_hz": float(object_controller_hz)}
+    return {**env, "object_controller": ctl}
+
+
 def make_env(
     reference: Reference,
     *,
@@ -142,7 +154,9 @@ def make_env(
     """One-env imitation env from config sections (``env`` as in config.yaml; its num_threads is
     replaced by ``num_threads``)."""
     cfg = {**env, "num_threads": num_threads}
-    sim = train.make_env(reference, 1, 0, cfg, rewards, contact_model, _WindowEnv, terminate=reset_on_deviation)
+    sim = train.make_env(
+        reference, 1, 0, cfg, rewards, contact_model, _WindowEnv, terminate=reset_on_deviation
+    )
     # the reward diagnostic with the trained policy's final definition (the curriculum's end)
     sim.rewards.iteration = int(sim.rewards.reward_cfg.curriculum.get("iterations", 0))
     return sim
@@ -484,6 +498,7 @@ def refine_file(
     num_threads: int = 1,
     torch_threads: int = 1,
     log_every: int = 300,
+    object_controller_hz: float | None = None,
     live: dict | None = None,  # noqa: ARG001 - the ``refine`` section's settings of ``hoic live``
 ) -> dict:
     """The refine stage: work/<obj>/<cap>/kinematic.npz -> results/<obj>/<cap>/refined.npz (atomic).
@@ -495,7 +510,8 @@ def refine_file(
     resets and their frames, frames/s)."""
     kin = read_kinematic(kinematic, hand_key="auto")
     sections = train.policy_config(policy)
-    env, rewards, contact_model = sections["env"], sections["rewards"], sections["contact_model"]
+    env = refinement_env(sections["env"], object_controller_hz)
+    rewards, contact_model = sections["rewards"], sections["contact_model"]
     torch.set_num_threads(max(1, int(torch_threads)))
     fps = float(kin["fps"])
     t0 = time.perf_counter()
