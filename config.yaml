@@ -228,6 +228,7 @@ heuristic:
   rest_height_mm: 5.0         # lowest vertex this close to the table and still: resting
   rest_speed: 0.03            # m/s
   rest_angular_speed: 0.3     # rad/s (a body of revolution: about its other axes; its spin is unobservable)
+  rest_window_s: 0.4          # s: speeds of the rest test over this window (frame-to-frame tracker jitter cancels)
   revolution_tol_mm: 1.5      # a mesh matching itself turned about an axis to this (mm) is a body of revolution
   close_mm: 10.0              # fingers this close to a held object's surface close onto it
   pad_depth_mm: 0.2           # ... until they reach this far into its collision model (a contact)
@@ -282,6 +283,8 @@ refine:
   num_threads: 1              # stepping threads of the one simulated hand
   torch_threads: 1            # policy inference threads
   log_every: 300              # frames between progress lines
+  object_controller_hz: 4.0   # base object controller's natural frequency in refinement (training: env.object_controller,
+                              # 2 Hz); held over a policy step it is stable to about 4-5 Hz (docs/refinement.md)
   live:                       # `hoic live raw/<obj>/<cap>`: tracker + policy, one frame at a time
     realtime: true            # deliver frames at the capture's frame rate (false: as fast as possible)
     max_frames: 0             # > 0: play only the first n frames

@@ -372,6 +372,7 @@ properties:
       rest_height_mm: {type: number, minimum: 0, default: 5.0, description: "an object whose lowest vertex is this close to the table top (and still) rests on it"}
       rest_speed: {type: number, minimum: 0, default: 0.03, description: "m/s: slower counts as still"}
       rest_angular_speed: {type: number, minimum: 0, default: 0.3, description: "rad/s: slower counts as still"}
+      rest_window_s: {type: number, minimum: 0, default: 0.4, description: "s: the speeds of the rest test are the net motion across this window (the tracker's frame-to-frame jitter cancels in it); 0 = central differences"}
       revolution_tol_mm: {type: number, minimum: 0, default: 1.5, description: "a reconstructed mesh that matches itself turned about a principal axis to within this (mm, mean surface distance beyond its sampling) is a body of revolution: its spin about that axis is unobservable and does not count as motion"}
       close_mm: {type: number, minimum: 0, default: 10.0, description: "fingers within this of the collision model close onto a held object"}
       pad_depth_mm: {type: number, minimum: 0, default: 0.2, description: "a closed finger reaches this far into the collision model (the heuristic method's output)"}

@@ -138,3 +138,22 @@ def test_a_resting_bottle_spinning_about_its_axis_rests():
     assert not heuristic.rest_frames(spin, *args)[2:-2].any()
     tilt_args = (verts, np.zeros(3), fps, 0.0, np.ones(T, bool), 1.0, 0.03, 0.3)  # any height: rate decides
     assert not heuristic.rest_frames(poses([1.0, 0.0, 0.0]), *tilt_args, axis=axis)[2:-2].any()
+
+
+def test_rest_is_the_net_motion_over_a_window_not_the_trackers_jitter():
+    """A resting object whose tracked rotation jitters by about 2 degrees per frame (1 rad/s as
+    frame-to-frame rates) rests by the net motion over 0.4 s, not by central differences; a slow
+    real turn (0.5 rad/s) is motion either way."""
+    T, fps = 90, 30.0
+    verts = np.array([[x, y, z] for x in (-0.02, 0.02) for y in (-0.03, 0.03) for z in (-0.05, 0.05)])
+    rng = np.random.default_rng(2)
+    jitter = np.zeros((T, 7))
+    jitter[:, 2] = 0.05
+    jitter[:, 3:] = geometry.rotvec_to_quat(rng.normal(0.0, np.radians(1.2), (T, 3)))
+    turning = jitter.copy()
+    turning[:, 3:] = geometry.rotvec_to_quat(np.outer(np.arange(T) / fps * 0.5, [0.0, 0.0, 1.0]))
+    args = (verts, np.zeros(3), fps, 0.0, np.ones(T, bool), 0.005, 0.03, 0.3)
+    inner = slice(6, -6)
+    assert heuristic.rest_frames(jitter, *args, window=6)[inner].mean() > 0.9
+    assert heuristic.rest_frames(jitter, *args, window=1)[inner].mean() < 0.3
+    assert not heuristic.rest_frames(turning, *args, window=6)[inner].any()

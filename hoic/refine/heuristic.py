@@ -8,7 +8,9 @@ controller in the simulator can hold an object that way. Per capture, in order:
 1. **Smoothing**: hand and object poses low-passed in time (zero-phase Gaussian, inside runs of
    tracked frames; rotations as sign-aligned quaternions).
 2. **Rest**: runs of frames where the object lies still near the table (lowest vertex within
-   ``rest_height_mm`` of the table top, speeds under ``rest_speed`` / ``rest_angular_speed``;
+   ``rest_height_mm`` of the table top, speeds under ``rest_speed`` / ``rest_angular_speed``,
+   measured over ``rest_window_s`` (the net motion across the window: the tracker's frame-to-frame
+   jitter of a resting object, a degree or two per frame, cancels in it, a real motion does not);
    a body of revolution's spin about its axis does not count, ``revolution_axis``)
    hold one pose (the tracker's jitter is not motion): the run's mean pose with its collision
    model set down on the table top and let settle there in the simulator, so that it rests on a
@@ -138,19 +140,28 @@ def rest_frames(
     speed: float,
     angular_speed: float,
     axis: np.ndarray | None = None,
+    window: int = 1,
 ) -> np.ndarray:
     """(T,) bool: the object lies still on the table (module docstring, step 2). ``axis``: a body of
-    revolution's axis (object frame, ``revolution_axis``); its spin about it is not motion."""
+    revolution's axis (object frame, ``revolution_axis``); its spin about it is not motion.
+    ``window``: frames on each side over which the speeds are the net motion (1: central
+    differences)."""
     T = len(object_pose)
     if table_height is None or T < 3:
         return np.zeros(T, bool)
+    k = max(1, int(window))
+    a_idx = np.maximum(np.arange(T) - k, 0)
+    b_idx = np.minimum(np.arange(T) + k, T - 1)
+    span = (b_idx - a_idx) / fps
     com = metrics.object_com_trajectory(object_pose, com_local)
-    v = np.linalg.norm(np.gradient(com, 1.0 / fps, axis=0), axis=1)
-    w = geometry.angular_velocity_world(object_pose[:, 3:7], 1.0 / fps)
+    v = np.linalg.norm(com[b_idx] - com[a_idx], axis=1) / span
+    R = geometry.quat_to_mat(object_pose[:, 3:7])
+    # the net rotation across the window, as a world-frame rotation vector
+    turn = geometry.mat_to_rotvec(R[b_idx] @ np.swapaxes(R[a_idx], 1, 2))
     if axis is not None:
-        a = geometry.quat_to_mat(object_pose[:, 3:7]) @ axis
-        w = w - np.einsum("ti,ti->t", w, a)[:, None] * a
-    w = np.linalg.norm(w, axis=1)
+        ax = R @ axis
+        turn = turn - np.einsum("ti,ti->t", turn, ax)[:, None] * ax
+    w = np.linalg.norm(turn, axis=1) / span
     low = lowest_height(object_pose, vertices) - table_height
     return ok & (np.abs(low) < height) & (v < speed) & (w < angular_speed)
 
@@ -309,6 +320,7 @@ def correct_motion(
         c["rest_speed"],
         c["rest_angular_speed"],
         axis,
+        window=int(round(0.5 * c["rest_window_s"] * fps)),
     )
     # a few frames of rest are not a rest: runs shorter than the smoothing window are motion
     for a, b in runs(rest):
