@@ -157,3 +157,30 @@ def test_rest_is_the_net_motion_over_a_window_not_the_trackers_jitter():
     assert heuristic.rest_frames(jitter, *args, window=6)[inner].mean() > 0.9
     assert heuristic.rest_frames(jitter, *args, window=1)[inner].mean() < 0.3
     assert not heuristic.rest_frames(turning, *args, window=6)[inner].any()
+
+
+def test_output_pads_stop_at_the_visual_surface_and_the_reference_is_unchanged(scene):
+    """surface_depth_mm: a closing finger of the method's own output ends at the visual mesh's
+    surface (which lies 1.5 mm outside the demo box's shrunk collision part), still within the
+    contact margin; the simulation's reference presses as it did without the visual mesh."""
+    import trimesh
+
+    from hoic.eval.scene import MeshSDF
+
+    xml, probe = scene
+    mesh = trimesh.load(xml.parent / "mesh.obj", force="mesh")
+    h, o = demo.demo_motion(30)
+    h, o = h[:1].repeat(30, 0), o[:1].repeat(30, 0)  # one held pose, the middle finger 5 mm above
+    h[:, 2] += 0.05
+    o[:, 2] += 0.05
+    h[:, 2] += 0.005 + heuristic.finger_depth(probe, h[:1], o[:1])[0, 1]
+    cfg = {"surface_depth_mm": 0.0}
+    plain = heuristic.correct_motion(h, o, 30.0, xml, table_height=0.0, cfg=cfg)
+    surf = heuristic.correct_motion(h, o, 30.0, xml, table_height=0.0, cfg=cfg, visual_mesh=mesh)
+    np.testing.assert_array_equal(surf["reference_hand_pose"], plain["reference_hand_pose"])
+    sdf = MeshSDF(mesh)
+    col0, vis0 = heuristic.finger_depth(probe, plain["hand_pose"], plain["object_pose"], sdf)
+    col, vis = heuristic.finger_depth(probe, surf["hand_pose"], surf["object_pose"], sdf)
+    np.testing.assert_allclose(vis0[:, 1], 0.0017, atol=0.0004)  # at the collision model: in the visual mesh
+    np.testing.assert_allclose(vis[:, 1], 0.0, atol=0.0003)  # now at the visual surface
+    assert (col[:, 1] > -0.002).all() and surf["closed"][:, 1].all()  # still a contact (2 mm margin)

@@ -56,7 +56,7 @@ from scipy.ndimage import gaussian_filter1d
 from hoic import config, geometry, hand
 from hoic.capture import CaptureError, save_npz
 from hoic.eval import metrics
-from hoic.eval.scene import ContactProbe
+from hoic.eval.scene import ContactProbe, MeshSDF, points_in_object_frame
 from hoic.learn.dataset import runs
 
 log = logging.getLogger(__name__)
@@ -216,17 +216,27 @@ def hold_rest(
     return o
 
 
-def finger_depth(probe: ContactProbe, hand_pose: np.ndarray, object_pose: np.ndarray) -> np.ndarray:
+def finger_depth(
+    probe: ContactProbe, hand_pose: np.ndarray, object_pose: np.ndarray, sdf: MeshSDF | None = None
+) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """(T, 5) how deep each finger's three capsules reach into the object's collision model (m;
     negative: the gap; -inf: farther than the probe's margin). MuJoCo's own collision distances,
-    so a finger closed to depth d >= 0 is a contact of the simulation and of the metrics."""
+    so a finger closed to depth d >= 0 is a contact of the simulation and of the metrics. With
+    ``sdf`` (the visual mesh), also (T, 5) the visual mesh's depth at the same contacts' hand
+    points (what the penetration metric measures)."""
     T = len(hand_pose)
     out = np.full((T, 5), -np.inf)
     con = probe.contacts(hand_pose, object_pose)
     hand_c = con.hand_body > 0  # phalanges (body 0 is the palm, -1 the table)
     finger = (con.hand_body[hand_c] - 1) // 3
     np.maximum.at(out, (con.frame[hand_c], finger), -con.dist[hand_c])
-    return out
+    if sdf is None:
+        return out
+    vis = np.full((T, 5), -np.inf)
+    frames = con.frame[hand_c]
+    depth = sdf.depth(points_in_object_frame(con.hand_point[hand_c], object_pose[frames]))
+    np.maximum.at(vis, (frames, finger), depth)
+    return out, vis
 
 
 def curl(hand_pose: np.ndarray, amount: np.ndarray) -> np.ndarray:
@@ -243,26 +253,28 @@ def _first_crossing(depth_grid, grid, order, target, mask, out) -> np.ndarray:
     """Where ``mask`` (T, F): along grid indices ``order`` (from zero outwards) the first curl
     whose depth reaches ``target`` (depth >= target), linearly interpolated, written into ``out``;
     returns where one was found."""
+    target = np.broadcast_to(target, mask.shape)
     reach = depth_grid[order] >= target  # (P, T, F)
     has = reach.any(axis=0) & mask
     k = np.maximum(np.argmax(reach, axis=0), 1)
     i1, i0 = order[k], order[k - 1]
     tt, ff = np.nonzero(has)
     a, b = depth_grid[i0[tt, ff], tt, ff], depth_grid[i1[tt, ff], tt, ff]
-    frac = np.clip((target - a) / np.where(b > a, b - a, 1.0), 0.0, 1.0)
+    frac = np.clip((target[tt, ff] - a) / np.where(b > a, b - a, 1.0), 0.0, 1.0)
     out[tt, ff] = grid[i0[tt, ff]] + frac * (grid[i1[tt, ff]] - grid[i0[tt, ff]])
     return has
 
 
-def solve_curl(depth_grid: np.ndarray, grid: np.ndarray, target: float, close: np.ndarray) -> np.ndarray:
+def solve_curl(depth_grid: np.ndarray, grid: np.ndarray, target, close: np.ndarray) -> np.ndarray:
     """Per (frame, finger) the curl of ``grid`` (G,) nearest to 0 that brings the finger's depth
-    (``depth_grid`` (G, T, 5), at each curl) to ``target``: closing (curl > 0) where ``close``
+    (``depth_grid`` (G, T, 5), at each curl) to ``target`` (m, scalar or (T, 5)): closing (curl > 0) where ``close``
     (T, 5) and the finger is short of the target, opening (curl < 0) wherever it is deeper, or as
     far out as opening gets where it never gets there (a proximal phalanx resting in the
     surface); linear interpolation between grid points, 0 where closing cannot reach it."""
     G, T, F = depth_grid.shape
     zero = int(np.argmin(np.abs(grid)))
     d0 = depth_grid[zero]
+    target = np.broadcast_to(np.asarray(target, float), (T, F))
     out = np.zeros((T, F))
     _first_crossing(depth_grid, grid, np.arange(zero, G), target, close & (d0 < target), out)
     # opening: the same search on the negated depths, towards negative curls
@@ -288,10 +300,13 @@ def correct_motion(
     lost: np.ndarray | None = None,
     cfg: dict | None = None,
     mesh_surface: tuple[np.ndarray, np.ndarray] | None = None,
+    visual_mesh=None,
 ) -> dict[str, np.ndarray]:
     """The heuristic correction of one kinematic sequence (module docstring) -> heuristic.npz
     arrays (without fps / lost / world_from_camera). ``mesh_surface``: two independent samples of
-    the object's surface (object frame), for ``revolution_axis``; None: no axis is sought."""
+    the object's surface (object frame), for ``revolution_axis``; None: no axis is sought.
+    ``visual_mesh`` (trimesh, object frame): the closed fingers of the method's own output stop at
+    its surface (``surface_depth_mm``); None: at ``pad_depth_mm`` into the collision model."""
     c = settings(cfg)
     T = len(hand_pose)
     # distances out to close_mm (the closing search), contacts at the metric's margin (the forces)
@@ -333,14 +348,16 @@ def correct_motion(
     grid = np.linspace(-c["max_curl_rad"], c["max_curl_rad"], int(c["curl_steps"]))
     grid = np.sort(np.r_[grid, 0.0])
     grid = grid[np.r_[True, np.diff(grid) > 1e-12]]
-    depth_grid = np.stack([finger_depth(probe, curl(h, np.full((T, 5), g)), o) for g in grid])
+    sdf = MeshSDF(visual_mesh) if visual_mesh is not None and c["surface_depth_mm"] is not None else None
+    depths = [finger_depth(probe, curl(h, np.full((T, 5), g)), o, sdf) for g in grid]
+    depth_grid = np.stack([d[0] for d in depths] if sdf is not None else depths)
     depth_grid = np.maximum(depth_grid, -1.0)  # beyond the probe's margin: far (finite for the search)
     zero = int(np.argmin(np.abs(grid)))
     held = ok & ~rest
     close = held[:, None] & (depth_grid[zero] > -1e-3 * c["close_mm"])
 
-    def solve(target_mm: float) -> np.ndarray:
-        amount = solve_curl(depth_grid, grid, 1e-3 * target_mm, close)
+    def solve(target) -> np.ndarray:  # mm scalar, or m per (frame, finger)
+        amount = solve_curl(depth_grid, grid, 1e-3 * target if np.isscalar(target) else target, close)
         amount[~ok] = 0.0
         if c["curl_sigma_frames"] > 0:
             for a, b in runs(ok):
@@ -348,6 +365,17 @@ def correct_motion(
         return amount
 
     amount = solve(c["pad_depth_mm"])
+    if sdf is not None:
+        # the method's own hand: pads at the visual surface, which lies outside the (shrunk,
+        # convex) collision model by a local gap; the gap at the pad's contact from the curl just
+        # found, the target kept within the metric's contact margin (a contact) and never deeper
+        vis_grid = np.stack([d[1] for d in depths])
+        at = np.abs(grid[:, None, None] - amount[None]).argmin(axis=0)
+        tt, ff = np.indices(at.shape)
+        gap = vis_grid[at, tt, ff] - depth_grid[at, tt, ff]
+        lo, hi = -1e-3 * c["contact_margin_mm"] + 3e-4, 1e-3 * c["pad_depth_mm"]
+        target = np.where(np.isfinite(gap), np.clip(1e-3 * c["surface_depth_mm"] - gap, lo, hi), hi)
+        amount = solve(target)
     out_h = curl(h, amount)
     ref_h = curl(h, solve(c["pad_depth_mm"] + c["squeeze_mm"]))
 
@@ -409,7 +437,7 @@ def heuristic_file(
     c = settings(cfg)
     t0 = time.perf_counter()
     fps = float(kin["fps"])
-    surface = None
+    surface = mesh = None
     if (object_dir / "mesh.obj").is_file():
         import trimesh
 
@@ -424,6 +452,7 @@ def heuristic_file(
         lost=kin.get("lost"),
         cfg=c,
         mesh_surface=surface,
+        visual_mesh=mesh,
     )
     T = len(arrays["hand_pose"])
     arrays["fps"] = np.float64(fps)
