@@ -267,10 +267,11 @@ def _first_crossing(depth_grid, grid, order, target, mask, out) -> np.ndarray:
 
 def solve_curl(depth_grid: np.ndarray, grid: np.ndarray, target, close: np.ndarray) -> np.ndarray:
     """Per (frame, finger) the curl of ``grid`` (G,) nearest to 0 that brings the finger's depth
-    (``depth_grid`` (G, T, 5), at each curl) to ``target`` (m, scalar or (T, 5)): closing (curl > 0) where ``close``
-    (T, 5) and the finger is short of the target, opening (curl < 0) wherever it is deeper, or as
-    far out as opening gets where it never gets there (a proximal phalanx resting in the
-    surface); linear interpolation between grid points, 0 where closing cannot reach it."""
+    (``depth_grid`` (G, T, 5), at each curl) to ``target`` (m, scalar or (T, 5)): closing (curl
+    > 0) where ``close`` (T, 5) and the finger is short of the target, opening (curl < 0)
+    wherever it is deeper, or as far out as opening gets where it never gets there (a proximal
+    phalanx resting in the surface); linear interpolation between grid points, 0 where closing
+    cannot reach it."""
     G, T, F = depth_grid.shape
     zero = int(np.argmin(np.abs(grid)))
     d0 = depth_grid[zero]
