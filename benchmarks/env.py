@@ -51,9 +51,9 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from hoic import config as config_mod  # noqa: E402
 from hoic.learn import dataset  # noqa: E402
+from hoic.learn.train import make_env  # noqa: E402
 from hoic.sim import contact_model as cm  # noqa: E402
 from hoic.sim import qp  # noqa: E402
-from hoic.sim.env import ImitationEnv  # noqa: E402
 from hoic.sim.vec_env import HOIVecEnv  # noqa: E402
 from hoic.testing.demo import demo_reference  # noqa: E402
 
@@ -101,14 +101,7 @@ def warp_benchmark(ref, source: str, cfg: dict, args, steps: int) -> None:
     """The full env step on MuJoCo Warp: samples/s, and how much of the step is the device's
     physics (the rest - observation, rewards, the contact-model QP - runs on the host)."""
     t0 = time.perf_counter()
-    env = ImitationEnv(
-        ref,
-        num_envs=args.envs,
-        seed=0,
-        **{**cfg["env"], "backend": "warp"},
-        rewards=cfg["rewards"],
-        contact_model=cfg["contact_model"],
-    )
+    env = make_env(ref, args.envs, 0, {**cfg["env"], "backend": "warp"}, cfg["rewards"], cfg["contact_model"])
     vec = HOIVecEnv(env, steps_per_iteration=24)
     rng = np.random.default_rng(0)
     acts = [
@@ -181,13 +174,8 @@ def main() -> None:
         tmp.cleanup()
         return
     mem0 = rss_mb()
-    env = ImitationEnv(
-        ref,
-        num_envs=args.envs,
-        seed=0,
-        **{**cfg["env"], "num_threads": threads},
-        rewards=cfg["rewards"],
-        contact_model=cfg["contact_model"],
+    env = make_env(
+        ref, args.envs, 0, {**cfg["env"], "num_threads": threads}, cfg["rewards"], cfg["contact_model"]
     )
     mem_per_env = (rss_mb() - mem0) / args.envs
     vec = HOIVecEnv(env, steps_per_iteration=24)
