@@ -13,7 +13,7 @@ contacts with each hand body and the table - is the scene's read-out sensors
 (``hoic.sim.scene.add_readout_sensors``), so it comes back with the step as ``sensordata``:
 
 * rollout: the substeps run on ``physics_model``, the same scene without the sensors (computing
-  and copying them at every substep cost about a quarter of the physics); then one more
+  and copying them at every substep is a large share of the physics: docs/physics.md); then one more
   ``mujoco.rollout`` step of every env on the model with the sensors, from the new state. MuJoCo
   computes sensors in the forward pass at the start of ``mj_step``, i.e. of the state *before*
   that step's integration, so the sensor data of that read-out step is exactly the new state's;

@@ -8,10 +8,10 @@ the contact sensors included), which ``BatchSim`` decodes exactly as it decodes 
 So everything downstream (observation, rewards, the contact-model QP, terminations) is one code
 path for both engines; it runs in numpy on the host (the readout comes back once per policy step).
 
-Differences from the C engine, measured by tests/sim/test_warp.py: MuJoCo Warp computes in float32
-(positions agree to about 1e-4 mm per policy step from the same state), and a world whose contacts
-or constraint rows overflow the preallocated buffers (``nconmax`` / ``njmax`` per world) is marked
-unstable (the env resets it) rather than silently losing constraints.
+Differences from the C engine (tests/sim/test_warp.py states the parity; docs/physics.md the
+measurements): MuJoCo Warp computes in float32, and a world whose contacts or constraint rows
+overflow the preallocated buffers (``nconmax`` / ``njmax`` per world) is marked unstable (the env
+resets it) rather than silently losing constraints.
 """
 
 from __future__ import annotations
