@@ -97,8 +97,9 @@ def rule_resources(rule: str, config: dict) -> dict:
         out["runtime"] = lambda wildcards, threads, attempt: (
             max(10, _minutes(train_seconds(config, threads))) * attempt
         )
-        # GPU training (a later backend): config train.device, absent today, means the CPU.
-        if str(config["train"].get("device", "cpu")).startswith("cuda"):
+        # the warp backend trains on a GPU unless it is told to use the CPU
+        env = config.get("env", {})
+        if env.get("backend", "mujoco") == "warp" and env.get("warp_device", "auto") != "cpu":
             out["gpu"] = 1
     else:
         runtime = _minutes(wall)

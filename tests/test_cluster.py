@@ -85,11 +85,14 @@ def test_resources_scale_with_the_job():
     tiny = _config(TINY_CONFIG)
     assert _evaluate("synth", tiny, {"demo": "box", "cap": "test_000"})["runtime"] == 5
     assert _evaluate("synth", cfg, {"demo": "box", "cap": "train_000"})["runtime"] >= 10
-    # a GPU only once training runs on one (config train.device, not in the schema yet)
+    # a GPU for training with the warp backend (not on its CPU device), none with MuJoCo's C engine
     assert "gpu" not in demo
     gpu = copy.deepcopy(cfg)
-    gpu["train"]["device"] = "cuda"
+    gpu["env"]["backend"] = "warp"
     assert _evaluate("train", gpu, {"obj": "box"})["gpu"] == 1
+    assert _evaluate("train_ablation", gpu, {"obj": "box", "variant": "n1"})["gpu"] == 1
+    gpu["env"]["warp_device"] = "cpu"
+    assert "gpu" not in _evaluate("train", gpu, {"obj": "box"})
 
 
 def test_benchmark_summary(tmp_path):

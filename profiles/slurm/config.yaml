@@ -23,8 +23,8 @@ default-resources:
 # set-threads:
 #   train: 16
 #   train_ablation: 16
-# A GPU for training (there is no GPU backend yet; config train.device: cuda will add gpu: 1 by
-# itself once it exists), or any other per-rule override:
+# A GPU for training: env.backend: warp adds gpu: 1 to the training rules by itself (unless
+# env.warp_device: cpu); a partition or model, or any other per-rule override:
 # set-resources:
 #   train:
 #     gpu: 1               # -> sbatch --gpus=1 (or gres: "gpu:1", gpu_model: a100)
