@@ -128,14 +128,22 @@ def _check_optional(path: Path, data: dict[str, np.ndarray], T: int) -> None:
             raise CaptureError([f"{path}: 'num_resets' must be one count >= 0, got {n!r}"])
 
 
-def load_alignment(path: str | os.PathLike | None) -> np.ndarray | None:
+def read_alignment(path: str | os.PathLike | None) -> dict:
+    """object_from_true.json as a dict; {} when the path is None or missing."""
+    if path is None or not Path(path).is_file():
+        return {}
+    return json.loads(Path(path).read_text())
+
+
+def load_alignment(path: str | os.PathLike | None, data: dict | None = None) -> np.ndarray | None:
     """``object_from_true`` from a JSON file {"object_from_true": [[...]]}: (4, 4), or (K, 4, 4) when
     the file also lists the alignment under each symmetry of the true shape
     ("object_from_true_symmetric", see ``hoic.eval.metrics.object_pose_errors``). None when the path is
-    None or missing (the object's 3-D errors are then left empty)."""
-    if path is None or not Path(path).is_file():
+    None or missing (the object's 3-D errors are then left empty). ``data``: the file already read
+    (``read_alignment``)."""
+    d = read_alignment(path) if data is None else data
+    if not d:
         return None
-    d = json.loads(Path(path).read_text())
     key = "object_from_true_symmetric" if "object_from_true_symmetric" in d else "object_from_true"
     T = np.asarray(d[key], float)
     if T.shape[-2:] != (4, 4) or T.ndim not in (2, 3):
@@ -394,21 +402,20 @@ def evaluate_file(
     traj = load_trajectory(trajectory, len(capture))
     kin = read_sequence(kinematic, require_fps=False, missing="kinematic trajectory not found")
     _, wfc = capture_camera(capture, kin)
+    aligned = read_alignment(alignment)
     ev = evaluate_trajectory(
         traj,
         capture,
         object_dir,
         method=method,
         world_from_camera=wfc,
-        object_from_true=load_alignment(alignment),
+        object_from_true=load_alignment(alignment, aligned),
         **metrics_cfg,
     )
-    if alignment is not None and Path(alignment).is_file():
+    if "symmetry_tol_mm" in aligned:
         # how the rotation error treats symmetry (stated in metrics.md; not a metric column)
-        d = json.loads(Path(alignment).read_text())
-        if "symmetry_tol_mm" in d:
-            ev.row["obj_symmetries"] = int(d["symmetries"])
-            ev.row["obj_symmetry_tol_mm"] = float(d["symmetry_tol_mm"])
+        ev.row["obj_symmetries"] = int(aligned["symmetries"])
+        ev.row["obj_symmetry_tol_mm"] = float(aligned["symmetry_tol_mm"])
     save_npz(out, **{k: ev.series[k] for k in SERIES}, **{ROW_KEY: np.array(json.dumps(ev.row))})
     return ev
 

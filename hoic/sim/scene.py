@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import mujoco
@@ -175,12 +176,12 @@ class Readout:
     def num_contact_slots(self) -> int:
         return len(self.contact_body)
 
-    @property
+    @cached_property  # derived once: the decoder reads it every step
     def first_slots(self) -> np.ndarray:
         """(sensors,) the first slot of each contact sensor."""
         return np.flatnonzero(np.r_[True, self.contact_body[1:] != self.contact_body[:-1]])
 
-    @property
+    @cached_property
     def slots_per_sensor(self) -> np.ndarray:
         """(sensors,) slots of each contact sensor."""
         return np.diff(np.r_[self.first_slots, len(self.contact_body)])
