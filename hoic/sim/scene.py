@@ -219,6 +219,7 @@ class SceneIndex:
         object_body: body id of the object.
         palm_body: body id of the palm (hand root).
         geom_class: (ngeom,) OTHER / HAND / OBJECT per geom.
+        geom_hand_body: (ngeom,) index into ``hand_bodies`` of a hand geom's body, -1 otherwise.
         object_qpos, object_qvel: first qpos / qvel address of the object's free joint.
         mass: object mass (kg); com_local: (3,) centre of mass in the object frame;
         inertia_local: (3, 3) inertia about the centre of mass in the object frame.
@@ -231,6 +232,7 @@ class SceneIndex:
     object_body: int
     palm_body: int
     geom_class: np.ndarray
+    geom_hand_body: np.ndarray
     object_qpos: int
     object_qvel: int
     mass: float
@@ -246,12 +248,14 @@ class SceneIndex:
         hand_bodies = np.array([model.body(n).id for n in kin.body_names])
         obj = model.body(OBJECT_PREFIX + OBJECT_BODY).id
         jnt = model.joint(OBJECT_PREFIX + OBJECT_JOINT).id
-        hand_ids = {int(b) for b in hand_bodies}
+        local = {int(b): i for i, b in enumerate(hand_bodies)}
         geom_class = np.zeros(model.ngeom, np.int64)
+        geom_hand_body = np.full(model.ngeom, -1, np.int64)
         for g in range(model.ngeom):
             b = int(model.geom_bodyid[g])
-            if b in hand_ids:
+            if b in local:
                 geom_class[g] = HAND
+                geom_hand_body[g] = local[b]
             elif b == obj and (model.geom_contype[g] or model.geom_conaffinity[g]):
                 geom_class[g] = OBJECT
         ratio = 1.0 / (fps * model.opt.timestep)
@@ -270,6 +274,7 @@ class SceneIndex:
             object_body=obj,
             palm_body=model.body("palm").id,
             geom_class=geom_class,
+            geom_hand_body=geom_hand_body,
             object_qpos=int(model.jnt_qposadr[jnt]),
             object_qvel=int(model.jnt_dofadr[jnt]),
             mass=float(model.body_mass[obj]),
