@@ -262,6 +262,7 @@ train:
     init_std_force: 0.02      # ... of the compensation force (x 2.5 N: a 21 g box weighs 0.2 N)
     init_std_torque: 0.005    # ... of the compensation torque (x 0.125 N m spins a 21 g box fast)
     obs_normalization: true   # running mean/std, saved in checkpoints and the exported policy
+    residual_prior: 10.0      # beta: actor loss + beta mean ||mu||^2, the mean residual pulled to the reference (hoic/learn/prior.py)
   ppo:
     learning_rate: 0.0003
     schedule: adaptive        # adaptive (KL-driven) | fixed

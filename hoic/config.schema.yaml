@@ -428,6 +428,7 @@ properties:
           init_std: {type: number, exclusiveMinimum: 0, default: 0.1, description: initial Gaussian action std of the hand dims}
           init_std_force: {type: number, exclusiveMinimum: 0, default: 0.02, description: initial action std of the compensation force dims}
           init_std_torque: {type: number, exclusiveMinimum: 0, default: 0.005, description: initial action std of the compensation torque dims}
+          residual_prior: {type: number, minimum: 0, default: 0.0, description: "beta of the actor-loss prior beta * mean ||mu||^2 that pulls the mean residual towards the reference (hoic.learn.prior; 0 = none)"}
           obs_normalization: {type: boolean, default: true, description: running observation normalisation (kept in checkpoints and export)}
       ppo:
         type: object

@@ -74,7 +74,8 @@ def rsl_rl_config(cfg: dict, num_steps_per_env: int) -> dict:
             "desired_kl": float(ppo["desired_kl"]),
         },
         "actor": {
-            "class_name": "rsl_rl.models:MLPModel",
+            "class_name": "hoic.learn.prior:ResidualPriorMLPModel",  # rsl-rl's MLPModel + the prior
+            "residual_prior": float(net.get("residual_prior", 0.0)),
             "hidden_dims": list(net["actor_hidden_dims"]),
             "activation": net["activation"],
             "obs_normalization": bool(net["obs_normalization"]),
