@@ -148,7 +148,8 @@ tracking:
 object_model:
   coacd_threshold: 0.02
   max_convex_hull: 16
-  max_ch_vertex: 48
+  max_ch_vertex: 128              # vertices per convex part (48: polygonal parts whose lowest point sat 2.7 mm above
+                                  # a reconstructed bottle's; docs/tracking.md, "Object model")
   shrink_mm: 0.5                  # collision parts this far inside the visual mesh (a touching hand penetrates it by this)
   voxel_m: 0.002                  # canonical TSDF voxel
   sdf_trunc_m: 0.005
@@ -156,9 +157,11 @@ object_model:
   smooth_iterations: 20           # Taubin smoothing of the fused surface
   coacd_max_faces: 1000           # CoACD runs on a copy decimated to this many faces
   coacd_threshold_reconstructed: 0.05  # CoACD threshold for reconstructed (noisy) meshes
-  coacd_time_limit_s: 30          # a CoACD run taking longer is retried at twice the threshold
+  coacd_time_limit_s: 120         # a CoACD run taking longer is retried at twice the threshold (wall time: a busy machine
+                                  # reached 30 s on a 128-vertex run, and a retry is another model)
   convex_volume_ratio: 0.95       # a reconstructed mesh filling this much of its convex hull is that hull (no CoACD)
-  protrusion_quantile: 0.95       # parts are offset in until this quantile of their surface is inside the mesh
+  protrusion_quantile: 0.8        # parts are offset in until this quantile of their surface is inside the mesh (0.95: the
+                                  # parts bridging a concavity pulled the whole model 1-2 mm in, 3-5 mm at the bottom)
   registration_voxel_m: 0.004     # capture-to-reference surface registration
   min_registration_fitness: 0.5   # captures registering worse are left out of the fusion
   keyframe_max_err_m: 0.004       # key frames farther (median) from the first fused surface are left out
