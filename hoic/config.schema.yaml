@@ -15,20 +15,31 @@ properties:
     properties:
       objects:
         type: object
-        description: demo object name -> procedural shape
+        description: "object name -> its true mesh: a procedural shape {shape, extents_mm} or a mesh file {mesh, mesh_units} (one of the two; rule demo_mesh writes raw/<name>/mesh.obj)"
         default: {}
         additionalProperties:
-          type: object
-          additionalProperties: false
-          required: [shape, extents_mm]
-          properties:
-            shape: {type: string, enum: [box, bottle, banana], description: procedural generator}
-            extents_mm:
-              type: array
-              items: {type: number, exclusiveMinimum: 0}
-              minItems: 3
-              maxItems: 3
-              description: bounding-box size x y z in millimetres
+          oneOf:
+            - type: object
+              additionalProperties: false
+              required: [shape, extents_mm]
+              properties:
+                shape: {type: string, enum: [box, bottle, banana], description: procedural generator}
+                extents_mm:
+                  type: array
+                  items: {type: number, exclusiveMinimum: 0}
+                  minItems: 3
+                  maxItems: 3
+                  description: bounding-box size x y z in millimetres
+            - type: object
+              additionalProperties: false
+              required: [mesh, mesh_units]
+              properties:
+                mesh:
+                  type: string
+                  # relative, inside the object folder (no .. step), not the output mesh.obj itself
+                  pattern: "^(?!/)(?!mesh\\.obj$)(?!(.*/)?\\.\\.(/|$)).+\\.(obj|stl|ply|OBJ|STL|PLY)$"
+                  description: "mesh file (.obj, .stl, .ply) inside raw/<name>/, e.g. a scan; repaired into a closed mesh (hoic/synth/mesh_input.py), which is the true mesh"
+                mesh_units: {type: string, enum: [mm, cm, m], description: "length unit of the mesh file's coordinates"}
       captures:
         type: object
         description: capture name -> duration in seconds, made for every demo object

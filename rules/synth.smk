@@ -1,10 +1,19 @@
-# Demo data (hoic/synth). Demo objects only: the procedural true mesh (ground truth for synth and
-# the benchmarks).
+# Objects of config synth.objects: their true mesh (ground truth for synth and the benchmarks), a
+# procedural shape or the user's mesh file in raw/<name>/ repaired into a closed simulation mesh
+# (hoic/synth/mesh_input.py; its report raw/<name>/mesh_repair.json). The mesh file is an input,
+# so an edit of it re-runs the rule; params: the object's own entry only.
+def demo_mesh_source(w):
+    entry = config["synth"]["objects"][w.demo]
+    return [f"raw/{w.demo}/{entry['mesh']}"] if "mesh" in entry else []
+
+
 rule demo_mesh:
+    input:
+        demo_mesh_source,
     output:
         "raw/{demo}/mesh.obj",
     params:
-        shape=lambda w: config["synth"]["objects"][w.demo],
+        entry=lambda w: config["synth"]["objects"][w.demo],
     resources:
         **rule_resources("demo_mesh", config),
     log:

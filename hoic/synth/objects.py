@@ -1,4 +1,6 @@
-"""Procedural demo objects at the paper's scale (box, bottle, banana), generated, not scanned.
+"""Procedural demo objects at the paper's scale (box, bottle, banana), generated, not scanned; and
+the true mesh of a ``synth.objects`` entry (``write_true_mesh``: a procedural shape, or the user's
+mesh file repaired by hoic/synth/mesh_input.py).
 
 Each mesh is watertight, in metres, with its bounding-box centre at the origin (the canonical
 object frame). Sizes are those of the paper's scanned objects: box 39 x 61 x 106 mm, bottle 65 x 67 x 131 mm,
@@ -7,8 +9,13 @@ banana 41 x 73 x 191 mm (x, y, z extents of the axis-aligned bounding box).
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import numpy as np
 import trimesh
+
+from hoic import atomic
 
 
 def box(extents_mm: tuple[float, float, float]) -> trimesh.Trimesh:
@@ -94,3 +101,35 @@ def make_mesh(kind: str, extents_mm) -> trimesh.Trimesh:
     if not mesh.is_watertight:
         raise RuntimeError(f"demo mesh {kind} is not watertight")
     return mesh
+
+
+REPAIR_REPORT = "mesh_repair.json"
+
+
+def write_true_mesh(out: str | os.PathLike, entry: dict) -> str:
+    """Write the true mesh of a ``synth.objects`` entry to ``out`` (raw/<name>/mesh.obj), atomically.
+    ``{shape, extents_mm}``: the procedural shape. ``{mesh, mesh_units}``: the mesh file beside
+    ``out`` (``mesh`` is relative to the object folder), repaired into a closed simulation mesh, with
+    the repair report (REPAIR_REPORT) written first, so a finished mesh.obj has its report. A
+    procedural entry removes a stale report. Returns a one-line summary."""
+    from hoic.capture import write_json
+
+    out = Path(out)
+    report_path = out.with_name(REPAIR_REPORT)
+    if "mesh" in entry:
+        from hoic.synth.mesh_input import mesh_from_file
+
+        mesh, report = mesh_from_file(out.parent / entry["mesh"], entry["mesh_units"])
+        write_json(report_path, report)
+        dev = report["deviation_mm"]
+        how = (
+            f"{report['method']}, deviation mean {dev['mean']:.2f} / p95 {dev['p95']:.2f} / "
+            f"max {dev['max']:.2f} mm"
+        )
+    else:
+        mesh = make_mesh(entry["shape"], entry["extents_mm"])
+        report_path.unlink(missing_ok=True)
+        how = f"procedural {entry['shape']}"
+    with atomic.atomic_path(out) as tmp:  # keeps the .obj suffix: trimesh picks the format by it
+        mesh.export(tmp)
+    return f"{out}: {len(mesh.faces)} faces, extents {mesh.extents} ({how})"
