@@ -24,7 +24,7 @@ from pathlib import Path
 
 # rule -> (wall s, RSS MB, origin). Demo profile: 640x480 captures of 30 s (900 frames).
 MEASURED: dict[str, tuple[float, float, str]] = {
-    "demo_mesh": (1, 200, "estimate: a procedural mesh of a few faces"),
+    "demo_mesh": (5, 470, "timed by hand: a mesh file's voxel repair (the test mug); a procedural mesh: 1 s"),
     "synth": (229, 722, "benchmark, 21 captures of 25-30 s: 7.6 s per capture second"),
     "validate_capture": (11, 52, "timed by hand: every frame of a 900-frame capture decoded"),
     "validate_raw": (1, 100, "estimate: object.yaml and the capture list, no pixels"),

@@ -156,6 +156,15 @@ def generate_capture(
             [f"{obj_dir / capture}: no duration given and {capture!r} is not in synth.captures"]
         )
     seconds = float(captures[capture] if seconds is None else seconds)
+    if "shape" not in objects[name]:
+        # the grasp programs are templates of the procedural shapes; a mesh file has none yet
+        raise CaptureError(
+            [
+                f"{obj_dir / capture}: synth.objects.{name} is a mesh file ({objects[name]['mesh']}): "
+                "its true mesh is made (rule demo_mesh), but simulated captures need a procedural "
+                "shape (box, bottle, banana) for their grasp programs"
+            ]
+        )
     out = obj_dir / capture
     check_overwrite(out)
     meta = load_object_yaml(obj_dir)
