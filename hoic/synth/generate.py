@@ -45,7 +45,7 @@ from hoic.capture import CaptureError, load_object_yaml, save_npz, write_json, w
 from hoic.geometry import quat_to_mat
 from hoic.hand import HandKinematics
 from hoic.object import model as object_model
-from hoic.synth import programs
+from hoic.synth import mesh_grasps, programs
 from hoic.synth import sensor as sensor_mod
 from hoic.synth.grasp_ik import GraspIK
 from hoic.synth.grasps import REST_ROTATION
@@ -156,15 +156,6 @@ def generate_capture(
             [f"{obj_dir / capture}: no duration given and {capture!r} is not in synth.captures"]
         )
     seconds = float(captures[capture] if seconds is None else seconds)
-    if "shape" not in objects[name]:
-        # the grasp programs are templates of the procedural shapes; a mesh file has none yet
-        raise CaptureError(
-            [
-                f"{obj_dir / capture}: synth.objects.{name} is a mesh file ({objects[name]['mesh']}): "
-                "its true mesh is made (rule demo_mesh), but simulated captures need a procedural "
-                "shape (box, bottle, banana) for their grasp programs"
-            ]
-        )
     out = obj_dir / capture
     check_overwrite(out)
     meta = load_object_yaml(obj_dir)
@@ -172,7 +163,7 @@ def generate_capture(
     if not mesh_path.is_file():
         raise CaptureError([f"{mesh_path}: missing (the demo_mesh rule makes it)"])
     mesh = trimesh.load(mesh_path, force="mesh")
-    shape = objects[name]["shape"]
+    shape = objects[name].get("shape")  # None: a mesh-file object (hoic/synth/mesh_grasps.py)
     cfg_used = {k: v for k, v in locals().items() if k in _CONFIG_KEYS}
     intr = camera_intrinsics(camera, fps)
     n_frames = int(round(seconds * fps))
@@ -271,7 +262,7 @@ def simulate_take(
     object_model_dir: Path,
     mesh: trimesh.Trimesh,
     meta: dict,
-    shape: str,
+    shape: str | None,
     intr,
     seconds: float,
     seq: np.random.SeedSequence,
@@ -311,10 +302,11 @@ def simulate_take(
         GraspIK(mesh, np.array([0, 0, 1.0, 0])),
         shape,
         np.asarray(mesh.extents),
-        REST_ROTATION[shape],
+        REST_ROTATION[shape] if shape is not None else mesh_grasps.rest_rotation(mesh),
         float(scene.model.body_mass[scene.object_body]),
         rng,
         {**motion, "finger_kp": gains["finger_kp"]},
+        mesh_grasps=None if shape is not None else mesh_grasps.MeshGrasps(mesh),
     )
     streams = iter(segment_seq.spawn(10_000))
 

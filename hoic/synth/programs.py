@@ -29,6 +29,7 @@ from hoic.camera import project
 from hoic.geometry import mat_to_rotvec, quat_to_mat, rotvec_to_mat
 from hoic.hand import joint_ranges
 from hoic.synth import grasps as grasp_mod
+from hoic.synth import mesh_grasps
 from hoic.synth.grasp_ik import GraspIK
 from hoic.synth.motion import Move, duration_for, rotation_angle
 from hoic.synth.take import Hold, Rejected, Take
@@ -67,13 +68,14 @@ class Context:
 
     take: Take
     ik: GraspIK
-    shape: str
+    shape: str | None  # None: a mesh-file object, grasped by ``mesh_grasps``
     extents: np.ndarray  # m
     rest_rotation: np.ndarray  # world-from-object rotation of the resting object (yaw 0)
     mass: float
     rng: np.random.Generator
     cfg: dict  # the synth section's 'motion' settings
     log: list = field(default_factory=list)  # executed primitives for labels/synth.json
+    mesh_grasps: mesh_grasps.MeshGrasps | None = None  # the grasps of a mesh-file object
 
     def note(self, name: str, **params) -> None:
         self.log.append({"name": name, "t": round(self.take.t, 4), **_jsonable(params)})
@@ -146,7 +148,15 @@ def plan(ctx: Context, kind: str) -> tuple[grasp_mod.Grasp, np.ndarray]:
     for _ in range(ctx.cfg["grasp_candidates"]):
         yaw = ctx.rng.uniform(lo, hi)
         fwd_world = np.array([-np.sin(yaw), np.cos(yaw), 0.0])  # the person reaches along +y
-        g = grasp_mod.plan_grasp(ctx.ik, ctx.shape, kind, ctx.extents, R.T @ fwd_world, ctx.rng)
+        if ctx.shape is None:  # a mesh-file object: templates on its antipodal pairs as it lies now
+            g = mesh_grasps.plan_grasp(
+                ctx.ik, ctx.mesh_grasps, kind, R, float(T[2, 3]), R.T @ fwd_world, ctx.rng
+            )
+            if g is None:
+                why.append(f"no {kind} pad pair within the hand's span")
+                continue
+        else:
+            g = grasp_mod.plan_grasp(ctx.ik, ctx.shape, kind, ctx.extents, R.T @ fwd_world, ctx.rng)
         # power grasps close onto the object wherever the fingers land; precision grasps need
         # their pads where the template put them
         limit = ctx.cfg["max_ik_error"] * (1.0 if kind == "power" else 0.5)
@@ -487,7 +497,10 @@ def release(ctx: Context, g: grasp_mod.Grasp, T_grasp: np.ndarray):
             break
     up = take.object_matrix()[:3, :3] @ ctx.rest_rotation.T @ np.array([0, 0, 1.0])
     v = take.d.qvel[take.scene.object_qvel]
-    if up[2] < np.cos(np.radians(10)) or np.linalg.norm(v[:3]) > 0.02 or np.linalg.norm(v[3:]) > 0.3:
+    # a mesh-file object may settle in another stable pose (a cylinder rolls): its next grasp is
+    # planned on the pose it rests in, so only its coming to rest counts
+    tipped = up[2] < np.cos(np.radians(10)) and ctx.shape is not None
+    if tipped or np.linalg.norm(v[:3]) > 0.02 or np.linalg.norm(v[3:]) > 0.3:
         raise Rejected("drop", f"object not resting upright after placing (frame {take.frame})")
 
 
