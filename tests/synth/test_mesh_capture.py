@@ -1,0 +1,97 @@
+"""A mesh-file object (``synth.objects.<name>: {mesh, mesh_units}``) gets a simulated capture: its
+true mesh made by the demo_mesh path (hoic/synth/mesh_input.py), its grasps from its antipodal
+pairs (hoic/synth/mesh_grasps.py), checked by the usual IK and rehearsal; and its resting pose."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import numpy as np
+import pytest
+import shapes
+import trimesh
+import yaml
+
+from hoic.capture import Capture, validate_object
+from hoic.geometry import quat_to_mat
+from hoic.synth import mesh_grasps, programs
+from hoic.synth.generate import generate_capture
+from hoic.synth.objects import write_true_mesh
+
+# a grasp cycle starts only with programs.CYCLE_SECONDS left after the protocol's first second
+SECONDS = 8.5
+SCALE = 4  # 160 x 120 images: the test is about the simulation, not the rendering
+
+
+def _small_camera(cfg: dict) -> dict:
+    cfg = copy.deepcopy(cfg)
+    cam = cfg["camera"]
+    cam["width"], cam["height"] = cam["width"] // SCALE, cam["height"] // SCALE
+    for k in ("fx", "fy", "cx", "cy"):
+        cam[k] = cam[k] / SCALE
+    return cfg
+
+
+def _mesh_object(raw, name: str) -> tuple:
+    """raw/<name>/ with the test shape as an STL in millimetres, its true mesh.obj (as rule
+    demo_mesh makes it) and object.yaml; returns (folder, synth.objects entry)."""
+    obj = raw / name
+    obj.mkdir(parents=True)
+    mesh, _ = shapes.SHAPES[name]()
+    mesh.export(obj / f"{name}.stl")
+    entry = {"mesh": f"{name}.stl", "mesh_units": "mm"}
+    write_true_mesh(obj / "mesh.obj", entry)
+    (obj / "object.yaml").write_text(
+        yaml.safe_dump(
+            {
+                "name": name,
+                "mass": 0.05,
+                "mesh": "mesh.obj",
+                "test_captures": ["clip"],
+                "color_hints": {"object_rgb": [60, 160, 80], "hand_rgb": [205, 155, 125]},
+            }
+        )
+    )
+    return obj, entry
+
+
+def test_sphere_mesh_file_is_grasped_and_lifted(tmp_path, synth_cfg):
+    name = "sphere"
+    obj, entry = _mesh_object(tmp_path, name)
+    cfg = _small_camera(synth_cfg)
+    cfg["objects"] = {**cfg["objects"], name: entry}
+    stats = generate_capture(obj, "clip", SECONDS, 3, **cfg)
+    cap = Capture.open(obj / "clip")
+    assert validate_object(obj) == []
+    assert len(cap) == stats["frames"] == round(SECONDS * 30)
+    meta = json.loads((obj / "clip" / "labels" / "synth.json").read_text())
+    assert meta["shape"] is None
+    grasps = {p["grasp"] for p in meta["program"] if p["name"] == "approach"}
+    assert grasps and grasps <= {"mesh_pinch", "mesh_wrap"}
+    lab = cap.labels()
+    z = lab["object_pose"][:, 2]
+    assert np.ptp(z[:30]) < 1e-3  # resting on the table during the protocol's first second
+    lifted = np.flatnonzero(z - z[0] > 0.02)
+    held = np.intersect1d(lifted, lab["contact_frame"])
+    assert len(held) > 5  # lifted off the table while the hand touches it
+    # the contacts of those frames push into the object (a grip, not a graze)
+    touching = np.isin(lab["contact_frame"], held)
+    assert np.linalg.norm(lab["contact_force"][touching], axis=1).max() > 0.1
+
+
+def test_rest_rotation_keeps_a_stable_own_orientation_else_the_most_probable():
+    cyl, _ = shapes.lying_cylinder()
+    cyl.apply_scale(1e-3)
+    R = mesh_grasps.rest_rotation(cyl)
+    assert (R @ [1.0, 0, 0])[2] == pytest.approx(0, abs=0.05)  # still lying: its axis horizontal
+    # tilted by 45 degrees its own orientation is no stable pose: it stands on an end cap, the
+    # single most probable pose of a cylinder of this length
+    tilted = cyl.copy()
+    tilted.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 4, [0, 1, 0]))
+    R = mesh_grasps.rest_rotation(tilted)
+    axis = R @ trimesh.transformations.rotation_matrix(np.pi / 4, [0, 1, 0])[:3, :3] @ [1.0, 0, 0]
+    assert abs(axis[2]) == pytest.approx(1, abs=0.01)
+    pose = programs.object_rest_pose(R, np.asarray(tilted.vertices), np.zeros(2), 0.3)
+    low = (tilted.vertices @ quat_to_mat(pose[3:]).T + pose[:3])[:, 2].min()
+    assert low == pytest.approx(0, abs=1e-9)
