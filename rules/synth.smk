@@ -24,7 +24,7 @@ rule demo_mesh:
         "../stages/demo_mesh.py"
 
 
-# Demo objects only: a simulated, rendered and labelled capture (hoic/synth). The whole folder is
+# A simulated, rendered and labelled capture of a synth.objects entry (hoic/synth). The whole folder is
 # written next to its place and renamed in at the end; intrinsics.json is its last file.
 rule synth:
     input:
