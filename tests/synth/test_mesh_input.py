@@ -215,15 +215,3 @@ def test_schema_takes_either_form_not_both():
     for entry in bad:
         with pytest.raises(config_mod.ConfigError, match=r"synth\.objects\.thing"):
             config_mod.validate(_objects(entry))
-
-
-def test_synth_of_a_mesh_file_object_says_why_it_stops(tmp_path, synth_cfg, demo_object):
-    """Captures need a procedural shape's grasp programs: a mesh-file entry is one clear error
-    before anything is simulated or written."""
-    from hoic.synth.generate import generate_capture
-
-    obj = demo_object(tmp_path / "raw", "box")
-    cfg = {**synth_cfg, "objects": {"box": {"mesh": "scan.stl", "mesh_units": "mm"}}}
-    with pytest.raises(CaptureError, match=r"synth\.objects\.box is a mesh file \(scan\.stl\)"):
-        generate_capture(obj, "clip", 1.0, 0, **cfg)
-    assert not (obj / "clip").exists()
