@@ -15,21 +15,12 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
+from hoic.synth.mesh_input import raycasting_scene
+
 MU = 1.0
 WIDTH_M = (0.02, 0.11)  # the hand's pad-to-pad span, thumb to fingers
 CLEARANCE_M = 0.01  # a pad's half size: contacts lower than this above the table are not reachable
 PAD_DEPTH_M = 0.02  # free space a pad needs behind its contact, along the closing line
-
-
-def _scene(mesh: trimesh.Trimesh):
-    import open3d as o3d
-
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(
-        o3d.core.Tensor(np.asarray(mesh.vertices, np.float32)),
-        o3d.core.Tensor(np.asarray(mesh.faces, np.uint32)),
-    )
-    return scene
 
 
 def _cast(scene, origins: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -71,7 +62,7 @@ def antipodal_pairs(
     p1, fid = mesh.sample(samples, return_index=True, seed=seed)
     n1 = mesh.face_normals[fid]
     d = _cone_directions(-n1, np.arctan(mu), rng)
-    scene = _scene(mesh)
+    scene = raycasting_scene(mesh)
     wmax = width_m[1]
     # the far contact: the outermost surface along d within the span, seen from beyond it
     t, f2 = _cast(scene, p1 + d * wmax, -d)

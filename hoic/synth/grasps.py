@@ -219,21 +219,21 @@ def _initial_guesses(t: Template, rng: np.random.Generator, n: int) -> list[np.n
     return out
 
 
-def plan_grasp(
+def best_of(
     ik: GraspIK,
-    shape: str,
-    kind: str,
-    ext_m: np.ndarray,
-    forward_obj: np.ndarray,
+    draw,
     rng: np.random.Generator,
     clearance: float = 0.004,
     tries: int = 3,
     open_m: float = 0.025,
-) -> Grasp:
-    """Sample a template of ``kind`` for ``shape`` and solve it; the best of ``tries`` samples."""
+) -> Grasp | None:
+    """Solve up to ``tries`` templates from ``draw()`` (a ``Template``, or None: no more) and keep
+    the best; stops early at a close fit. None if the first draw gives nothing."""
     best = None
     for _ in range(tries):
-        t = TEMPLATES[shape][kind](ik, ext_m, forward_obj, rng)
+        t = draw()
+        if t is None:
+            return best
         pose, err = ik.solve(t.targets, _initial_guesses(t, rng, 2), clearance=clearance, max_nfev=40)
         if np.linalg.norm(pose[3:6]) > MAX_ROOT_ANGLE:
             err += 1.0
@@ -248,3 +248,19 @@ def plan_grasp(
         if err < 0.012:
             break
     return best
+
+
+def plan_grasp(
+    ik: GraspIK,
+    shape: str,
+    kind: str,
+    ext_m: np.ndarray,
+    forward_obj: np.ndarray,
+    rng: np.random.Generator,
+    clearance: float = 0.004,
+    tries: int = 3,
+    open_m: float = 0.025,
+) -> Grasp:
+    """Sample a template of ``kind`` for ``shape`` and solve it; the best of ``tries`` samples."""
+    draw = TEMPLATES[shape][kind]
+    return best_of(ik, lambda: draw(ik, ext_m, forward_obj, rng), rng, clearance, tries, open_m)

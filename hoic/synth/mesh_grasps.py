@@ -24,7 +24,7 @@ import trimesh
 
 from hoic.synth import grasp_planner
 from hoic.synth.grasp_ik import GraspIK, GraspTargets
-from hoic.synth.grasps import MAX_ROOT_ANGLE, RELAXED, Grasp, Template, _initial_guesses, _unit
+from hoic.synth.grasps import RELAXED, Grasp, Template, _unit, best_of
 
 WIDTH_M = {"precision": (0.02, 0.085), "power": (0.03, 0.105)}  # thumb-index pinch is narrower
 TOP_PAIRS = 20  # a candidate is drawn from this many of the best-suited pairs
@@ -136,19 +136,5 @@ def plan_grasp(
     the table: the best of ``tries`` templates drawn from its pairs; None if it has no pair."""
     pairs = planner.pairs(R, height)
     up = R.T @ np.array([0.0, 0, 1])
-    best = None
-    for _ in range(tries):
-        t = planner.template(ik, kind, pairs, forward_obj, up, rng)
-        if t is None:
-            return best
-        pose, err = ik.solve(t.targets, _initial_guesses(t, rng, 2), clearance=clearance, max_nfev=40)
-        if np.linalg.norm(pose[3:6]) > MAX_ROOT_ANGLE:
-            err += 1.0
-        if best is None or err < best.error:
-            press = ik.press_directions(pose, t.targets)
-            pre = pose.copy()
-            pre[6:] = np.clip(pose[6:] - open_m * press.ravel(), ik.ranges[6:, 0], ik.ranges[6:, 1])
-            best = Grasp(t.name, t.kind, pose, pre, t.approach, t.fingers, err, press)
-        if err < 0.012:
-            break
-    return best
+    draw = lambda: planner.template(ik, kind, pairs, forward_obj, up, rng)  # noqa: E731
+    return best_of(ik, draw, rng, clearance, tries, open_m)

@@ -112,7 +112,8 @@ def _o3d_mesh(mesh: trimesh.Trimesh):
     )
 
 
-def _scene(mesh: trimesh.Trimesh):
+def raycasting_scene(mesh: trimesh.Trimesh):
+    """An open3d ray-casting scene of the mesh (ray counts, distances, signed distances)."""
     import open3d as o3d
 
     scene = o3d.t.geometry.RaycastingScene()
@@ -177,9 +178,9 @@ def voxel_fill(mesh: trimesh.Trimesh, voxels: int = VOXELS) -> tuple[trimesh.Tri
     inside = np.zeros(len(pts), bool)
     for body in mesh.split(only_watertight=False):
         if len(body.faces) >= 4:
-            inside |= _occupancy(_scene(body), pts)
+            inside |= _occupancy(raycasting_scene(body), pts)
     trunc = 3 * pitch
-    sdf = _distance(_scene(mesh), pts) * np.where(inside, -1.0, 1.0)  # open3d: negative inside
+    sdf = _distance(raycasting_scene(mesh), pts) * np.where(inside, -1.0, 1.0)  # open3d: negative inside
     tsdf = np.clip(sdf / trunc, -1.0, 1.0)
     vol = integ.UniformTSDFVolume(res * pitch, res, trunc, integ.TSDFVolumeColorType.NoColor, origin)
     vol.inject_volume_tsdf(o3d.utility.Vector2dVector(np.stack([tsdf, np.ones_like(tsdf)], axis=1)))
@@ -208,7 +209,7 @@ def _outer_samples(mesh: trimesh.Trimesh, count: int, seed: int) -> np.ndarray:
     if len(bodies) < 2:
         return np.vstack([mesh.vertices, mesh.sample(count, seed=seed)])
     total = sum(b.area for b in bodies)
-    scenes = [_scene(b) if b.is_watertight else None for b in bodies]
+    scenes = [raycasting_scene(b) if b.is_watertight else None for b in bodies]
     out = []
     for i, b in enumerate(bodies):
         pts = np.vstack([b.vertices, b.sample(max(int(count * b.area / total), 1), seed=seed + i)])
@@ -226,8 +227,13 @@ def deviation_mm(
     """Distances (mm) between the input and the repaired surface, both ways: input vertices and
     samples to the repaired surface, repaired vertices and samples to the input surface. ``mean``,
     ``p95``, ``max`` over both sets together, and each direction's mean and max."""
-    a = _distance(_scene(repaired), _outer_samples(source, samples, seed)) * 1e3
-    b = _distance(_scene(source), np.vstack([repaired.vertices, repaired.sample(samples, seed=seed)])) * 1e3
+    a = _distance(raycasting_scene(repaired), _outer_samples(source, samples, seed)) * 1e3
+    b = (
+        _distance(
+            raycasting_scene(source), np.vstack([repaired.vertices, repaired.sample(samples, seed=seed)])
+        )
+        * 1e3
+    )
     both = np.concatenate([a, b])
     r = lambda x: round(float(x), 3)  # noqa: E731
     return {
