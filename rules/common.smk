@@ -103,3 +103,10 @@ wildcard_constraints:
     obj=r"[A-Za-z0-9_\-]+",
     cap=r"[A-Za-z0-9_\-]+",
     demo="|".join(DEMO_OBJECTS) or "^$",
+
+
+def demo_mesh_source(w):
+    """The user's mesh file of a synth.objects entry given as a mesh (rule demo_mesh's input, so an
+    edit of it re-runs the rule); nothing for a procedural shape."""
+    entry = config["synth"]["objects"][w.demo]
+    return [f"raw/{w.demo}/{entry['mesh']}"] if "mesh" in entry else []

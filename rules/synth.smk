@@ -2,11 +2,6 @@
 # procedural shape or the user's mesh file in raw/<name>/ repaired into a closed simulation mesh
 # (hoic/synth/mesh_input.py; its report raw/<name>/mesh_repair.json). The mesh file is an input,
 # so an edit of it re-runs the rule; params: the object's own entry only.
-def demo_mesh_source(w):
-    entry = config["synth"]["objects"][w.demo]
-    return [f"raw/{w.demo}/{entry['mesh']}"] if "mesh" in entry else []
-
-
 rule demo_mesh:
     input:
         demo_mesh_source,
