@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import copy
 
+import pytest
 import torch
 from rsl_rl.models import MLPModel
 from tensordict import TensorDict
@@ -15,11 +16,18 @@ GROUPS = {"actor": ["policy"]}
 DIST = {"class_name": "rsl_rl.modules:GaussianDistribution", "init_std": 0.03, "std_type": "log"}
 
 
-def _models(beta: float):
+def _models(beta: float, dims: int | None = None):
     torch.manual_seed(0)
     obs = TensorDict({"policy": torch.randn(16, 7)}, batch_size=[16])
     prior = ResidualPriorMLPModel(
-        obs, GROUPS, "actor", 3, hidden_dims=[8], distribution_cfg=DIST, residual_prior=beta
+        obs,
+        GROUPS,
+        "actor",
+        3,
+        hidden_dims=[8],
+        distribution_cfg=DIST,
+        residual_prior=beta,
+        residual_prior_dims=dims,
     )
     plain = MLPModel(obs, GROUPS, "actor", 3, hidden_dims=[8], distribution_cfg=DIST)
     plain.load_state_dict(prior.state_dict())
@@ -33,9 +41,10 @@ def _grads(model):
     return [p.grad.clone() for p in model.parameters() if p.grad is not None]
 
 
-def test_the_actor_gradient_gains_exactly_the_priors_gradient():
+@pytest.mark.parametrize("dims", [None, 2])
+def test_the_actor_gradient_gains_exactly_the_priors_gradient(dims):
     beta = 2.5
-    obs, prior, plain = _models(beta)
+    obs, prior, plain = _models(beta, dims)
     actions = torch.randn(16, 3) * 0.03
     adv = torch.randn(16)
 
@@ -45,7 +54,7 @@ def test_the_actor_gradient_gains_exactly_the_priors_gradient():
 
     plain(obs, stochastic_output=True)
     mu = plain.output_distribution_params[0]
-    (-(adv * plain.get_output_log_prob(actions)).mean() + residual_prior_loss(mu, beta)).backward()
+    (-(adv * plain.get_output_log_prob(actions)).mean() + residual_prior_loss(mu, beta, dims)).backward()
 
     for a, b in zip(_grads(prior), _grads(plain), strict=True):
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-7)

@@ -23,36 +23,42 @@ from rsl_rl.models import MLPModel
 
 
 class _AddPriorGradient(torch.autograd.Function):
-    """Identity forward; backward adds d/dmu of ``coef * mean_batch ||mu||^2`` to the incoming
-    gradient (mu: (B, A), the Gaussian's mean)."""
+    """Identity forward; backward adds d/dmu of ``coef * mean_batch ||mu[:, :dims]||^2`` to the
+    incoming gradient (mu: (B, A), the Gaussian's mean)."""
 
     @staticmethod
-    def forward(ctx, mu: torch.Tensor, coef: float) -> torch.Tensor:  # noqa: D102
+    def forward(ctx, mu: torch.Tensor, coef: float, dims: int) -> torch.Tensor:  # noqa: D102
         ctx.save_for_backward(mu)
-        ctx.coef = coef
+        ctx.coef, ctx.dims = coef, dims
         return mu.view_as(mu)
 
     @staticmethod
     def backward(ctx, grad: torch.Tensor):  # noqa: D102
         (mu,) = ctx.saved_tensors
-        return grad + (2.0 * ctx.coef / mu.shape[0]) * mu, None
+        pull = torch.zeros_like(mu)
+        pull[..., : ctx.dims] = (2.0 * ctx.coef / mu.shape[0]) * mu[..., : ctx.dims]
+        return grad + pull, None, None
 
 
-def residual_prior_loss(mu: torch.Tensor, coef: float) -> torch.Tensor:
-    """The prior's value, ``coef * mean over the batch of ||mu||^2`` (for logging and tests)."""
-    return coef * mu.pow(2).sum(dim=-1).mean()
+def residual_prior_loss(mu: torch.Tensor, coef: float, dims: int | None = None) -> torch.Tensor:
+    """The prior's value, ``coef * mean over the batch of ||mu[:, :dims]||^2`` (logging, tests)."""
+    return coef * mu[..., :dims].pow(2).sum(dim=-1).mean()
 
 
 class ResidualPriorMLPModel(MLPModel):
     """rsl-rl's ``MLPModel`` (the actor) with the residual prior on its mean.
 
-    ``residual_prior``: beta (config ``train.network.residual_prior``; 0 = plain ``MLPModel``). The
-    prior acts only where gradients flow (PPO's update); rollouts and the exported policy are
+    ``residual_prior``: beta (config ``train.network.residual_prior``; 0 = plain ``MLPModel``);
+    ``residual_prior_dims``: the leading action dims it pulls (None = all): the hand's PD residuals.
+    The compensation wrench after them is left free: with the base object controller off (an
+    ablation) it is the whole wrench on the object, not a residual around a reference. The prior
+    acts only where gradients flow (PPO's update); rollouts and the exported policy are
     ``MLPModel``'s own."""
 
-    def __init__(self, *args, residual_prior: float = 0.0, **kwargs):
+    def __init__(self, *args, residual_prior: float = 0.0, residual_prior_dims: int | None = None, **kwargs):
         super().__init__(*args, **kwargs)
         self.residual_prior = float(residual_prior)
+        self.residual_prior_dims = residual_prior_dims
         if self.residual_prior < 0:
             raise ValueError(f"residual_prior must be >= 0, got {self.residual_prior}")
         if self.residual_prior > 0 and self.distribution is not None:
@@ -65,4 +71,5 @@ class ResidualPriorMLPModel(MLPModel):
     def _pull(self, mu: torch.Tensor) -> torch.Tensor:
         if not torch.is_grad_enabled() or not mu.requires_grad:  # rollouts: no gradient, no pull
             return mu
-        return _AddPriorGradient.apply(mu, self.residual_prior)
+        dims = mu.shape[-1] if self.residual_prior_dims is None else int(self.residual_prior_dims)
+        return _AddPriorGradient.apply(mu, self.residual_prior, dims)

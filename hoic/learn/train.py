@@ -37,7 +37,7 @@ import numpy as np
 import torch
 import yaml
 
-from hoic import atomic
+from hoic import atomic, hand
 from hoic.capture import CaptureError, write_json
 from hoic.learn import dataset
 from hoic.sim import observation as obs_mod
@@ -76,6 +76,7 @@ def rsl_rl_config(cfg: dict, num_steps_per_env: int) -> dict:
         "actor": {
             "class_name": "hoic.learn.prior:ResidualPriorMLPModel",  # rsl-rl's MLPModel + the prior
             "residual_prior": float(net.get("residual_prior", 0.0)),
+            "residual_prior_dims": hand.NUM_DOF,  # the hand's PD residuals, not the compensation wrench
             "hidden_dims": list(net["actor_hidden_dims"]),
             "activation": net["activation"],
             "obs_normalization": bool(net["obs_normalization"]),
