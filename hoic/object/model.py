@@ -306,6 +306,7 @@ def convex_parts(
 
 
 # A mesh file of an object: metres, hand-held (a larger one is likely in millimetres), and a solid.
+MESH_UNITS = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}  # synth.objects.<name>.mesh_units
 MAX_EXTENT_M = 2.0
 MIN_VOLUME_M3 = 1e-9  # 1 mm^3: a flat or collapsed mesh encloses (next to) none
 
@@ -320,9 +321,11 @@ def _enclosed_volume(mesh: trimesh.Trimesh) -> float:
         return 0.0
 
 
-def check_mesh(path: str | os.PathLike) -> tuple[trimesh.Trimesh | None, list[str]]:
+def check_mesh(path: str | os.PathLike, units: str | None = None) -> tuple[trimesh.Trimesh | None, list[str]]:
     """Load a mesh file and check that it can be an object model: a format trimesh reads, triangles,
-    finite vertices, a size in metres, a volume. Returns (mesh, problems naming the file)."""
+    finite vertices, a size in metres, a volume. ``units`` (a key of ``MESH_UNITS``): the file's
+    length unit, the mesh scaled to metres before the size and volume checks (None: metres, as an
+    object.yaml mesh). Returns (mesh, problems naming the file)."""
     path = Path(path)
     if not path.is_file():
         return None, [f"{path}: missing"]
@@ -340,12 +343,16 @@ def check_mesh(path: str | os.PathLike) -> tuple[trimesh.Trimesh | None, list[st
     if not np.isfinite(mesh.vertices).all():
         return None, [f"{path}: vertex coordinates are not all finite (NaN or inf)"]
     mesh.process()  # as trimesh.load does by default: merge duplicate vertices, drop unused ones
+    if units is not None:
+        mesh.apply_scale(MESH_UNITS[units])
     size = float(np.max(mesh.extents))
     if size > MAX_EXTENT_M:
-        return None, [
-            f"{path}: {size:g} m across (more than {MAX_EXTENT_M:g} m): meshes are in metres; "
-            "is it in millimetres?"
-        ]
+        unit_text = (
+            "meshes are in metres; is it in millimetres?"
+            if units is None
+            else (f"read in mesh_units {units}; are the units right?")
+        )
+        return None, [f"{path}: {size:g} m across (more than {MAX_EXTENT_M:g} m): {unit_text}"]
     vol = _enclosed_volume(mesh)
     if vol < MIN_VOLUME_M3:
         return None, [

@@ -17,7 +17,6 @@ repaired surface and back; a filled hole shows as the repaired surface far from 
 from __future__ import annotations
 
 import os
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,11 +24,14 @@ import numpy as np
 import trimesh
 
 from hoic.capture import CaptureError
-from hoic.object.model import MAX_EXTENT_M, MIN_VOLUME_M3, _enclosed_volume
+from hoic.object.model import MESH_UNITS, check_mesh
+from hoic.tracking.reconstruction import decimate as quadric_decimation
 
-UNITS = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
+UNITS = MESH_UNITS
 FORMATS = (".obj", ".stl", ".ply")
-MAX_FACES = 20000  # CoACD and MuJoCo's mesh handling stay fast below this
+MAX_FACES = (
+    20000  # the true mesh: rendering and evaluation; the simulator's CoACD parts of it are slow at this size
+)
 VOXELS = 64  # voxels across the largest extent: a 100 mm object at about 1.6 mm
 VOTE_RAYS = 15  # odd: majority of ray parities decides inside / outside
 SAMPLES = 20000  # surface samples per direction of the deviation
@@ -48,47 +50,19 @@ class RepairedMesh:
 
 
 def load_mesh_file(path: str | os.PathLike, units: str) -> trimesh.Trimesh:
-    """The mesh of ``path`` (one mesh: a scene's geometries concatenated) in metres, bounding-box
-    centre at the origin. CaptureError naming the file when it cannot be a hand-held object."""
+    """The mesh of ``path`` in metres (``hoic.object.model.check_mesh``: one triangle mesh, finite,
+    hand-held, enclosing a volume), bounding-box centre at the origin. CaptureError naming the file
+    when it cannot be a hand-held object."""
     path = Path(path)
     if units not in UNITS:
         raise CaptureError([f"{path}: unknown mesh_units {units!r} (one of {', '.join(UNITS)})"])
-    if not path.is_file():
-        raise CaptureError([f"{path}: missing"])
-    if path.suffix.lower() not in FORMATS:
+    if path.is_file() and path.suffix.lower() not in FORMATS:
         raise CaptureError(
             [f"{path}: not a mesh format read here ({path.suffix!r}; one of {', '.join(FORMATS)})"]
         )
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # numpy warnings of trimesh on degenerate input
-            mesh = trimesh.load(path, force="mesh", process=False)  # processing drops NaN vertices
-    except Exception as e:  # noqa: BLE001 - trimesh's parsers raise many kinds on a bad file
-        raise CaptureError([f"{path}: not a readable mesh ({type(e).__name__}: {e})"]) from None
-    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise CaptureError([f"{path}: empty: no triangles in it"])
-    if not np.isfinite(mesh.vertices).all():
-        raise CaptureError([f"{path}: vertex coordinates are not all finite (NaN or inf)"])
-    mesh.process()  # merge duplicate vertices, drop unused ones and degenerate faces
-    mesh.apply_scale(UNITS[units])
-    size = float(np.max(mesh.extents)) if len(mesh.vertices) else 0.0
-    if size > MAX_EXTENT_M:
-        raise CaptureError(
-            [
-                f"{path}: {size:g} m across in mesh_units {units} (more than {MAX_EXTENT_M:g} m): "
-                "not a hand-held object; are the units right?"
-            ]
-        )
-    vol = _enclosed_volume(mesh) if len(mesh.faces) else 0.0
-    if vol < MIN_VOLUME_M3:
-        ext = " x ".join(f"{e * 1e3:.3g}" for e in mesh.extents) if len(mesh.vertices) else "0"
-        raise CaptureError(
-            [
-                f"{path}: degenerate: encloses {vol * 1e9:.3g} mm^3 (less than {MIN_VOLUME_M3 * 1e9:g} "
-                f"mm^3; extents {ext} mm in mesh_units {units}): a flat or collapsed mesh, or the "
-                "units are wrong"
-            ]
-        )
+    mesh, problems = check_mesh(path, units)
+    if problems:
+        raise CaptureError(problems)
     mesh.apply_translation(-mesh.bounds.mean(axis=0))
     return mesh
 
@@ -101,15 +75,6 @@ def is_closed_solid(mesh: trimesh.Trimesh) -> bool:
 def _bodies(mesh: trimesh.Trimesh) -> int:
     """Bodies connected through edges (parts that only share a vertex are two)."""
     return len(mesh.split(only_watertight=False))
-
-
-def _o3d_mesh(mesh: trimesh.Trimesh):
-    import open3d as o3d
-
-    return o3d.geometry.TriangleMesh(
-        o3d.utility.Vector3dVector(np.asarray(mesh.vertices, float)),
-        o3d.utility.Vector3iVector(np.asarray(mesh.faces, np.int32)),
-    )
 
 
 def raycasting_scene(mesh: trimesh.Trimesh):
@@ -193,9 +158,9 @@ def voxel_fill(mesh: trimesh.Trimesh, voxels: int = VOXELS) -> tuple[trimesh.Tri
 
 
 def decimate(mesh: trimesh.Trimesh, max_faces: int = MAX_FACES) -> trimesh.Trimesh | None:
-    """Quadric decimation (open3d) to ``max_faces``; None when the result is no closed solid."""
-    m = _o3d_mesh(mesh).simplify_quadric_decimation(target_number_of_triangles=int(max_faces))
-    out = trimesh.Trimesh(np.asarray(m.vertices), np.asarray(m.triangles), process=True)
+    """Quadric decimation (the tracker's, ``hoic.tracking.reconstruction.decimate``) to
+    ``max_faces``; None when the result is no closed solid."""
+    out = quadric_decimation(mesh, max_faces).copy()
     if len(out.faces) == 0:
         return None
     trimesh.repair.fix_normals(out)

@@ -139,10 +139,10 @@ def _write(path: Path, mesh: trimesh.Trimesh) -> Path:
         ("missing", "mm", "missing"),
         ("units", "inch", "unknown mesh_units 'inch'"),
         ("format", "mm", "not a mesh format"),
-        ("empty", "mm", "empty"),
+        ("empty", "mm", "no triangles"),
         ("flat", "mm", "degenerate"),
-        ("too_large", "m", "not a hand-held object"),
-        ("garbage", "mm", "not a readable mesh"),
+        ("too_large", "m", "are the units right"),
+        ("garbage", "mm", "not a readable ply mesh"),
     ],
 )
 def test_bad_input_is_one_error_naming_the_file(tmp_path, case, units, says):
