@@ -10,10 +10,15 @@ import torch
 from rsl_rl.models import MLPModel
 from tensordict import TensorDict
 
-from hoic.learn.prior import ResidualPriorMLPModel, residual_prior_loss
+from hoic.learn.prior import ResidualPriorMLPModel
 
 GROUPS = {"actor": ["policy"]}
 DIST = {"class_name": "rsl_rl.modules:GaussianDistribution", "init_std": 0.03, "std_type": "log"}
+
+
+def residual_prior_loss(mu, beta, dims):
+    """The prior written out: beta * mean over the batch of ||mu[:, :dims]||^2."""
+    return beta * mu[..., :dims].pow(2).sum(dim=-1).mean()
 
 
 def _models(beta: float, dims: int | None = None):

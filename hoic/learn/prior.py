@@ -40,11 +40,6 @@ class _AddPriorGradient(torch.autograd.Function):
         return grad + pull, None, None
 
 
-def residual_prior_loss(mu: torch.Tensor, coef: float, dims: int | None = None) -> torch.Tensor:
-    """The prior's value, ``coef * mean over the batch of ||mu[:, :dims]||^2`` (logging, tests)."""
-    return coef * mu[..., :dims].pow(2).sum(dim=-1).mean()
-
-
 class ResidualPriorMLPModel(MLPModel):
     """rsl-rl's ``MLPModel`` (the actor) with the residual prior on its mean.
 

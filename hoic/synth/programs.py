@@ -501,7 +501,8 @@ def release(ctx: Context, g: grasp_mod.Grasp, T_grasp: np.ndarray):
     # planned on the pose it rests in, so only its coming to rest counts
     tipped = up[2] < np.cos(np.radians(10)) and ctx.shape is not None
     if tipped or np.linalg.norm(v[:3]) > 0.02 or np.linalg.norm(v[3:]) > 0.3:
-        raise Rejected("drop", f"object not resting upright after placing (frame {take.frame})")
+        state = "resting upright" if ctx.shape is not None else "at rest"
+        raise Rejected("drop", f"object not {state} after placing (frame {take.frame})")
 
 
 # ---------------------------------------------------------------------------------- programs
