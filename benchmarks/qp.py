@@ -1,7 +1,7 @@
 """Contact-model QP speed and accuracy (issue: physics core, item 4), side by side in one run.
 
-Our exact solver (hoic.sim.qp.solve: the 6-row QP as a 7-row least-distance NNLS, SciPy's
-compiled Lawson-Hanson) against OSQP (setup + solve per problem, as every policy step has new
+Our exact solver (hoic.sim.qp.solve: the 6-row QP as a 7-row least-distance NNLS, Lawson-Hanson
+compiled with numba) against OSQP (setup + solve per problem, as every policy step has new
 contacts) on the same random contact scenes: K contacts on a 4 x 6 x 10 cm box, surface contact
 model (5 extended points, 4 pyramid edges: 20 variables per contact), random motion and sliding.
 The solvers take turns in passes over the same problems (ours, OSQP, ours, OSQP) so machine
@@ -20,10 +20,11 @@ other jobs on the shared cores do not inflate them; --wall for elapsed time; med
     batch_us_per_env_B{32,256}               surface_contact_model_batch, 5 contacts per env
     loop_us_per_env_B{32,256}                the same envs as a loop of single calls
     lockstep_us_per_problem_B256_100vars     lock-step numpy active set over the whole batch
-    nnls_loop_us_per_problem_B256_100vars    the compiled NNLS called per problem (what we use)
+    nnls_loop_us_per_problem_B256_100vars    the compiled NNLS called per problem from Python
+                                             (solve_many runs all of a batch in one compiled loop)
     max_energy_gap_vs_osqp                   max (E_osqp - E_ours) / (1 + |b|^2): >= 0, ours exact
     max_kkt_dual, max_kkt_complementarity    worst KKT violations of our solutions
-    nnls_fallback_fraction                   share of NNLS solves whose SciPy answer failed the KKT
+    nnls_fallback_fraction                   share of NNLS solves whose Lawson-Hanson answer failed the KKT
                                              certificate and went to the numpy active set / OSQP
 
 Usage: python benchmarks/qp.py [--quick]. ``medians_100vars(repeats)`` and ``run(quick)`` are

@@ -13,12 +13,14 @@ contacts with each hand body and the table - is the scene's read-out sensors
 (``hoic.sim.scene.add_readout_sensors``), so it comes back with the step as ``sensordata``:
 
 * rollout: the substeps run on ``physics_model``, the same scene without the sensors (computing
-  and copying them at every substep is a large share of the physics: docs/physics.md); then one more
-  ``mujoco.rollout`` step of every env on the model with the sensors, from the new state. MuJoCo
-  computes sensors in the forward pass at the start of ``mj_step``, i.e. of the state *before*
-  that step's integration, so the sensor data of that read-out step is exactly the new state's;
-  the read-out step's own integration is discarded. Those forward passes run in MuJoCo's threads
-  and replace a Python loop of ``mj_step1`` and copies per env.
+  and copying them at every substep is a large share of the physics: docs/physics.md); then the
+  read-out: every env's new state goes through the position and velocity stages that the sensors
+  need (kinematics, centre-of-mass frames, collision, body velocities, then the position and
+  velocity sensors; no inertia factorisation, no constraint solve, no integration), in a thread
+  pool over the envs (MuJoCo releases the GIL inside each call). Every read-out sensor is a
+  position or velocity sensor (checked when the sim is built), so this is the sensor data a full
+  forward pass would give, at about half the cost of the extra ``mujoco.rollout`` step it
+  replaces (benchmarks/env.py).
 * threads: ``mj_step1`` after the substeps computes the position and velocity sensors.
 
 Either way every position, contact and velocity read belongs to the returned ``qpos``/``qvel``,
@@ -232,13 +234,15 @@ class BatchSim:
             self._physics = model if physics_model is None else physics_model
             if (self._physics.nq, self._physics.nv, self._physics.nu) != (model.nq, model.nv, model.nu):
                 raise ValueError("physics_model is not the same scene as model")
-            self._rollout_datas = [mujoco.MjData(model) for _ in range(self.num_threads)]
+            self._readout_datas = [mujoco.MjData(model) for _ in range(len(self._chunks))]
+            self._readout_pool = ThreadPoolExecutor(len(self._chunks)) if len(self._chunks) > 1 else None
+            late = [i for i in range(model.nsensor) if model.sensor_needstage[i] > int(mujoco.mjtStage.mjSTAGE_VEL)]
+            if late:  # the read-out computes the position and velocity stages only
+                raise ValueError(f"read-out sensors {late} need the acceleration stage")
             self._physics_datas = [mujoco.MjData(self._physics) for _ in range(self.num_threads)]
             steps = index.n_substeps if interpolate else 1
             self._control = np.zeros((num_envs, steps, mujoco.mj_stateSize(model, _CONTROL)))
             self._trajectory = np.zeros((num_envs, index.n_substeps, self._state.shape[1]))
-            self._readout_state = np.zeros((num_envs, 1, self._state.shape[1]))
-            self._sensordata = np.zeros((num_envs, 1, model.nsensordata))
         self._ctrl = np.zeros((num_envs, model.nu))
         self._wrench = np.zeros((num_envs, 6))
         self.interpolate = interpolate
@@ -258,6 +262,9 @@ class BatchSim:
         if self._rollout is not None:
             self._rollout.close()
             self._rollout = None
+            if self._readout_pool is not None:
+                self._readout_pool.shutdown(wait=True)
+                self._readout_pool = None
 
     def __del__(self):  # a pool left open keeps its threads alive
         try:
@@ -364,19 +371,31 @@ class BatchSim:
         ro.rollout(self._physics, self._physics_datas, self._state, c, control_spec=_CONTROL, nstep=n,
                    state=self._trajectory)  # fmt: skip
         self._state[:] = self._trajectory[:, -1]
-        # the read-out step: its sensor data is the new state's (its integration is discarded)
-        ro.rollout(m, self._rollout_datas, self._state, c[:, -1:], control_spec=_CONTROL, nstep=1,
-                   state=self._readout_state, sensordata=self._sensordata)  # fmt: skip
+        if self._readout_pool is None:
+            self._read_out(self._chunks[0])
+        else:
+            list(self._readout_pool.map(self._read_out, self._chunks))
         r, nq, nv = self._raw, m.nq, m.nv
         r.qpos[:] = self._state[:, 1 : 1 + nq]  # state vectors begin with time, qpos, qvel
         r.qvel[:] = self._state[:, 1 + nq : 1 + nq + nv]
-        r.sensordata[:] = self._sensordata[:, 0]
-        # MuJoCo resets a diverging simulation (bad qacc) to qpos0 and time 0 and goes on: in the
-        # policy step, or in the read-out step (whose sensors then describe the reset state)
-        dt = m.opt.timestep
-        t_end = self._readout_state[:, 0, 0]
-        reset = ~(t_end > t0 + (n + 0.5) * dt) | ~np.isfinite(self._state).all(axis=1)
+        # MuJoCo resets a diverging simulation (bad qacc) to qpos0 and time 0 and goes on
+        t_end = self._state[:, 0]
+        reset = ~(t_end > t0 + (n - 0.5) * m.opt.timestep) | ~np.isfinite(self._state).all(axis=1)
         r.unstable[:] = reset | self._rejected
+
+    def _read_out(self, envs: range) -> None:
+        """The read-out sensors of envs ``envs``' new states (the position and velocity stages)."""
+        m, sd = self.model, self._raw.sensordata
+        d = self._readout_datas[self._chunks.index(envs)]
+        for e in envs:
+            mujoco.mj_setState(m, d, self._state[e], _STATE)
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            mujoco.mj_collision(m, d)
+            mujoco.mj_comVel(m, d)
+            mujoco.mj_sensorPos(m, d)
+            mujoco.mj_sensorVel(m, d)
+            sd[e] = d.sensordata
 
     def _step_warp(self) -> None:
         p = self._prev_ctrl[None]

@@ -18,7 +18,7 @@ non-negative least-squares problem with only 7 rows:
 
 Its solution u gives the primal multipliers l = u / (1 - h . u), which satisfy the KKT conditions
 of the original QP (see ``kkt_violation``; proof in the docstring of ``solve``). The 7-row NNLS is
-solved by SciPy's compiled Lawson-Hanson active-set code (``scipy.optimize.nnls``), so there is
+solved by Lawson-Hanson's active-set method, compiled with numba (``_lawson_hanson``), so there is
 no tolerance to tune and no regulariser: the residual wrench (the only thing the physics reward
 uses) is the unique optimum. The multipliers themselves need not be unique (4 edges of one point
 span only a 3-D force cone); the solver returns a basic solution with at most 7 non-zeros.
@@ -33,16 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.optimize import nnls as _nnls_public
-
-try:  # SciPy's compiled NNLS without the public wrapper's argument checks (~7 us per call)
-    from scipy.optimize._slsqplib import nnls as _nnls_c
-
-    _probe = _nnls_c(np.ascontiguousarray(np.eye(2)), np.ones(2), 10)
-    if not (isinstance(_probe, tuple) and len(_probe) == 3 and np.allclose(_probe[0], 1.0)):
-        _nnls_c = None
-except Exception:  # private module moved or changed: the public function is the same algorithm
-    _nnls_c = None
+import numba
 
 _E7 = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])  # right-hand side of the LDP's NNLS
 # below this target-wrench norm (N, N m) the problem is treated as b = 0, whose optimum is l = 0
@@ -67,7 +58,7 @@ class QPSolution:
 
 
 # how many NNLS solves each path finished (SciPy, then the fallbacks); benchmarks/qp.py reports it
-SOLVER_STATS = {"scipy": 0, "active_set": 0, "osqp": 0}
+SOLVER_STATS = {"lawson_hanson": 0, "active_set": 0, "osqp": 0}
 _KKT_TOL = 1e-9  # on the NNLS gradient E^T (f - E u), whose entries are O(1) in the scaled units
 
 
@@ -117,16 +108,137 @@ def _nnls_osqp(E: np.ndarray, f: np.ndarray) -> np.ndarray:
     return np.maximum(solver.solve(raise_error=False).x, 0.0)
 
 
-def _nnls_scipy(E: np.ndarray, f: np.ndarray) -> tuple[np.ndarray | None, bool]:
-    """SciPy's compiled Lawson-Hanson (unchecked): (u, whether it reports convergence)."""
+# Why hand-written: every environment's contact QP is a separate 7-row NNLS, about 40 per policy
+# step, and SciPy's compiled NNLS costs a Python call with its own checks and allocations each
+# (most of the QP's share of the env step); no library offers a batched NNLS. One numba loop over
+# the problems runs Lawson & Hanson's algorithm (Solving Least Squares Problems, ch. 23) with the
+# passive set's least squares by Gram-Schmidt QR (twice, for orthogonality): at most 7 columns.
+@numba.njit(cache=True)
+def _dot7(a, b) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4] + a[5] * b[5] + a[6] * b[6]
+
+
+@numba.njit(cache=True)
+def _passive_least_squares(ET, s, idx, k, f, z, Q, R, v) -> bool:
+    """z[:k] = argmin ||A z - f|| with A's columns ET[s + idx[:k]] (7,); False if A is (numerically)
+    rank-deficient, which Lawson-Hanson never produces in exact arithmetic (the fallback takes it).
+    Q (7, 7), R (7, 7), v (7,) are scratch (explicit loops: no temporaries in the inner loop)."""
+    for i in range(k):
+        col = ET[s + idx[i]]
+        for m in range(7):
+            v[m] = col[m]
+            R[m, i] = 0.0
+        n0 = np.sqrt(_dot7(v, v))
+        for _ in range(2):
+            for p in range(i):
+                c = _dot7(Q[p], v)
+                R[p, i] += c
+                for m in range(7):
+                    v[m] -= c * Q[p, m]
+        nv = np.sqrt(_dot7(v, v))
+        if not nv > 1e-12 * n0:
+            return False
+        R[i, i] = nv
+        for m in range(7):
+            Q[i, m] = v[m] / nv
+    for i in range(k - 1, -1, -1):
+        acc = _dot7(Q[i], f)
+        for p in range(i + 1, k):
+            acc -= R[i, p] * z[p]
+        z[i] = acc / R[i, i]
+    return True
+
+
+@numba.njit(cache=True)
+def _lawson_hanson(ET, s, e, f, u, tol, passive, scratch) -> bool:
+    """min ||E u - f||, u >= 0 with E = ET[s:e].T (7 rows); writes u[s:e]; True when it stopped
+    at an optimum by its own test (the caller still checks the KKT certificate). ``passive``
+    (>= e - s,) bool and ``scratch`` (17, 7) are work space."""
+    n = e - s
+    Q, R = scratch[:7], scratch[7:14]
+    z, r, v = scratch[14], scratch[15], scratch[16]
+    idx = np.empty(7, np.int64)
+    k = 0
+    for j in range(n):
+        u[s + j] = 0.0
+        passive[j] = False
+    for _ in range(3 * n + 30):
+        for m in range(7):
+            r[m] = f[m]
+        for i in range(k):
+            c, ui = ET[s + idx[i]], u[s + idx[i]]
+            for m in range(7):
+                r[m] -= ui * c[m]
+        best, best_w = -1, tol
+        for j in range(n):
+            if not passive[j]:
+                w = _dot7(ET[s + j], r)
+                if w > best_w:
+                    best, best_w = j, w
+        if best < 0 or k == 7:
+            return True
+        idx[k] = best
+        passive[best] = True
+        k += 1
+        while True:  # the inner loop: keep the passive set's least squares feasible
+            if not _passive_least_squares(ET, s, idx, k, f, z, Q, R, v):
+                return False
+            feasible = True
+            alpha = 1.0
+            for i in range(k):
+                if z[i] <= 0.0:
+                    feasible = False
+                    ui = u[s + idx[i]]
+                    a = ui / (ui - z[i])
+                    if a < alpha:
+                        alpha = a
+            if feasible:
+                for i in range(k):
+                    u[s + idx[i]] = z[i]
+                break
+            kept = 0
+            for i in range(k):
+                j = idx[i]
+                ui = u[s + j] + alpha * (z[i] - u[s + j])
+                if ui > 1e-15:
+                    u[s + j] = ui
+                    idx[kept] = j
+                    kept += 1
+                else:
+                    u[s + j] = 0.0
+                    passive[j] = False
+            k = kept
+            if k == 0:
+                break
+    return False
+
+
+@numba.njit(cache=True)
+def _lawson_hanson_blocks(ET, starts, stops, todo, f, u, tol, ok) -> None:
+    """``_lawson_hanson`` for the problems ``todo``, problem i owning rows starts[i]:stops[i]."""
+    longest = 0
+    for t in range(len(todo)):
+        longest = max(longest, stops[todo[t]] - starts[todo[t]])
+    passive = np.empty(longest, np.bool_)
+    scratch = np.empty((17, 7))
+    for t in range(len(todo)):
+        i = todo[t]
+        ok[t] = _lawson_hanson(ET, starts[i], stops[i], f, u, tol, passive, scratch)
+
+
+# the entering test of Lawson-Hanson (w_j > tol): above the rounding of w (dependent columns of
+# one pyramid reach 1e-12) and below the KKT certificate's _KKT_TOL, so what stops passes it
+_ENTER_TOL = 1e-11
+
+
+def _nnls_compiled(E: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, bool]:
+    """The compiled Lawson-Hanson on one problem: (u, whether it stopped at its own optimum)."""
     n = E.shape[1]
-    if _nnls_c is not None:
-        u, _, info = _nnls_c(E, f, 20 * n)
-        return u, info == 1
-    try:
-        return _nnls_public(E, f, maxiter=20 * n)[0], True
-    except RuntimeError:  # iteration cap
-        return None, False
+    u = np.zeros(n)
+    ok = np.zeros(1, np.bool_)
+    _lawson_hanson_blocks(np.ascontiguousarray(E.T), np.zeros(1, np.int64), np.array([n]),
+                          np.zeros(1, np.int64), f, u, _ENTER_TOL, ok)  # fmt: skip
+    return u, bool(ok[0])
 
 
 def _nnls_fallback(E: np.ndarray, f: np.ndarray) -> np.ndarray:
@@ -141,14 +253,14 @@ def _nnls_fallback(E: np.ndarray, f: np.ndarray) -> np.ndarray:
 def _nnls(E: np.ndarray, f: np.ndarray) -> np.ndarray:
     """min ||E u - f||, u >= 0 for the 7-row LDP matrix, with a checked answer.
 
-    SciPy's compiled Lawson-Hanson first; its answer is accepted only with a KKT certificate,
-    because on exactly degenerate problems (e.g. a symmetric pinch whose wrench matrix has a zero
-    row) it can stop at a wrong point and report a residual norm its own u does not have
-    (scipy 1.17). Then the numpy active set, then OSQP as the last resort.
+    The compiled Lawson-Hanson first; its answer is accepted only with a KKT certificate, because
+    exactly degenerate problems (e.g. a symmetric pinch whose wrench matrix has a zero row) can
+    stop an active-set method at a wrong point (SciPy 1.17's did). Then the numpy active set
+    (least squares by SVD), then OSQP as the last resort.
     """
-    u, ok = _nnls_scipy(E, f)
+    u, ok = _nnls_compiled(E, f)
     if ok and _is_optimal(E, f, u):
-        SOLVER_STATS["scipy"] += 1
+        SOLVER_STATS["lawson_hanson"] += 1
         return u
     return _nnls_fallback(E, f)
 
@@ -207,9 +319,9 @@ def solve_many(J: np.ndarray, b: np.ndarray, q: np.ndarray | None, counts: np.nd
         b: (B, 6) target wrenches. q: (N,) >= 0 or None. counts: (B,) ints (0 allowed).
 
     Everything but the NNLS itself is done for all problems at once (the LDP matrix, the
-    scaling, the residuals); the per-problem loop only slices a contiguous block and calls the
-    compiled solver. (A lock-step numpy active-set over the batch was measured against this loop
-    in benchmarks/qp.py and did not beat it.)
+    scaling, the residuals, the KKT certificates); the NNLS of every problem runs in one compiled
+    loop (``_lawson_hanson_blocks``). benchmarks/qp.py measures it against a numpy lock-step
+    active set over the batch and a loop of single calls.
     """
     J = np.asarray(J, dtype=float)
     b = np.asarray(b, dtype=float)
@@ -227,14 +339,9 @@ def solve_many(J: np.ndarray, b: np.ndarray, q: np.ndarray | None, counts: np.nd
     ET[:, 6] = (np.einsum("in,ni->n", J, b[col_env]) - 0.5 * q) / safe[col_env]
     u = np.zeros(N)
     todo = np.flatnonzero((counts > 0) & (scale > _TINY))
-    failed = []
-    for i in todo:
-        s, e = starts[i], stops[i]
-        ui, ok = _nnls_scipy(ET[s:e].T, _E7)
-        if ok:
-            u[s:e] = ui
-        else:
-            failed.append(i)
+    ok = np.zeros(len(todo), np.bool_)
+    _lawson_hanson_blocks(ET, starts, stops, todo, _E7, u, _ENTER_TOL, ok)
+    failed = todo[~ok]
     nonempty = np.flatnonzero(counts > 0)
     if len(todo):
         # KKT certificate of every NNLS at once: w = E^T (e_7 - E u) <= tol, ~0 where u > 0
@@ -245,9 +352,9 @@ def solve_many(J: np.ndarray, b: np.ndarray, q: np.ndarray | None, counts: np.nd
         bad = (w > _KKT_TOL) | ((u > 0) & (np.abs(w) > _KKT_TOL)) | (u < 0)
         bad_env = np.zeros(B, bool)
         bad_env[col_env[bad]] = True
-        bad_env[failed] = True  # SciPy reported no convergence
+        bad_env[failed] = True  # Lawson-Hanson stopped without its optimum
         failed = todo[bad_env[todo]]
-        SOLVER_STATS["scipy"] += len(todo) - len(failed)
+        SOLVER_STATS["lawson_hanson"] += len(todo) - len(failed)
         for i in failed:
             s, e = starts[i], stops[i]
             u[s:e] = _nnls_fallback(ET[s:e].T, _E7)

@@ -416,7 +416,11 @@ def test_wrong_nnls_answers_are_caught(monkeypatch):
     certificate (single and batched paths) sends the problem to the fallback solver."""
     problems = list(_problems(8, 4))
     want = [qp.solve(J, b, q) for J, b, q in problems]
-    monkeypatch.setattr(qp, "_nnls_scipy", lambda E, f: (np.zeros(E.shape[1]), True))
+    def wrong(ET, starts, stops, todo, f, u, tol, ok):  # claims success at u = 0
+        u[:] = 0.0
+        ok[:] = True
+
+    monkeypatch.setattr(qp, "_lawson_hanson_blocks", wrong)
     before = qp.SOLVER_STATS["active_set"]
     for (J, b, q), w in zip(problems, want, strict=True):
         np.testing.assert_allclose(qp.solve(J, b, q).residual, w.residual, atol=1e-9)
