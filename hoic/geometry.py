@@ -34,8 +34,19 @@ __all__ = [
     "mat_to_pose",
     "transform_points",
     "skew",
+    "cross",
     "angular_velocity_world",
 ]
+
+_LEVI_CIVITA = np.zeros((3, 3, 3))
+_LEVI_CIVITA[0, 1, 2] = _LEVI_CIVITA[1, 2, 0] = _LEVI_CIVITA[2, 0, 1] = 1.0
+_LEVI_CIVITA[0, 2, 1] = _LEVI_CIVITA[2, 1, 0] = _LEVI_CIVITA[1, 0, 2] = -1.0
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis, broadcasting; one einsum (np.cross costs several times more on
+    the small arrays of a policy step)."""
+    return np.einsum("ijk,...j,...k->...i", _LEVI_CIVITA, a, b)
 
 
 def _xyzw(q: np.ndarray) -> np.ndarray:
@@ -159,7 +170,7 @@ def quat_angle_between(qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
     2 arccos |qa . qb| loses half its digits)."""
     qa, qb = np.asarray(qa, float), np.asarray(qb, float)
     w = np.sum(qa * qb, axis=-1)
-    v = qa[..., :1] * qb[..., 1:] - qb[..., :1] * qa[..., 1:] - np.cross(qa[..., 1:], qb[..., 1:])
+    v = qa[..., :1] * qb[..., 1:] - qb[..., :1] * qa[..., 1:] - cross(qa[..., 1:], qb[..., 1:])
     return 2.0 * np.arctan2(np.linalg.norm(v, axis=-1), np.abs(w))
 
 

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from hoic.geometry import cross
 from hoic.sim.scene import CONTACT_SLOT_SIZE, SceneIndex
 
 _BAD = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
@@ -127,7 +128,7 @@ class SimFrame:
         zero for the (static) table and for unused slots."""
         cv = np.take_along_axis(self.body_vel, self.contact_hand_body[..., None], axis=1)
         origin = np.take_along_axis(self.body_pos, self.contact_hand_body[..., None], axis=1)
-        v = cv[..., 3:] + np.cross(cv[..., :3], self.contact_pos - origin)
+        v = cv[..., 3:] + cross(cv[..., :3], self.contact_pos - origin)
         moving = (self.contact_valid & ~self.contact_support)[..., None]
         return np.where(moving, v, 0.0), np.where(moving, cv[..., :3], 0.0)
 
@@ -139,17 +140,17 @@ class SimFrame:
         moving = (~self.contact_support[e, k])[:, None]
         b = self.contact_hand_body[e, k]
         cv = self.body_vel[e, b]
-        v_other = np.where(moving, cv[:, 3:] + np.cross(cv[:, :3], p - self.body_pos[e, b]), 0.0)
+        v_other = np.where(moving, cv[:, 3:] + cross(cv[:, :3], p - self.body_pos[e, b]), 0.0)
         w_other = np.where(moving, cv[:, :3], 0.0)
         oc = self.object_cvel[e]
-        v_obj = oc[:, 3:] + np.cross(oc[:, :3], p - self.object_com[e])
+        v_obj = oc[:, 3:] + cross(oc[:, :3], p - self.object_com[e])
         return v_obj - v_other, oc[:, :3] - w_other
 
     def object_point_velocity(self, points: np.ndarray) -> np.ndarray:
         """World velocity (E, K, 3) of the object's material points ``points`` (E, K, 3)."""
         r = points - self.object_com[:, None]
         w = np.broadcast_to(self.object_cvel[:, None, :3], r.shape)
-        return self.object_cvel[:, None, 3:] + np.cross(w, r)
+        return self.object_cvel[:, None, 3:] + cross(w, r)
 
 
 class _RawBuffers:

@@ -13,11 +13,10 @@ from functools import lru_cache
 
 import numpy as np
 
+from hoic.geometry import cross
+
 # a reference direction closer than ~0.06 deg to the normal is not used for the tangent basis
 _REF_TOL = 1e-6
-_LEVI_CIVITA = np.zeros((3, 3, 3))
-_LEVI_CIVITA[0, 1, 2] = _LEVI_CIVITA[1, 2, 0] = _LEVI_CIVITA[2, 0, 1] = 1.0
-_LEVI_CIVITA[0, 2, 1] = _LEVI_CIVITA[2, 1, 0] = _LEVI_CIVITA[1, 0, 2] = -1.0
 
 
 class ContactModelError(ValueError):
@@ -31,11 +30,6 @@ def unit_normals(normals: np.ndarray) -> np.ndarray:
     if np.any(length < 1e-9):
         raise ContactModelError("contact model: a contact normal has zero length")
     return n / length
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b over the last axis, broadcasting; one einsum (np.cross costs ~6x more on small arrays)."""
-    return np.einsum("ijk,...j,...k->...i", _LEVI_CIVITA, a, b)
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -73,10 +67,10 @@ def tangent_basis(normals: np.ndarray, *references: np.ndarray) -> tuple[np.ndar
         axis = np.argmin(np.abs(n), axis=-1)
         e = np.zeros_like(n)
         np.put_along_axis(e, axis[..., None], 1.0, axis=-1)
-        cand = _cross(n, e)
+        cand = cross(n, e)
         cand /= np.linalg.norm(cand, axis=-1, keepdims=True)
         t1 = np.where(done, t1, cand)
-    return t1, _cross(n, t1)
+    return t1, cross(n, t1)
 
 
 def extended_contacts(
@@ -133,7 +127,7 @@ def target_wrench(
     m = np.asarray(mass, float)[..., None]
     f = m * (lin_acc - np.asarray(gravity, float))
     Iw = np.einsum("...ij,...j->...i", inertia, ang_vel)
-    tau = np.einsum("...ij,...j->...i", inertia, ang_acc) + _cross(ang_vel, Iw)
+    tau = np.einsum("...ij,...j->...i", inertia, ang_acc) + cross(ang_vel, Iw)
     return f, tau
 
 
@@ -153,7 +147,7 @@ def relative_velocity(
         at p_i; other_ang_vel (K, 3) that body's angular velocity (world).
     Returns: rel_vel (K, 3) = v_obj(p_i) - v_other(p_i), rel_ang_vel (K, 3) = w_obj - w_other.
     """
-    v_obj = obj_lin_vel + _cross(ang_vel, points - com)
+    v_obj = obj_lin_vel + cross(ang_vel, points - com)
     return v_obj - other_point_vel, ang_vel - other_ang_vel
 
 
@@ -250,7 +244,7 @@ def qp_terms(
     t1, t2 = pyramid_tangents(normals, r, gravity, rel_vel, sliding_speed)
     basis = np.empty((K, 6, 3))
     basis[:, 0], basis[:, 1], basis[:, 2] = normals, t1, t2
-    basis[:, 3:] = _cross(r[:, None, :], basis[:, :3])
+    basis[:, 3:] = cross(r[:, None, :], basis[:, :3])
     cols = np.matmul(wrench, basis)  # (K, 2 E 4, 3)
     J = cols.reshape(K, 2, E * 4, 3).transpose(1, 3, 0, 2).reshape(6, K * E * 4)
     ext = (points[:, None, :] + np.matmul(off, basis[:, 1:3])).reshape(K * E, 3)

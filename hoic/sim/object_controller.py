@@ -81,7 +81,7 @@ def base_wrench(
     inertia = rot @ inertia_local @ np.swapaxes(rot, -1, -2)
     ang = kp * e_rot + kd * (ref_ang_vel - ang_vel) + ref_ang_acc
     Iw = (inertia @ ang_vel[..., None])[..., 0]
-    out[:, 3:] = s * ((inertia @ ang[..., None])[..., 0] + np.cross(ang_vel, Iw))
+    out[:, 3:] = s * ((inertia @ ang[..., None])[..., 0] + geometry.cross(ang_vel, Iw))
     return out
 
 
