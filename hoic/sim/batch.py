@@ -237,7 +237,8 @@ class BatchSim:
                 raise ValueError("physics_model is not the same scene as model")
             self._readout_datas = [mujoco.MjData(model) for _ in range(len(self._chunks))]
             self._readout_pool = ThreadPoolExecutor(len(self._chunks)) if len(self._chunks) > 1 else None
-            late = [i for i in range(model.nsensor) if model.sensor_needstage[i] > int(mujoco.mjtStage.mjSTAGE_VEL)]
+            vel = int(mujoco.mjtStage.mjSTAGE_VEL)
+            late = [i for i in range(model.nsensor) if model.sensor_needstage[i] > vel]
             if late:  # the read-out computes the position and velocity stages only
                 raise ValueError(f"read-out sensors {late} need the acceleration stage")
             self._physics_datas = [mujoco.MjData(self._physics) for _ in range(self.num_threads)]

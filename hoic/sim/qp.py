@@ -31,9 +31,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import scipy.sparse as sp
-import numba
 
 _E7 = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])  # right-hand side of the LDP's NNLS
 # below this target-wrench norm (N, N m) the problem is treated as b = 0, whose optimum is l = 0
