@@ -16,11 +16,11 @@ contacts with each hand body and the table - is the scene's read-out sensors
   and copying them at every substep is a large share of the physics: docs/physics.md); then the
   read-out: every env's new state goes through the position and velocity stages that the sensors
   need (kinematics, centre-of-mass frames, collision, body velocities, then the position and
-  velocity sensors; no inertia factorisation, no constraint solve, no integration), in a thread
-  pool over the envs (MuJoCo releases the GIL inside each call). Every read-out sensor is a
-  position or velocity sensor (checked when the sim is built), so this is the sensor data a full
-  forward pass would give, at about half the cost of the extra ``mujoco.rollout`` step it
-  replaces (benchmarks/env.py).
+  velocity sensors; no inertia factorisation, no constraint solve, no integration), env by env
+  in the calling thread: measured faster than an extra full ``mujoco.rollout`` step on both
+  cores and than a thread pool of the same calls (whose threads wait for the GIL between them).
+  Every read-out sensor is a position or velocity sensor (checked when the sim is built), so this
+  is the sensor data a full forward pass would give.
 * threads: ``mj_step1`` after the substeps computes the position and velocity sensors.
 
 Either way every position, contact and velocity read belongs to the returned ``qpos``/``qvel``,
@@ -171,8 +171,8 @@ class BatchSim:
         num_envs: number of parallel instances.
         max_contacts: object contacts kept per env (K).
         num_threads: worker threads; 0 = one per CPU core.
-        stepper: "rollout" (``mujoco.rollout``: the substeps of all envs and the read-out
-            substep in MuJoCo's own C++ thread pool) or "threads" (a Python thread pool running
+        stepper: "rollout" (``mujoco.rollout``: the substeps of all envs in MuJoCo's own C++
+            thread pool, then the read-out's position and velocity stages env by env) or "threads" (a Python thread pool running
             ``mj_step2``, ``mj_step(n-1)``, ``mj_step1`` per env). benchmarks/env.py measures
             both; rollout wins on the shared 2-core machine because its threads never wait for
             Python's GIL.
@@ -235,8 +235,6 @@ class BatchSim:
             self._physics = model if physics_model is None else physics_model
             if (self._physics.nq, self._physics.nv, self._physics.nu) != (model.nq, model.nv, model.nu):
                 raise ValueError("physics_model is not the same scene as model")
-            self._readout_datas = [mujoco.MjData(model) for _ in range(len(self._chunks))]
-            self._readout_pool = ThreadPoolExecutor(len(self._chunks)) if len(self._chunks) > 1 else None
             vel = int(mujoco.mjtStage.mjSTAGE_VEL)
             late = [i for i in range(model.nsensor) if model.sensor_needstage[i] > vel]
             if late:  # the read-out computes the position and velocity stages only
@@ -264,9 +262,6 @@ class BatchSim:
         if self._rollout is not None:
             self._rollout.close()
             self._rollout = None
-            if self._readout_pool is not None:
-                self._readout_pool.shutdown(wait=True)
-                self._readout_pool = None
 
     def __del__(self):  # a pool left open keeps its threads alive
         try:
@@ -373,10 +368,7 @@ class BatchSim:
         ro.rollout(self._physics, self._physics_datas, self._state, c, control_spec=_CONTROL, nstep=n,
                    state=self._trajectory)  # fmt: skip
         self._state[:] = self._trajectory[:, -1]
-        if self._readout_pool is None:
-            self._read_out(self._chunks[0])
-        else:
-            list(self._readout_pool.map(self._read_out, self._chunks))
+        self._read_out()
         r, nq, nv = self._raw, m.nq, m.nv
         r.qpos[:] = self._state[:, 1 : 1 + nq]  # state vectors begin with time, qpos, qvel
         r.qvel[:] = self._state[:, 1 + nq : 1 + nq + nv]
@@ -385,11 +377,10 @@ class BatchSim:
         reset = ~(t_end > t0 + (n - 0.5) * m.opt.timestep) | ~np.isfinite(self._state).all(axis=1)
         r.unstable[:] = reset | self._rejected
 
-    def _read_out(self, envs: range) -> None:
-        """The read-out sensors of envs ``envs``' new states (the position and velocity stages)."""
-        m, sd = self.model, self._raw.sensordata
-        d = self._readout_datas[self._chunks.index(envs)]
-        for e in envs:
+    def _read_out(self) -> None:
+        """The read-out sensors of every env's new state (the position and velocity stages)."""
+        m, sd, d = self.model, self._raw.sensordata, self._datas[0]
+        for e in range(self.num_envs):
             mujoco.mj_setState(m, d, self._state[e], _STATE)
             mujoco.mj_kinematics(m, d)
             mujoco.mj_comPos(m, d)
