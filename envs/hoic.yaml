@@ -9,6 +9,7 @@ dependencies:
   - pip:
       - numpy>=2.0,<3
       - scipy>=1.13
+      - numba==0.68.0
       - pyyaml>=6.0
       - jsonschema>=4.20
       - tqdm>=4.66
