@@ -28,7 +28,6 @@ OSQP (``solve_osqp``) is kept as the independent cross-check (tests, benchmarks/
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numba
@@ -226,6 +225,47 @@ def _lawson_hanson_blocks(ET, starts, stops, todo, f, u, tol, ok) -> None:
         ok[t] = _lawson_hanson(ET, starts[i], stops[i], f, u, tol, passive, scratch)
 
 
+@numba.njit(cache=True)
+def _finish_blocks(J, b, q, ET, starts, stops, scale, todo, ok, u, kkt_tol, tiny,
+                   lam, residual, e_rel, energy, bad):  # fmt: skip
+    """For the problems ``todo``, with ``u`` their NNLS answers and ``ok`` whether each stopped at
+    its own optimum: the KKT certificate of min ||E u - e_7||, u >= 0 (w = E^T (e_7 - E u) <= tol,
+    |w| <= tol where u > 0, u >= 0; a failure sets ``bad``), then l = u ||b|| / (1 - h . u), the
+    residual b - J l, E_rel = q . l and the energy, written into lam, residual, e_rel, energy."""
+    r = np.empty(7)
+    for t in range(len(todo)):
+        i = todo[t]
+        s, e = starts[i], stops[i]
+        for m in range(6):
+            r[m] = 0.0
+        r[6] = 1.0
+        for j in range(s, e):
+            for m in range(7):
+                r[m] -= ET[j, m] * u[j]
+        fail = not ok[t]
+        hu = 0.0
+        for j in range(s, e):
+            w = _dot7(ET[j], r)
+            if w > kkt_tol or u[j] < 0.0 or (u[j] > 0.0 and abs(w) > kkt_tol):
+                fail = True
+            hu += ET[j, 6] * u[j]
+        bad[i] = fail
+        factor = scale[i] / (1.0 - hu) if scale[i] > tiny else 0.0
+        er = 0.0
+        for m in range(6):
+            residual[i, m] = b[i, m]
+        for j in range(s, e):
+            lam[j] = u[j] * factor
+            er += q[j] * lam[j]
+            for m in range(6):
+                residual[i, m] -= J[m, j] * lam[j]
+        e_rel[i] = er
+        en = er
+        for m in range(6):
+            en += residual[i, m] ** 2
+        energy[i] = en
+
+
 # the entering test of Lawson-Hanson (w_j > tol): above the rounding of w (dependent columns of
 # one pyramid reach 1e-12) and below the KKT certificate's _KKT_TOL, so what stops passes it
 _ENTER_TOL = 1e-11
@@ -282,21 +322,8 @@ def solve(J: np.ndarray, b: np.ndarray, q: np.ndarray | None = None) -> QPSoluti
     b -> b/s, q -> q/s, l -> l/s), so 1 - h . u = 1 / (1 + ||J l||^2) stays well away from 0.
     """
     J = np.asarray(J, dtype=float)
-    b = np.asarray(b, dtype=float)
-    n = J.shape[1]
-    scale = math.sqrt(float(b @ b))
-    if n == 0 or scale < _TINY:
-        # E >= 0 = E(0) when b = 0 (q >= 0); with no contacts nothing explains the target
-        return QPSolution(np.zeros(n), b.copy(), float(b @ b), 0.0)
-    E = np.empty((7, n))
-    np.negative(J, out=E[:6])
-    h = b @ J if q is None else b @ J - 0.5 * np.asarray(q, dtype=float)
-    np.multiply(h, 1.0 / scale, out=E[6])
-    u = _nnls(E, _E7)
-    lam = u * (scale / (1.0 - E[6] @ u))
-    residual = b - J @ lam
-    e_rel = 0.0 if q is None else float(np.asarray(q, dtype=float) @ lam)
-    return QPSolution(lam, residual, float(residual @ residual) + e_rel, e_rel)
+    sol = solve_many(J, np.asarray(b, dtype=float)[None], q, np.array([J.shape[1]]))
+    return QPSolution(sol.lambdas, sol.residual[0], float(sol.energy[0]), float(sol.e_rel[0]))
 
 
 @dataclass(frozen=True)
@@ -318,9 +345,10 @@ def solve_many(J: np.ndarray, b: np.ndarray, q: np.ndarray | None, counts: np.nd
         J: (6, N) columns of all problems, problem i owning the next ``counts[i]`` columns.
         b: (B, 6) target wrenches. q: (N,) >= 0 or None. counts: (B,) ints (0 allowed).
 
-    Everything but the NNLS itself is done for all problems at once (the LDP matrix, the
-    scaling, the residuals, the KKT certificates); the NNLS of every problem runs in one compiled
-    loop (``_lawson_hanson_blocks``). benchmarks/qp.py measures it against a numpy lock-step
+    The LDP matrices and scalings are built for all problems at once; the NNLS of every problem
+    runs in one compiled loop (``_lawson_hanson_blocks``), and its KKT certificate, multipliers and
+    residuals in another (``_finish_blocks``); a problem whose certificate fails goes to the
+    fallback solvers. benchmarks/qp.py measures it against a numpy lock-step
     active set over the batch and a loop of single calls.
     """
     J = np.asarray(J, dtype=float)
@@ -341,36 +369,21 @@ def solve_many(J: np.ndarray, b: np.ndarray, q: np.ndarray | None, counts: np.nd
     todo = np.flatnonzero((counts > 0) & (scale > _TINY))
     ok = np.zeros(len(todo), np.bool_)
     _lawson_hanson_blocks(ET, starts, stops, todo, _E7, u, _ENTER_TOL, ok)
-    failed = todo[~ok]
-    nonempty = np.flatnonzero(counts > 0)
-    if len(todo):
-        # KKT certificate of every NNLS at once: w = E^T (e_7 - E u) <= tol, ~0 where u > 0
-        r = np.zeros((B, 7))
-        r[nonempty] = -np.add.reduceat(ET * u[:, None], starts[nonempty], axis=0)
-        r[:, 6] += 1.0
-        w = np.einsum("nk,nk->n", ET, r[col_env])
-        bad = (w > _KKT_TOL) | ((u > 0) & (np.abs(w) > _KKT_TOL)) | (u < 0)
-        bad_env = np.zeros(B, bool)
-        bad_env[col_env[bad]] = True
-        bad_env[failed] = True  # Lawson-Hanson stopped without its optimum
-        failed = todo[bad_env[todo]]
-        SOLVER_STATS["lawson_hanson"] += len(todo) - len(failed)
+    # problems with no columns or b = 0: l = 0, and nothing explains the target
+    lam, residual, e_rel = np.zeros(N), b.copy(), np.zeros(B)
+    energy = np.einsum("bi,bi->b", b, b)
+    bad = np.zeros(B, np.bool_)
+    _finish_blocks(J, b, q, ET, starts, stops, scale, todo, ok, u, _KKT_TOL, _TINY,
+                   lam, residual, e_rel, energy, bad)  # fmt: skip
+    failed = np.flatnonzero(bad)
+    SOLVER_STATS["lawson_hanson"] += len(todo) - len(failed)
+    if len(failed):
         for i in failed:
             s, e = starts[i], stops[i]
             u[s:e] = _nnls_fallback(ET[s:e].T, _E7)
-        hu = np.zeros(B)
-        hu[nonempty] = np.add.reduceat(ET[:, 6] * u, starts[nonempty])
-        factor = np.where(scale > _TINY, scale / (1.0 - hu), 0.0)
-        lam = u * factor[col_env]
-    else:
-        lam = u
-    residual = b.copy()
-    e_rel = np.zeros(B)
-    if len(nonempty):
-        # per-problem sums of J l and q . l over contiguous column blocks
-        residual[nonempty] -= np.add.reduceat(J * lam, starts[nonempty], axis=1).T
-        e_rel[nonempty] = np.add.reduceat(q * lam, starts[nonempty])
-    energy = np.einsum("bi,bi->b", residual, residual) + e_rel
+        ok[:] = True
+        _finish_blocks(J, b, q, ET, starts, stops, scale, failed, ok, u, np.inf, _TINY, lam, residual, e_rel,
+                       energy, bad)  # fmt: skip
     return BatchQPSolution(lam, residual, energy, e_rel)
 
 
