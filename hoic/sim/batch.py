@@ -35,6 +35,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import mujoco
+import numba
 import numpy as np
 
 from hoic.geometry import cross
@@ -172,10 +173,10 @@ class BatchSim:
         max_contacts: object contacts kept per env (K).
         num_threads: worker threads; 0 = one per CPU core.
         stepper: "rollout" (``mujoco.rollout``: the substeps of all envs in MuJoCo's own C++
-            thread pool, then the read-out's position and velocity stages env by env) or "threads" (a Python thread pool running
-            ``mj_step2``, ``mj_step(n-1)``, ``mj_step1`` per env). benchmarks/env.py measures
-            both; rollout wins on the shared 2-core machine because its threads never wait for
-            Python's GIL.
+            thread pool, then the read-out's position and velocity stages env by env) or
+            "threads" (a Python thread pool running ``mj_step2``, ``mj_step(n-1)``, ``mj_step1``
+            per env). benchmarks/env.py measures both; rollout wins on the shared 2-core machine
+            because its threads never wait for Python's GIL.
         interpolate: the PD targets move linearly from the last step's to the new ones over the
             substeps (the first step after ``set_state`` holds them): a stiff servo then follows the
             reference's motion instead of a staircase that jumps once per policy step.
@@ -254,6 +255,7 @@ class BatchSim:
         self._obj = index.object_body
         self._readout = index.readout
         self._raw = _RawBuffers(num_envs, model)
+        self._all_rows = np.arange(num_envs)
 
     def close(self) -> None:
         if self._pool is not None:
@@ -457,21 +459,48 @@ class BatchSim:
         f.unstable[ids] = r.unstable[ids]
         # object contacts: each sensor's slots hold its deepest ones; the deepest K over all kept
         slots = block("contact").reshape(n, ro.num_contact_slots, CONTACT_SLOT_SIZE)
-        found = slots[..., 0]  # the sensor's whole count, in each of its used slots
-        valid = found > 0
-        key = np.where(valid, slots[..., 1], np.inf)
-        k = min(K, ro.num_contact_slots)
-        order = np.argsort(key, axis=1, kind="stable")[:, :k]
-        kept = np.take_along_axis(slots, order[..., None], axis=1)
-        owner = ro.contact_body[order]
-        valid_k = np.take_along_axis(valid, order, axis=1)
-        f.contact_valid[ids] = False
-        f.contact_valid[ids, :k] = valid_k
-        f.contact_dist[ids, :k] = kept[..., 1]
-        f.contact_pos[ids, :k] = kept[..., 2:5]
-        f.contact_normal[ids, :k] = kept[..., 5:8]  # from side 1 (hand body, table) into the object
-        f.contact_hand_body[ids, :k] = np.maximum(owner, 0)
-        f.contact_support[ids, :k] = valid_k & (owner < 0)
-        first = found[:, ro.first_slots]
-        dropped_by_sensors = np.maximum(first - ro.slots_per_sensor, 0).sum(axis=1)
-        f.contact_overflow[ids] = dropped_by_sensors + np.maximum(valid.sum(axis=1) - K, 0)
+        rows = self._all_rows if isinstance(ids, slice) else np.asarray(ids, np.int64)
+        _decode_contacts(slots, ro.contact_body, ro.first_slots, ro.slots_per_sensor, K, rows,
+                         f.contact_valid, f.contact_dist, f.contact_pos, f.contact_normal,
+                         f.contact_hand_body, f.contact_support, f.contact_overflow)  # fmt: skip
+
+
+# Why compiled: the selection below is a dozen small array operations (sort, gathers, masks) per
+# step whose fixed cost per call, at tens of envs, was a tenth of the env's Python time.
+@numba.njit(cache=True)
+def _decode_contacts(slots, contact_body, first_slots, slots_per_sensor, K, rows,
+                     valid, dist, pos, normal, hand_body, support, overflow):  # fmt: skip
+    """Contact sensor slots (n, S, CONTACT_SLOT_SIZE: found, dist, pos, normal) of n envs -> the
+    deepest K contacts of each into rows ``rows`` of the SimFrame arrays: slot order by depth
+    (stable; unused slots last), the owner's hand body (0 for the table) and whether it is the
+    table, and the contacts dropped (a sensor's beyond its slots, then any beyond K)."""
+    n, S = slots.shape[0], slots.shape[1]
+    k = min(K, S)
+    key = np.empty(S)
+    for i in range(n):
+        row = rows[i]
+        found = 0
+        for j in range(S):
+            if slots[i, j, 0] > 0:
+                key[j] = slots[i, j, 1]
+                found += 1
+            else:
+                key[j] = np.inf
+        order = np.argsort(key, kind="mergesort")
+        for c in range(K):
+            valid[row, c] = False
+        for c in range(k):
+            j = order[c]
+            used = slots[i, j, 0] > 0
+            owner = contact_body[j]
+            valid[row, c] = used
+            dist[row, c] = slots[i, j, 1]
+            for m in range(3):
+                pos[row, c, m] = slots[i, j, 2 + m]
+                normal[row, c, m] = slots[i, j, 5 + m]  # from side 1 (hand body, table) into the object
+            hand_body[row, c] = max(owner, 0)
+            support[row, c] = used and owner < 0
+        dropped = 0.0
+        for t in range(len(first_slots)):
+            dropped += max(slots[i, first_slots[t], 0] - slots_per_sensor[t], 0.0)
+        overflow[row] = int(dropped) + max(found - K, 0)
