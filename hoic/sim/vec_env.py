@@ -83,7 +83,8 @@ class HOIVecEnv(VecEnv):
         self.env.reset(ids)
         self.episode_length_buf[torch.from_numpy(ids)] = 0
         self._obs = self._wrap(self.env.observe())
-        log = {log_key(k): float(np.mean(v)) for k, v in res.terms.items()}
+        means = np.stack(list(res.terms.values())).mean(axis=1)  # one reduction, not one per term
+        log = {log_key(k): float(m) for k, m in zip(res.terms, means, strict=True)}
         log["env/terminated"] = float(res.terminated.mean())
         log["env/time_outs"] = float(truncated.mean())
         log["env/diverged"] = float(res.diverged.mean())
