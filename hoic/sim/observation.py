@@ -31,6 +31,7 @@ world frame at the object's centre of mass.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from hoic import geometry
@@ -38,11 +39,6 @@ from hoic import geometry
 NUM_FINGER = 20
 NUM_POINTS = 20  # 15 phalanx origins + 5 fingertips
 GRAVITY_DIR = np.array([0.0, 0.0, -1.0])
-
-
-def rot6d(R: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) -> (..., 6): the first two columns, the continuous 6-D rotation representation."""
-    return np.concatenate([R[..., :, 0], R[..., :, 1]], axis=-1)
 
 
 quat_to_mat = geometry.quat_to_mat  # (..., 4) wxyz -> (..., 3, 3), for the env's batched state
@@ -82,44 +78,104 @@ def observation(
     Reference at t+1..t+N: ref_finger_q (E, N, 20), ref_root_pos (E, N, 3), ref_root_rot
     (E, N, 3, 3), ref_points (E, N, 20, 3), ref_object_pos (E, N, 3), ref_object_rot (E, N, 3, 3).
     """
-    E = root_pos.shape[0]
-    Rt = np.swapaxes(root_rot, -1, -2)  # world -> root
-
-    # matmul, not einsum: einsum's generic loops cost more than the rest of the state together
-    def vec(v):  # (E, ..., 3) world vectors -> root frame: rows v R_t = (R_t^T v)^T
-        return (v.reshape(E, -1, 3) @ root_rot).reshape(v.shape)
-
-    def rel(Rw):  # (E, ..., 3, 3) world rotations -> R_t^T R (root frame)
-        return (Rt[:, None] @ Rw.reshape(E, -1, 3, 3)).reshape(Rw.shape)
-
-    if root_rotation == "gravity":
-        root = vec(np.broadcast_to(GRAVITY_DIR, (E, 3)))
-    elif root_rotation == "world_6d":
-        root = rot6d(root_rot)
-    else:
+    if root_rotation not in ("gravity", "world_6d"):
         raise ValueError(f"root_rotation must be 'gravity' or 'world_6d', got {root_rotation!r}")
-    # rotation taking the current object orientation to the future one, seen in the root frame
-    obj_delta = ref_object_rot @ np.swapaxes(object_rot, -1, -2)[:, None]  # R_ref R_cur^T (world)
-    obj_delta = Rt[:, None] @ obj_delta @ root_rot[:, None]
-    parts = [
-        root,
-        finger_q,
-        finger_qd,
-        vec(root_linvel),
-        vec(root_angvel),
-        (ref_finger_q - finger_q[:, None]).reshape(E, -1),
-        vec(ref_root_pos - root_pos[:, None]).reshape(E, -1),
-        rot6d(rel(ref_root_rot)).reshape(E, -1),
-        vec(points - root_pos[:, None]).reshape(E, -1),
-        vec(ref_points - points[:, None]).reshape(E, -1),
-        vec(object_pos - root_pos),
-        rot6d(rel(object_rot)),
-        vec(object_linvel),
-        vec(object_angvel),
-        vec(ref_object_pos - object_pos[:, None]).reshape(E, -1),
-        rot6d(obj_delta).reshape(E, -1),
-    ]
-    return np.concatenate(parts, axis=-1).astype(np.float32)
+    E, N = ref_finger_q.shape[:2]
+    out = np.empty((E, observation_size(N, root_rotation)), np.float32)
+    arrays = (root_pos, root_rot, finger_q, finger_qd, root_linvel, root_angvel, points, object_pos,
+              object_rot, object_linvel, object_angvel, ref_finger_q, ref_root_pos, ref_root_rot,
+              ref_points, ref_object_pos, ref_object_rot)  # fmt: skip
+    _observation(*(np.ascontiguousarray(a, float) for a in arrays), root_rotation == "gravity", out)
+    return out
+
+
+# Why compiled: the state is ~16 small products and gathers per env; as numpy array operations
+# their fixed cost per call made the state a tenth of the env's Python time at tens of envs.
+@numba.njit(cache=True)
+def _vec(out, e, o, v, R) -> int:
+    """out[e, o:o+3] = v R (the world vector v in the frame R's columns span); returns o + 3."""
+    for j in range(3):
+        out[e, o + j] = v[0] * R[0, j] + v[1] * R[1, j] + v[2] * R[2, j]
+    return o + 3
+
+
+@numba.njit(cache=True)
+def _rel6d(out, e, o, R, A, B) -> int:
+    """out[e, o:o+6] = the first two columns of R^T A B (the continuous 6-D rotation
+    representation); returns o + 6."""
+    for c in range(2):
+        for i in range(3):
+            acc = 0.0
+            for k in range(3):
+                # (R^T A B)[i, c] = sum_k (R^T A)[i, k] B[k, c]
+                rta = R[0, i] * A[0, k] + R[1, i] * A[1, k] + R[2, i] * A[2, k]
+                acc += rta * B[k, c]
+            out[e, o + 3 * c + i] = acc
+    return o + 6
+
+
+@numba.njit(cache=True)
+def _observation(root_pos, root_rot, finger_q, finger_qd, root_linvel, root_angvel, points, object_pos,
+                 object_rot, object_linvel, object_angvel, ref_finger_q, ref_root_pos, ref_root_rot,
+                 ref_points, ref_object_pos, ref_object_rot, gravity, out):  # fmt: skip
+    """The state's layout (module docstring), env by env, written into out (E, D) float32."""
+    E, N = ref_finger_q.shape[0], ref_finger_q.shape[1]
+    eye = np.eye(3)
+    d = np.empty(3)
+    Rc = np.empty((3, 3))
+    for e in range(E):
+        R = root_rot[e]
+        o = 0
+        if gravity:
+            for j in range(3):
+                out[e, j] = -R[2, j]  # GRAVITY_DIR (0, 0, -1) in the root frame
+            o = 3
+        else:
+            o = _rel6d(out, e, o, eye, R, eye)
+        for j in range(NUM_FINGER):
+            out[e, o + j] = finger_q[e, j]
+            out[e, o + NUM_FINGER + j] = finger_qd[e, j]
+        o += 2 * NUM_FINGER
+        o = _vec(out, e, o, root_linvel[e], R)
+        o = _vec(out, e, o, root_angvel[e], R)
+        for i in range(N):
+            for j in range(NUM_FINGER):
+                out[e, o + j] = ref_finger_q[e, i, j] - finger_q[e, j]
+            o += NUM_FINGER
+        for i in range(N):
+            for m in range(3):
+                d[m] = ref_root_pos[e, i, m] - root_pos[e, m]
+            o = _vec(out, e, o, d, R)
+        for i in range(N):
+            o = _rel6d(out, e, o, R, ref_root_rot[e, i], eye)
+        for p in range(NUM_POINTS):
+            for m in range(3):
+                d[m] = points[e, p, m] - root_pos[e, m]
+            o = _vec(out, e, o, d, R)
+        for i in range(N):
+            for p in range(NUM_POINTS):
+                for m in range(3):
+                    d[m] = ref_points[e, i, p, m] - points[e, p, m]
+                o = _vec(out, e, o, d, R)
+        for m in range(3):
+            d[m] = object_pos[e, m] - root_pos[e, m]
+        o = _vec(out, e, o, d, R)
+        o = _rel6d(out, e, o, R, object_rot[e], eye)
+        o = _vec(out, e, o, object_linvel[e], R)
+        o = _vec(out, e, o, object_angvel[e], R)
+        for i in range(N):
+            for m in range(3):
+                d[m] = ref_object_pos[e, i, m] - object_pos[e, m]
+            o = _vec(out, e, o, d, R)
+        # rotation taking the current object orientation to the future one, in the root frame:
+        # R_t^T (R_ref R_cur^T) R_t
+        for i in range(N):
+            A = ref_object_rot[e, i]
+            C = object_rot[e]
+            for r in range(3):
+                for c in range(3):
+                    Rc[r, c] = A[r, 0] * C[c, 0] + A[r, 1] * C[c, 1] + A[r, 2] * C[c, 2]
+            o = _rel6d(out, e, o, R, Rc, R)
 
 
 def action_size(compensation: bool) -> int:
