@@ -51,11 +51,12 @@ def base_wrench(
     com: np.ndarray,
     com_vel: np.ndarray,
     rot: np.ndarray,
+    quat: np.ndarray,
     ang_vel: np.ndarray,
     ref_com: np.ndarray,
     ref_com_vel: np.ndarray,
     ref_com_acc: np.ndarray,
-    ref_rot: np.ndarray,
+    ref_quat: np.ndarray,
     ref_ang_vel: np.ndarray,
     ref_ang_acc: np.ndarray,
     mass: float,
@@ -67,8 +68,9 @@ def base_wrench(
     s: float,
 ) -> np.ndarray:
     """(E, 6) world force (N) and torque about the COM (N m) of the base controller (module
-    docstring). Simulated state: com, com_vel (E, 3), rot (E, 3, 3), ang_vel (E, 3) (world);
-    reference: the same plus ref_com_acc, ref_ang_acc; inertia_local (3, 3) in the object frame."""
+    docstring). Simulated state: com, com_vel (E, 3), rot (E, 3, 3) and the same rotation as quat
+    (E, 4 wxyz, any norm), ang_vel (E, 3) (world); reference: ref_com, ref_com_vel, ref_com_acc,
+    ref_quat, ref_ang_vel, ref_ang_acc; inertia_local (3, 3) in the object frame."""
     E = len(com)
     out = np.zeros((E, 6))
     if s == 0.0:
@@ -77,7 +79,8 @@ def base_wrench(
     kp, kd = wn * wn, 2.0 * float(damping_ratio) * wn
     lin = kp * (ref_com - com) + kd * (ref_com_vel - com_vel) + ref_com_acc - np.asarray(gravity)[None]
     out[:, :3] = s * mass * lin
-    e_rot = geometry.mat_to_rotvec(ref_rot @ np.swapaxes(rot, -1, -2))
+    # the rotation error R_ref R^T as a rotation vector, composed in quaternions (closed form)
+    e_rot = geometry.quat_to_rotvec(geometry.quat_mul(ref_quat, geometry.quat_conj(quat)))
     inertia = rot @ inertia_local @ np.swapaxes(rot, -1, -2)
     ang = kp * e_rot + kd * (ref_ang_vel - ang_vel) + ref_ang_acc
     Iw = (inertia @ ang_vel[..., None])[..., 0]
