@@ -270,7 +270,7 @@ class ImitationEnv:
         lin_acc = (fr.object_cvel[:, 3:] - prev_v) / self.dt
         ang_acc = (fr.object_cvel[:, :3] - prev_w) / self.dt
         reward, terms = self.rewards.compute(fr, self, target, lin_acc, ang_acc, wrench, diverged)
-        reward = np.where(diverged, 0.0, np.nan_to_num(reward, nan=0.0))
+        reward = np.where(diverged | np.isnan(reward), 0.0, reward)
         deviated = self._deviation(fr, target, terms)
         terminated = diverged | (deviated & self.terminate_on_deviation)
         truncated = ~terminated & (
@@ -313,7 +313,7 @@ class ImitationEnv:
 
     def _diverged(self, fr: SimFrame) -> np.ndarray:
         finite = np.isfinite(fr.qpos).all(axis=1) & np.isfinite(fr.qvel).all(axis=1)
-        big = np.abs(np.nan_to_num(fr.qvel, nan=np.inf)).max(axis=1) > self.max_qvel
+        big = ~(np.abs(fr.qvel) <= self.max_qvel).all(axis=1)  # NaN counts as big
         return fr.unstable | ~finite | big
 
     def _deviation(self, fr: SimFrame, target: np.ndarray, terms: dict) -> np.ndarray:
@@ -362,7 +362,7 @@ class ImitationEnv:
             root_rotation=self.root_rotation,
         )
         # a diverged env (reset by its owner before its next step) must not hand NaN to a network
-        return np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
+        return np.where(np.isfinite(obs), obs, np.float32(0.0))
 
     # ------------------------------------------------------------------------------ read back
     @property

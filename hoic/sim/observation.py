@@ -214,7 +214,8 @@ def action_to_control(
         wrench (E, 6) compensation force (N) and torque (N m) in world frame,
         clipped action (E, A).
     """
-    a = np.clip(np.nan_to_num(action, nan=0.0), -1.0, 1.0)
+    a = np.asarray(action, float)
+    a = np.clip(np.where(np.isnan(a), 0.0, a), -1.0, 1.0)
     ctrl = np.empty_like(ref_pose)
 
     def world(v):  # (E, 3) along the root axes -> world
