@@ -13,14 +13,16 @@ contacts with each hand body and the table - is the scene's read-out sensors
 (``hoic.sim.scene.add_readout_sensors``), so it comes back with the step as ``sensordata``:
 
 * rollout: the substeps run on ``physics_model``, the same scene without the sensors (computing
-  and copying them at every substep is a large share of the physics: docs/physics.md); then the
-  read-out: every env's new state goes through the position and velocity stages that the sensors
-  need (kinematics, centre-of-mass frames, collision, body velocities, then the position and
-  velocity sensors; no inertia factorisation, no constraint solve, no integration), env by env
-  in the calling thread: measured faster than an extra full ``mujoco.rollout`` step on both
-  cores and than a thread pool of the same calls (whose threads wait for the GIL between them).
-  Every read-out sensor is a position or velocity sensor (checked when the sim is built), so this
-  is the sensor data a full forward pass would give.
+  and copying them at every substep is a large share of the physics: docs/physics.md); then one more
+  ``mujoco.rollout`` step of every env from the new state on the read-out model: the scene with
+  the sensors, whose solver does one iteration without warm start, islands, joint limits,
+  friction loss, equality constraints, actuation or auto-reset. MuJoCo computes sensors in the
+  forward pass at the start of ``mj_step``, i.e. of the state *before* that step's integration,
+  and every read-out sensor is a position or velocity sensor (checked when the sim is built), so
+  the sensor data of that step is exactly the new state's whatever its solver does; the step's
+  own integration is discarded. Those forward passes run in MuJoCo's threads and replace a Python
+  loop per env; the cheap solver makes the read-out about a third cheaper (benchmarks/env.py,
+  docs/physics.md).
 * threads: ``mj_step1`` after the substeps computes the position and velocity sensors.
 
 Either way every position, contact and velocity read belongs to the returned ``qpos``/``qvel``,
@@ -30,6 +32,7 @@ is array operations on (E, nsensordata).
 
 from __future__ import annotations
 
+import copy
 import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -154,6 +157,24 @@ class SimFrame:
         return self.object_cvel[:, None, 3:] + cross(w, r)
 
 
+def readout_model(model: mujoco.MjModel) -> mujoco.MjModel:
+    """A copy of the scene for the read-out step (module docstring): the same geometry and sensors,
+    the cheapest constraint solve (its result is discarded). Refuses a scene with a sensor that
+    needs the acceleration stage, whose value the cheap solve would change."""
+    vel = int(mujoco.mjtStage.mjSTAGE_VEL)
+    late = [i for i in range(model.nsensor) if model.sensor_needstage[i] > vel]
+    if late:
+        raise ValueError(f"read-out sensors {late} need the acceleration stage")
+    m = copy.copy(model)
+    m.opt.iterations = 1
+    m.opt.ls_iterations = 1
+    d = mujoco.mjtDisableBit
+    for flag in (d.mjDSBL_WARMSTART, d.mjDSBL_ISLAND, d.mjDSBL_LIMIT, d.mjDSBL_FRICTIONLOSS,
+                 d.mjDSBL_EQUALITY, d.mjDSBL_ACTUATION, d.mjDSBL_AUTORESET):  # fmt: skip
+        m.opt.disableflags |= int(flag)
+    return m
+
+
 class _RawBuffers:
     """Per-env copies of the new states (E leading), filled by the stepper."""
 
@@ -172,8 +193,8 @@ class BatchSim:
         num_envs: number of parallel instances.
         max_contacts: object contacts kept per env (K).
         num_threads: worker threads; 0 = one per CPU core.
-        stepper: "rollout" (``mujoco.rollout``: the substeps of all envs in MuJoCo's own C++
-            thread pool, then the read-out's position and velocity stages env by env) or
+        stepper: "rollout" (``mujoco.rollout``: the substeps of all envs and the read-out
+            step in MuJoCo's own C++ thread pool) or
             "threads" (a Python thread pool running ``mj_step2``, ``mj_step(n-1)``, ``mj_step1``
             per env). benchmarks/env.py measures both; rollout wins on the shared 2-core machine
             because its threads never wait for Python's GIL.
@@ -236,10 +257,10 @@ class BatchSim:
             self._physics = model if physics_model is None else physics_model
             if (self._physics.nq, self._physics.nv, self._physics.nu) != (model.nq, model.nv, model.nu):
                 raise ValueError("physics_model is not the same scene as model")
-            vel = int(mujoco.mjtStage.mjSTAGE_VEL)
-            late = [i for i in range(model.nsensor) if model.sensor_needstage[i] > vel]
-            if late:  # the read-out computes the position and velocity stages only
-                raise ValueError(f"read-out sensors {late} need the acceleration stage")
+            self._readout_model = readout_model(model)
+            self._readout_datas = [mujoco.MjData(self._readout_model) for _ in range(self.num_threads)]
+            self._readout_state = np.zeros((num_envs, 1, self._state.shape[1]))
+            self._sensordata = np.zeros((num_envs, 1, model.nsensordata))
             self._physics_datas = [mujoco.MjData(self._physics) for _ in range(self.num_threads)]
             steps = index.n_substeps if interpolate else 1
             self._control = np.zeros((num_envs, steps, mujoco.mj_stateSize(model, _CONTROL)))
@@ -370,27 +391,17 @@ class BatchSim:
         ro.rollout(self._physics, self._physics_datas, self._state, c, control_spec=_CONTROL, nstep=n,
                    state=self._trajectory)  # fmt: skip
         self._state[:] = self._trajectory[:, -1]
-        self._read_out()
+        # the read-out step: its sensor data is the new state's (its integration is discarded)
+        ro.rollout(self._readout_model, self._readout_datas, self._state, c[:, -1:], control_spec=_CONTROL,
+                   nstep=1, state=self._readout_state, sensordata=self._sensordata)  # fmt: skip
         r, nq, nv = self._raw, m.nq, m.nv
         r.qpos[:] = self._state[:, 1 : 1 + nq]  # state vectors begin with time, qpos, qvel
         r.qvel[:] = self._state[:, 1 + nq : 1 + nq + nv]
+        r.sensordata[:] = self._sensordata[:, 0]
         # MuJoCo resets a diverging simulation (bad qacc) to qpos0 and time 0 and goes on
         t_end = self._state[:, 0]
         reset = ~(t_end > t0 + (n - 0.5) * m.opt.timestep) | ~np.isfinite(self._state).all(axis=1)
         r.unstable[:] = reset | self._rejected
-
-    def _read_out(self) -> None:
-        """The read-out sensors of every env's new state (the position and velocity stages)."""
-        m, sd, d = self.model, self._raw.sensordata, self._datas[0]
-        for e in range(self.num_envs):
-            mujoco.mj_setState(m, d, self._state[e], _STATE)
-            mujoco.mj_kinematics(m, d)
-            mujoco.mj_comPos(m, d)
-            mujoco.mj_collision(m, d)
-            mujoco.mj_comVel(m, d)
-            mujoco.mj_sensorPos(m, d)
-            mujoco.mj_sensorVel(m, d)
-            sd[e] = d.sensordata
 
     def _step_warp(self) -> None:
         p = self._prev_ctrl[None]
