@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from functools import lru_cache
 
+import numba
 import numpy as np
 
 from hoic.geometry import cross
@@ -240,24 +241,115 @@ def qp_terms(
     K = len(points)
     E = 5 if mode == "scm" else 1
     wrench, off, spin = _coefficients(mode, float(mu), float(point_offset))
-    r = points - com
-    t1, t2 = pyramid_tangents(normals, r, gravity, rel_vel, sliding_speed)
-    basis = np.empty((K, 6, 3))
-    basis[:, 0], basis[:, 1], basis[:, 2] = normals, t1, t2
-    basis[:, 3:] = cross(r[:, None, :], basis[:, :3])
-    cols = np.matmul(wrench, basis)  # (K, 2 E 4, 3)
-    J = cols.reshape(K, 2, E * 4, 3).transpose(1, 3, 0, 2).reshape(6, K * E * 4)
-    ext = (points[:, None, :] + np.matmul(off, basis[:, 1:3])).reshape(K * E, 3)
-    q = None
-    if rel_vel is not None and rel_weight != 0.0:
-        c = np.einsum("kj,kij->ki", rel_vel, basis[:, 1:3])  # tangential components (K, 2)
-        c = np.broadcast_to(c[:, None, :], (K, E, 2))
-        if rel_ang_vel is not None:  # rigid-body transport of the velocity to the extended points
-            c = c + _dot(rel_ang_vel, normals)[:, None, None] * spin
-        s = float(mu) / np.sqrt(1.0 + float(mu) ** 2)
-        Av = np.empty((K, E, 4))  # A_e^T v_t,e: the normal component of every edge drops out
-        Av[..., 0], Av[..., 2] = s * c[..., 0], s * c[..., 1]
-        Av[..., 1], Av[..., 3] = -Av[..., 0], -Av[..., 2]
-        beta = np.max(np.abs(Av), axis=2, keepdims=True)  # ||A_e^T v||_inf
-        q = (rel_weight * (beta + Av)).reshape(-1)  # >= 0: edges opposing the sliding are free
-    return ext, J, q
+    f = np.ascontiguousarray
+    com = f(np.broadcast_to(np.asarray(com, float), (K, 3)))
+    gravity = f(np.broadcast_to(np.asarray(gravity, float), (K, 3)))
+    has_v, has_w = rel_vel is not None, rel_ang_vel is not None
+    want_q = has_v and rel_weight != 0.0
+    z = np.zeros((K, 3))
+    ext, J, q = np.empty((K * E, 3)), np.empty((6, K * E * 4)), np.empty(K * E * 4 if want_q else 0)
+    _qp_terms(f(points, float), f(normals, float), com, gravity, float(mu),
+              f(rel_vel, float) if has_v else z, f(rel_ang_vel, float) if has_w else z, has_v, has_w, want_q,
+              float(rel_weight), float(sliding_speed), wrench, off, spin, _REF_TOL, ext, J, q)  # fmt: skip
+    return ext, J, (q if want_q else None)
+
+
+@numba.njit(cache=True)
+def _unit_tangent_into(n, ref, t) -> bool:
+    """t = the unit tangential part of ``ref`` at the unit normal n (``_unit_tangent``); False
+    (t untouched) where ref is (nearly) parallel to n or zero."""
+    rn = ref[0] * n[0] + ref[1] * n[1] + ref[2] * n[2]
+    u0, u1, u2 = ref[0] - rn * n[0], ref[1] - rn * n[1], ref[2] - rn * n[2]
+    uu = u0 * u0 + u1 * u1 + u2 * u2
+    if not uu > _REF_TOL * (ref[0] * ref[0] + ref[1] * ref[1] + ref[2] * ref[2]) + 1e-300:
+        return False
+    inv = 1.0 / np.sqrt(uu)
+    t[0], t[1], t[2] = u0 * inv, u1 * inv, u2 * inv
+    return True
+
+
+@numba.njit(cache=True)
+def _cross_into(a, b, out) -> None:
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+# Why compiled: the QP's matrices are built every policy step for tens of envs' contacts; as
+# whole-array numpy operations their fixed cost per call was a tenth of the env's Python time.
+# The same construction as ``pyramid_tangents`` + ``extended_contacts`` + ``friction_pyramid``
+# (tested equal), contact by contact.
+@numba.njit(cache=True)
+def _qp_terms(points, normals, com, gravity, mu, rel_vel, rel_ang_vel, has_v, has_w, want_q, rel_weight,
+              sliding_speed, wrench, off, spin, ref_tol, ext, J, q) -> None:  # fmt: skip
+    K = points.shape[0]
+    E = off.shape[0]
+    cols = wrench.shape[0] // 2  # E * 4 edge columns per contact
+    basis = np.empty((6, 3))
+    ref = np.empty(3)
+    t1 = np.empty(3)
+    s = mu / np.sqrt(1.0 + mu * mu)
+    for k in range(K):
+        n = normals[k]
+        r = points[k] - com[k]
+        found = False
+        if has_v:  # a sliding contact's t1 follows its sliding
+            v = rel_vel[k]
+            vn = v[0] * n[0] + v[1] * n[1] + v[2] * n[2]
+            for m in range(3):
+                ref[m] = v[m] - vn * n[m]
+            if ref[0] * ref[0] + ref[1] * ref[1] + ref[2] * ref[2] > sliding_speed * sliding_speed:
+                found = _unit_tangent_into(n, ref, t1)
+        if not found:  # then "up"
+            for m in range(3):
+                ref[m] = -gravity[k, m]
+            found = _unit_tangent_into(n, ref, t1)
+        if not found:  # then the lever arm
+            found = _unit_tangent_into(n, r, t1)
+        if not found:  # then the coordinate axis least aligned with n
+            a = 0
+            for m in range(1, 3):
+                if abs(n[m]) < abs(n[a]):
+                    a = m
+            for m in range(3):
+                ref[m] = 1.0 if m == a else 0.0
+            _cross_into(n, ref, t1)
+            inv = 1.0 / np.sqrt(t1[0] * t1[0] + t1[1] * t1[1] + t1[2] * t1[2])
+            for m in range(3):
+                t1[m] *= inv
+        for m in range(3):
+            basis[0, m] = n[m]
+            basis[1, m] = t1[m]
+        _cross_into(n, t1, basis[2])
+        for i in range(3):
+            _cross_into(r, basis[i], basis[3 + i])
+        # J column (k E 4 + j): force rows = wrench[j] @ basis, torque rows = wrench[cols + j] @ basis
+        for j in range(cols):
+            c = k * cols + j
+            for m in range(3):
+                fs, ts = 0.0, 0.0
+                for i in range(6):
+                    fs += wrench[j, i] * basis[i, m]
+                    ts += wrench[cols + j, i] * basis[i, m]
+                J[m, c] = fs
+                J[3 + m, c] = ts
+        for e in range(E):
+            for m in range(3):
+                ext[k * E + e, m] = points[k, m] + off[e, 0] * basis[1, m] + off[e, 1] * basis[2, m]
+        if want_q:
+            v = rel_vel[k]
+            c1 = v[0] * basis[1, 0] + v[1] * basis[1, 1] + v[2] * basis[1, 2]
+            c2 = v[0] * basis[2, 0] + v[1] * basis[2, 1] + v[2] * basis[2, 2]
+            wn = 0.0
+            if has_w:
+                w = rel_ang_vel[k]
+                wn = w[0] * n[0] + w[1] * n[1] + w[2] * n[2]
+            for e in range(E):
+                a1 = s * (c1 + wn * spin[e, 0])
+                a2 = s * (c2 + wn * spin[e, 1])
+                beta = max(abs(a1), abs(a2))  # ||A_e^T v||_inf: the edges opposing sliding are free
+                o = (k * E + e) * 4
+                q[o] = rel_weight * (beta + a1)
+                q[o + 1] = rel_weight * (beta - a1)
+                q[o + 2] = rel_weight * (beta + a2)
+                q[o + 3] = rel_weight * (beta - a2)
