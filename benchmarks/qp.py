@@ -20,8 +20,8 @@ other jobs on the shared cores do not inflate them; --wall for elapsed time; med
     batch_us_per_env_B{32,256}               surface_contact_model_batch, 5 contacts per env
     loop_us_per_env_B{32,256}                the same envs as a loop of single calls
     lockstep_us_per_problem_B256_100vars     lock-step numpy active set over the whole batch
-    nnls_loop_us_per_problem_B256_100vars    the compiled NNLS called per problem from Python
-                                             (solve_many runs all of a batch in one compiled loop)
+    nnls_loop_us_per_problem_B256_100vars    the compiled Lawson-Hanson loop over the batch (what
+                                             solve_many runs)
     max_energy_gap_vs_osqp                   max (E_osqp - E_ours) / (1 + |b|^2): >= 0, ours exact
     max_kkt_dual, max_kkt_complementarity    worst KKT violations of our solutions
     nnls_fallback_fraction                   share of NNLS solves whose Lawson-Hanson answer failed the KKT
@@ -253,8 +253,19 @@ def lockstep_nnls(E: np.ndarray, tol: float = 1e-11) -> np.ndarray:
     return u
 
 
+def compiled_nnls(E: np.ndarray) -> np.ndarray:
+    """The library's compiled Lawson-Hanson loop (``hoic.sim.qp._lawson_hanson_blocks``) over the
+    same B problems (the LDP matrices laid out as solve_many lays them out)."""
+    B, m, N = E.shape
+    ET = np.ascontiguousarray(E.transpose(0, 2, 1).reshape(B * N, m))
+    starts = np.arange(B) * N
+    u, ok = np.zeros(B * N), np.zeros(B, bool)
+    qp._lawson_hanson_blocks(ET, starts, starts + N, np.arange(B), qp._E7, u, qp._ENTER_TOL, ok)
+    return u.reshape(B, N)
+
+
 def compare_lockstep(B: int, repeats: int, seed: int = 0) -> dict:
-    """The same B LDP-NNLS problems (100 variables): numpy lock-step vs the compiled per-problem loop."""
+    """The same B LDP-NNLS problems (100 variables): numpy lock-step vs the compiled loop."""
     rng = np.random.default_rng(seed)
     Es = []
     for _ in range(B):
@@ -267,9 +278,9 @@ def compare_lockstep(B: int, repeats: int, seed: int = 0) -> dict:
     for _ in range(repeats):
         t, u = _us(lambda: lockstep_nnls(E))
         t_lock.append(t / B)
-        t, u2 = _us(lambda: [qp._nnls(np.ascontiguousarray(e), f) for e in Es])
+        t, u2 = _us(lambda: compiled_nnls(E))
         t_loop.append(t / B)
-    gap = np.abs(np.einsum("bmn,bn->bm", E, u) - np.einsum("bmn,bn->bm", E, np.stack(u2))).max()
+    gap = np.abs(np.einsum("bmn,bn->bm", E, u) - np.einsum("bmn,bn->bm", E, u2)).max()
     assert gap < 1e-9, f"lock-step and compiled NNLS residuals differ by {gap}"
     return {
         f"lockstep_us_per_problem_B{B}_100vars": float(np.median(t_lock)),

@@ -56,7 +56,7 @@ class QPSolution:
     e_rel: float
 
 
-# how many NNLS solves each path finished (SciPy, then the fallbacks); benchmarks/qp.py reports it
+# how many NNLS solves each path finished (Lawson-Hanson, then the fallbacks); benchmarks/qp.py reports it
 SOLVER_STATS = {"lawson_hanson": 0, "active_set": 0, "osqp": 0}
 _KKT_TOL = 1e-9  # on the NNLS gradient E^T (f - E u), whose entries are O(1) in the scaled units
 
@@ -271,16 +271,6 @@ def _finish_blocks(J, b, q, ET, starts, stops, scale, todo, ok, u, kkt_tol, tiny
 _ENTER_TOL = 1e-11
 
 
-def _nnls_compiled(E: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, bool]:
-    """The compiled Lawson-Hanson on one problem: (u, whether it stopped at its own optimum)."""
-    n = E.shape[1]
-    u = np.zeros(n)
-    ok = np.zeros(1, np.bool_)
-    _lawson_hanson_blocks(np.ascontiguousarray(E.T), np.zeros(1, np.int64), np.array([n]),
-                          np.zeros(1, np.int64), f, u, _ENTER_TOL, ok)  # fmt: skip
-    return u, bool(ok[0])
-
-
 def _nnls_fallback(E: np.ndarray, f: np.ndarray) -> np.ndarray:
     u = _nnls_active_set(E, f)
     if _is_optimal(E, f, u):
@@ -288,21 +278,6 @@ def _nnls_fallback(E: np.ndarray, f: np.ndarray) -> np.ndarray:
         return u
     SOLVER_STATS["osqp"] += 1
     return _nnls_osqp(E, f)
-
-
-def _nnls(E: np.ndarray, f: np.ndarray) -> np.ndarray:
-    """min ||E u - f||, u >= 0 for the 7-row LDP matrix, with a checked answer.
-
-    The compiled Lawson-Hanson first; its answer is accepted only with a KKT certificate, because
-    exactly degenerate problems (e.g. a symmetric pinch whose wrench matrix has a zero row) can
-    stop an active-set method at a wrong point (SciPy 1.17's did). Then the numpy active set
-    (least squares by SVD), then OSQP as the last resort.
-    """
-    u, ok = _nnls_compiled(E, f)
-    if ok and _is_optimal(E, f, u):
-        SOLVER_STATS["lawson_hanson"] += 1
-        return u
-    return _nnls_fallback(E, f)
 
 
 def solve(J: np.ndarray, b: np.ndarray, q: np.ndarray | None = None) -> QPSolution:
