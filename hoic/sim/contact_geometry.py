@@ -2,9 +2,9 @@
 points, friction pyramids, the Newton-Euler target wrench and the QP's matrices.
 
 Pure array functions, world frame. ``hoic.sim.contact_model`` is the interface that uses them;
-``extended_contacts`` and ``friction_pyramid`` are the readable definitions, ``qp_terms`` builds
-the same matrices with a few whole-array operations (tested equal) because it runs every policy
-step.
+``pyramid_tangents``, ``extended_contacts`` and ``friction_pyramid`` are the readable
+definitions; ``qp_terms`` builds the same matrices in one compiled loop over the contacts (tested
+equal) because it runs every policy step.
 """
 
 from __future__ import annotations
@@ -233,7 +233,7 @@ def qp_terms(
     extended point e, i.e. [A_e; [p_e - c]x A_e]; q is E_rel's linear term
     rel_weight (beta_e + A_e^T v_t,e) with v_t,e the tangential relative velocity at p_e.
     The same as composing ``pyramid_tangents``, ``extended_contacts`` and ``friction_pyramid`` (tested),
-    written with a few whole-array operations because it runs every policy step.
+    built contact by contact in one compiled loop (``_qp_terms``) because it runs every policy step.
 
     Args: points, normals (unit) (K, 3); com and gravity (3,) or one row per contact (K, 3)
     (batched call); rel_vel, rel_ang_vel (K, 3) or None; the rest as in the config.
