@@ -262,8 +262,12 @@ class BatchSim:
             self._readout_state = np.zeros((num_envs, 1, self._state.shape[1]))
             self._sensordata = np.zeros((num_envs, 1, model.nsensordata))
             self._physics_datas = [mujoco.MjData(self._physics) for _ in range(self.num_threads)]
-            steps = index.n_substeps if interpolate else 1
-            self._control = np.zeros((num_envs, steps, mujoco.mj_stateSize(model, _CONTROL)))
+            # every buffer in the exact shape mujoco.rollout runs on, so that its Python wrapper's
+            # checks and tiling (a millisecond of Python per step) can be skipped
+            self._control = np.zeros((num_envs, index.n_substeps, mujoco.mj_stateSize(model, _CONTROL)))
+            self._readout_control = np.zeros((num_envs, 1, self._control.shape[2]))
+            self._physics_list = [self._physics] * num_envs
+            self._readout_list = [self._readout_model] * num_envs
             self._trajectory = np.zeros((num_envs, index.n_substeps, self._state.shape[1]))
         self._ctrl = np.zeros((num_envs, model.nu))
         self._wrench = np.zeros((num_envs, 6))
@@ -388,12 +392,14 @@ class BatchSim:
         c[:, :, w0 : w0 + 6] = self._wrench[:, None]
         t0 = self._state[:, 0].copy()
         ro = self._rollout
-        ro.rollout(self._physics, self._physics_datas, self._state, c, control_spec=_CONTROL, nstep=n,
-                   state=self._trajectory)  # fmt: skip
+        ro.rollout(self._physics_list, self._physics_datas, self._state, c, control_spec=_CONTROL, nstep=n,
+                   state=self._trajectory, skip_checks=True)  # fmt: skip
         self._state[:] = self._trajectory[:, -1]
         # the read-out step: its sensor data is the new state's (its integration is discarded)
-        ro.rollout(self._readout_model, self._readout_datas, self._state, c[:, -1:], control_spec=_CONTROL,
-                   nstep=1, state=self._readout_state, sensordata=self._sensordata)  # fmt: skip
+        self._readout_control[:] = c[:, -1:]
+        ro.rollout(self._readout_list, self._readout_datas, self._state, self._readout_control,
+                   control_spec=_CONTROL, nstep=1, state=self._readout_state, sensordata=self._sensordata,
+                   skip_checks=True)  # fmt: skip
         r, nq, nv = self._raw, m.nq, m.nv
         r.qpos[:] = self._state[:, 1 : 1 + nq]  # state vectors begin with time, qpos, qvel
         r.qvel[:] = self._state[:, 1 + nq : 1 + nq + nv]
