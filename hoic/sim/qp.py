@@ -213,6 +213,24 @@ def _lawson_hanson(ET, s, e, f, u, tol, passive, scratch) -> bool:
 
 
 @numba.njit(cache=True)
+def _ldp_matrices(J, b, q, starts, stops, tiny, ET, scale) -> None:
+    """Each problem's LDP matrix, transposed: ET[j] = (-J[:, j], (J[:, j] . b_i - q_j / 2) / ||b_i||)
+    for its columns j, and scale[i] = ||b_i|| (solved in units where ||b|| = 1, see ``solve``)."""
+    for i in range(len(b)):
+        bb = 0.0
+        for m in range(6):
+            bb += b[i, m] * b[i, m]
+        scale[i] = np.sqrt(bb)
+        inv = 1.0 / scale[i] if scale[i] > tiny else 1.0
+        for j in range(starts[i], stops[i]):
+            h = 0.0
+            for m in range(6):
+                ET[j, m] = -J[m, j]
+                h += J[m, j] * b[i, m]
+            ET[j, 6] = (h - 0.5 * q[j]) * inv
+
+
+@numba.njit(cache=True)
 def _lawson_hanson_blocks(ET, starts, stops, todo, f, u, tol, ok) -> None:
     """``_lawson_hanson`` for the problems ``todo``, problem i owning rows starts[i]:stops[i]."""
     longest = 0
@@ -320,11 +338,11 @@ def solve_many(J: np.ndarray, b: np.ndarray, q: np.ndarray | None, counts: np.nd
         J: (6, N) columns of all problems, problem i owning the next ``counts[i]`` columns.
         b: (B, 6) target wrenches. q: (N,) >= 0 or None. counts: (B,) ints (0 allowed).
 
-    The LDP matrices and scalings are built for all problems at once; the NNLS of every problem
-    runs in one compiled loop (``_lawson_hanson_blocks``), and its KKT certificate, multipliers and
-    residuals in another (``_finish_blocks``); a problem whose certificate fails goes to the
-    fallback solvers. benchmarks/qp.py measures it against a numpy lock-step
-    active set over the batch and a loop of single calls.
+    The LDP matrices (``_ldp_matrices``), the NNLS of every problem (``_lawson_hanson_blocks``) and
+    its KKT certificate, multipliers and residuals (``_finish_blocks``) each run in one compiled
+    loop over the problems; a problem whose certificate fails goes to the fallback solvers.
+    benchmarks/qp.py measures it against a numpy lock-step active set over the batch and a loop of
+    single calls.
     """
     J = np.asarray(J, dtype=float)
     b = np.asarray(b, dtype=float)
@@ -333,13 +351,9 @@ def solve_many(J: np.ndarray, b: np.ndarray, q: np.ndarray | None, counts: np.nd
     q = np.zeros(N) if q is None else np.asarray(q, dtype=float)
     stops = np.cumsum(counts)
     starts = stops - counts
-    scale = np.sqrt(np.einsum("bi,bi->b", b, b))
-    col_env = np.repeat(np.arange(B), counts)
     # rows of the LDP matrix E (7, n) per problem, stored transposed so each block is contiguous
-    ET = np.empty((N, 7))
-    ET[:, :6] = -J.T
-    safe = np.where(scale > _TINY, scale, 1.0)
-    ET[:, 6] = (np.einsum("in,ni->n", J, b[col_env]) - 0.5 * q) / safe[col_env]
+    ET, scale = np.empty((N, 7)), np.empty(B)
+    _ldp_matrices(J, b, q, starts, stops, _TINY, ET, scale)
     u = np.zeros(N)
     todo = np.flatnonzero((counts > 0) & (scale > _TINY))
     ok = np.zeros(len(todo), np.bool_)
