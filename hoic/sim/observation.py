@@ -85,7 +85,7 @@ def observation(
     arrays = (root_pos, root_rot, finger_q, finger_qd, root_linvel, root_angvel, points, object_pos,
               object_rot, object_linvel, object_angvel, ref_finger_q, ref_root_pos, ref_root_rot,
               ref_points, ref_object_pos, ref_object_rot)  # fmt: skip
-    _observation(*(np.ascontiguousarray(a, float) for a in arrays), root_rotation == "gravity", out)
+    _observation(*(np.asarray(a, float) for a in arrays), root_rotation == "gravity", out)  # any strides
     return out
 
 
