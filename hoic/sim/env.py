@@ -74,8 +74,8 @@ class ImitationEnv:
         stepper: "rollout" | "threads" (``hoic.sim.batch.BatchSim``).
         max_qvel: |qvel| beyond this (m/s, rad/s) counts as a diverging simulation.
         action: residual / wrench scales (config ``env.action``; missing keys: the schema's defaults).
-        termination: deviation thresholds (config ``env.termination``, defaults as ``action``): object position (m),
-            object rotation (rad), mean hand joint position (m).
+        termination: deviation thresholds (config ``env.termination``, defaults as ``action``):
+            object position (m), object rotation (rad), mean hand joint position (m).
         terminate: False disables early termination on deviation (refinement).
         rewards / contact_model: config sections of ``hoic.sim.rewards`` /
             ``hoic.sim.contact_model`` (None = the configuration's defaults).
@@ -353,13 +353,14 @@ class ImitationEnv:
             object_rot=fr.object_rot,
             object_linvel=fr.object_linvel,
             object_angvel=fr.object_angvel,
-            ref_finger_q=r.hand_pose[fut, 6:],
-            ref_root_pos=r.hand_pose[fut, :3],
-            ref_root_rot=self.ref_root_rot[fut],
-            ref_points=self.ref_points[fut],
-            ref_object_pos=r.object_pose[fut, :3],
-            ref_object_rot=self.ref_object_rot[fut],
+            ref_finger_q=r.hand_pose[:, 6:],
+            ref_root_pos=r.hand_pose[:, :3],
+            ref_root_rot=self.ref_root_rot,
+            ref_points=self.ref_points,
+            ref_object_pos=r.object_pose[:, :3],
+            ref_object_rot=self.ref_object_rot,
             root_rotation=self.root_rotation,
+            frames=fut,
         )
         # a diverged env (reset by its owner before its next step) must not hand NaN to a network
         return np.where(np.isfinite(obs), obs, np.float32(0.0))

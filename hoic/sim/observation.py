@@ -69,6 +69,7 @@ def observation(
     ref_object_pos: np.ndarray,
     ref_object_rot: np.ndarray,
     root_rotation: str = "gravity",
+    frames: np.ndarray | None = None,
 ) -> np.ndarray:
     """State s_t of Eq. 2 for E envs with N future reference frames, float32 (E, D).
 
@@ -76,16 +77,27 @@ def observation(
     (E, 20) rad and rad/s, root_linvel / root_angvel (E, 3) m/s and rad/s, points (E, 20, 3),
     object_pos (E, 3), object_rot (E, 3, 3), object_linvel / object_angvel (E, 3).
     Reference at t+1..t+N: ref_finger_q (E, N, 20), ref_root_pos (E, N, 3), ref_root_rot
-    (E, N, 3, 3), ref_points (E, N, 20, 3), ref_object_pos (E, N, 3), ref_object_rot (E, N, 3, 3).
+    (E, N, 3, 3), ref_points (E, N, 20, 3), ref_object_pos (E, N, 3), ref_object_rot (E, N, 3, 3);
+    or, with ``frames`` (E, N) ints, the reference's per-frame tables (F, 20), (F, 3), ..., read
+    at those frames (the env's way: no gathered copies).
     """
     if root_rotation not in ("gravity", "world_6d"):
         raise ValueError(f"root_rotation must be 'gravity' or 'world_6d', got {root_rotation!r}")
-    E, N = ref_finger_q.shape[:2]
+    if frames is None:  # per-env reference arrays: tables of E N rows, read in order
+        E, N = np.shape(ref_finger_q)[:2]
+        frames = np.arange(E * N).reshape(E, N)
+        ref_finger_q, ref_root_pos, ref_root_rot, ref_points, ref_object_pos, ref_object_rot = (
+            np.reshape(a, (E * N,) + np.shape(a)[2:])
+            for a in (ref_finger_q, ref_root_pos, ref_root_rot, ref_points, ref_object_pos, ref_object_rot)
+        )
+    frames = np.asarray(frames, np.int64)
+    E, N = frames.shape
     out = np.empty((E, observation_size(N, root_rotation)), np.float32)
     arrays = (root_pos, root_rot, finger_q, finger_qd, root_linvel, root_angvel, points, object_pos,
               object_rot, object_linvel, object_angvel, ref_finger_q, ref_root_pos, ref_root_rot,
               ref_points, ref_object_pos, ref_object_rot)  # fmt: skip
-    _observation(*(np.asarray(a, float) for a in arrays), root_rotation == "gravity", out)  # any strides
+    # any strides: the compiled loop reads views of the sim's and the reference's arrays as they are
+    _observation(*(np.asarray(a, float) for a in arrays), frames, root_rotation == "gravity", out)
     return out
 
 
@@ -117,9 +129,10 @@ def _rel6d(out, e, o, R, A, B) -> int:
 @numba.njit(cache=True)
 def _observation(root_pos, root_rot, finger_q, finger_qd, root_linvel, root_angvel, points, object_pos,
                  object_rot, object_linvel, object_angvel, ref_finger_q, ref_root_pos, ref_root_rot,
-                 ref_points, ref_object_pos, ref_object_rot, gravity, out):  # fmt: skip
-    """The state's layout (module docstring), env by env, written into out (E, D) float32."""
-    E, N = ref_finger_q.shape[0], ref_finger_q.shape[1]
+                 ref_points, ref_object_pos, ref_object_rot, frames, gravity, out):  # fmt: skip
+    """The state's layout (module docstring), env by env, written into out (E, D) float32; the
+    reference tables are read at rows ``frames`` (E, N)."""
+    E, N = frames.shape[0], frames.shape[1]
     eye = np.eye(3)
     d = np.empty(3)
     Rc = np.empty((3, 3))
@@ -140,14 +153,14 @@ def _observation(root_pos, root_rot, finger_q, finger_qd, root_linvel, root_angv
         o = _vec(out, e, o, root_angvel[e], R)
         for i in range(N):
             for j in range(NUM_FINGER):
-                out[e, o + j] = ref_finger_q[e, i, j] - finger_q[e, j]
+                out[e, o + j] = ref_finger_q[frames[e, i], j] - finger_q[e, j]
             o += NUM_FINGER
         for i in range(N):
             for m in range(3):
-                d[m] = ref_root_pos[e, i, m] - root_pos[e, m]
+                d[m] = ref_root_pos[frames[e, i], m] - root_pos[e, m]
             o = _vec(out, e, o, d, R)
         for i in range(N):
-            o = _rel6d(out, e, o, R, ref_root_rot[e, i], eye)
+            o = _rel6d(out, e, o, R, ref_root_rot[frames[e, i]], eye)
         for p in range(NUM_POINTS):
             for m in range(3):
                 d[m] = points[e, p, m] - root_pos[e, m]
@@ -155,7 +168,7 @@ def _observation(root_pos, root_rot, finger_q, finger_qd, root_linvel, root_angv
         for i in range(N):
             for p in range(NUM_POINTS):
                 for m in range(3):
-                    d[m] = ref_points[e, i, p, m] - points[e, p, m]
+                    d[m] = ref_points[frames[e, i], p, m] - points[e, p, m]
                 o = _vec(out, e, o, d, R)
         for m in range(3):
             d[m] = object_pos[e, m] - root_pos[e, m]
@@ -165,12 +178,12 @@ def _observation(root_pos, root_rot, finger_q, finger_qd, root_linvel, root_angv
         o = _vec(out, e, o, object_angvel[e], R)
         for i in range(N):
             for m in range(3):
-                d[m] = ref_object_pos[e, i, m] - object_pos[e, m]
+                d[m] = ref_object_pos[frames[e, i], m] - object_pos[e, m]
             o = _vec(out, e, o, d, R)
         # rotation taking the current object orientation to the future one, in the root frame:
         # R_t^T (R_ref R_cur^T) R_t
         for i in range(N):
-            A = ref_object_rot[e, i]
+            A = ref_object_rot[frames[e, i]]
             C = object_rot[e]
             for r in range(3):
                 for c in range(3):
