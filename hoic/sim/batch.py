@@ -21,13 +21,12 @@ contacts with each hand body and the table - is the scene's read-out sensors
   and every read-out sensor is a position or velocity sensor (checked when the sim is built), so
   the sensor data of that step is exactly the new state's whatever its solver does; the step's
   own integration is discarded. Those forward passes run in MuJoCo's threads and replace a Python
-  loop per env; the cheap solver makes the read-out about a third cheaper (benchmarks/env.py,
-  docs/physics.md).
+  loop per env; the cheap solver makes the read-out about a quarter cheaper (docs/physics.md).
 * threads: ``mj_step1`` after the substeps computes the position and velocity sensors.
 
 Either way every position, contact and velocity read belongs to the returned ``qpos``/``qvel``,
 and the decoding into the batched arrays that the observation and rewards read (``SimFrame``)
-is array operations on (E, nsensordata).
+is array operations on (E, nsensordata) and one compiled loop for the contact selection.
 """
 
 from __future__ import annotations
