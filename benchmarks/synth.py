@@ -13,6 +13,17 @@ Keys written to benchmarks/out/synth.json:
 
 Full run: one 20 s take of each demo object (box, bottle, banana), every frame rendered.
 --quick (under 60 s): one 10 s box take (one grasp cycle), its first 60 frames rendered.
+
+--objects NAME ...: per object, the whole path a user's object takes (benchmarks/bench_objects.py): a
+config synth.objects entry or a built-in test shape (mug, sphere, lying_cylinder, l_block,
+open_scan) laid out in a scratch raw folder (--raw, default benchmarks/out/raw/), its true mesh
+made as rule demo_mesh makes it (a mesh file repaired, ``repair_s``), one capture ``test_000``
+(--seconds, default 20; 640x480 unless the config says otherwise) made as rule synth makes it
+(``model_s``: the simulator's CoACD object model), then ``hoic validate`` on the folder
+(``validate_ok``). Per object: benchmarks/out/<name>.json (keys above, ``repair_*``,
+``validate_*``); the capture stays for ``benchmarks/tracking.py --raw benchmarks/out/raw``.
+
+    python benchmarks/synth.py --objects mug sphere lying_cylinder l_block open_scan
 """
 
 from __future__ import annotations
@@ -27,6 +38,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+import bench_objects  # noqa: E402  (benchmarks/bench_objects.py)
+
 from hoic import config as config_mod  # noqa: E402
 from hoic.synth import generate as gen  # noqa: E402
 from hoic.synth.objects import make_mesh  # noqa: E402
@@ -91,12 +104,107 @@ def run_take(cfg: dict, name: str, seconds: float, render_frames: int | None, se
     return stats
 
 
+def run_object(name: str, cfg: dict, seconds: float, scratch: Path) -> dict:
+    """One object through rules demo_mesh and synth into ``scratch``/<name>/, then ``hoic validate``."""
+    import contextlib
+    import io
+
+    from hoic import cli
+    from hoic.synth.objects import REPAIR_REPORT, write_true_mesh
+
+    obj, entry = bench_objects.prepare(name, cfg, scratch)
+    t0 = time.perf_counter()
+    write_true_mesh(obj / "mesh.obj", entry)
+    repair_s = time.perf_counter() - t0
+    synth = dict(cfg["synth"], objects={**cfg["synth"]["objects"], name: entry})
+    t0 = time.perf_counter()
+    stats = gen.generate_capture(obj, bench_objects.CAPTURE, seconds, cfg["seed"], **synth)
+    wall = time.perf_counter() - t0
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        rc = cli.main(["validate", str(obj)])
+    problems = [line for line in buf.getvalue().splitlines() if line.strip() and not line.endswith(": ok")]
+    for line in problems:
+        print(f"  validate: {line}")
+    n_rej = sum(stats[f"rejected_{r}"] for r in REJECT_REASONS)
+    sim_fps = stats["frames"] / stats["simulate_s"]
+    ren_fps = stats["frames"] / stats["render_s"]
+    out = {
+        "synth_fps": 1.0 / (1.0 / sim_fps + 1.0 / ren_fps),
+        "reject_rate": n_rej / max(1, stats["attempts"]),
+        "simulate_fps": sim_fps,
+        "render_fps": ren_fps,
+        "frames": stats["frames"],
+        "attempts": stats["attempts"],
+        "rejected": n_rej,
+        **{f"rejected_{r}": stats[f"rejected_{r}"] for r in REJECT_REASONS},
+        "repair_s": repair_s,
+        "model_s": wall - stats["simulate_s"] - stats["render_s"],
+        "simulate_s": stats["simulate_s"],
+        "render_s": stats["render_s"],
+        "synth_wall_s": wall,
+        "validate_ok": int(rc == 0),
+        "validate_problems": len(problems),
+    }
+    rep = obj / REPAIR_REPORT
+    if rep.is_file():
+        r = json.loads(rep.read_text())
+        out.update(
+            repair_input_faces=r["input_faces"],
+            repair_output_faces=r["output_faces"],
+            repair_voxel_fill=int(r["method"].startswith("voxel fill")),
+            **{f"repair_dev_{k}_mm": r["deviation_mm"][k] for k in ("mean", "p95", "max")},
+        )
+        out["_method"] = r["method"]
+    return out
+
+
+def main_objects(args, cfg: dict) -> int:
+    import logging
+
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
+    scratch = Path(args.raw)
+    rows = {}
+    for name in args.objects:
+        print(f"{name}: demo_mesh + synth ({args.seconds:g} s) into {scratch / name}", flush=True)
+        rows[name] = run_object(name, cfg, args.seconds, scratch)
+    print(
+        f"{'object':15s} {'repair':24s} {'repair_s':>8s} {'model_s':>7s} {'sim_s':>6s} {'render_s':>8s} "
+        f"{'attempts':>8s} {'rejected':>8s} {'reject_rate':>11s} {'validate':>8s}"
+    )
+    for name, r in rows.items():
+        method = r.pop("_method", "procedural")
+        print(
+            f"{name:15s} {method:24s} {r['repair_s']:8.1f} {r['model_s']:7.1f} {r['simulate_s']:6.1f} "
+            f"{r['render_s']:8.1f} {r['attempts']:8d} {r['rejected']:8d} {r['reject_rate']:11.3f} "
+            f"{'ok' if r['validate_ok'] else 'FAILED':>8s}"
+        )
+        bench_objects.write_results(
+            name,
+            {
+                f"synth_{k}" if not k.startswith(("synth_", "reject", "repair_", "validate_")) else k: v
+                for k, v in r.items()
+            },
+        )
+    missed = [n for n, r in rows.items() if r["reject_rate"] > 0.5 or not r["validate_ok"]]
+    print(
+        "wrote benchmarks/out/<object>.json; reject_rate <= 0.5 and validate ok missed by: "
+        f"{', '.join(missed) or 'none'}"
+    )
+    return 0
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="one short box take, 60 frames rendered (< 60 s)")
     ap.add_argument("--config", default=str(Path(__file__).resolve().parent.parent / "config.yaml"))
+    ap.add_argument("--objects", nargs="+", help="per object: demo_mesh + synth + hoic validate (see above)")
+    ap.add_argument("--seconds", type=float, default=20.0, help="capture length with --objects")
+    ap.add_argument("--raw", default=str(bench_objects.SCRATCH), help="scratch raw folder with --objects")
     args = ap.parse_args()
     cfg = config_mod.load(args.config)
+    if args.objects:
+        sys.exit(main_objects(args, cfg))
     synth = cfg["synth"]
     plan = [("box", 10.0, 60)] if args.quick else [(n, 20.0, None) for n in ("box", "bottle", "banana")]
     rows = []

@@ -10,8 +10,12 @@ Metrics come from ``hoic.eval.evaluate.evaluate_trajectory`` (the same code as t
 
     python benchmarks/tracking.py            # every demo object with a test capture, whole captures
     python benchmarks/tracking.py --quick    # box only, first 120 frames, under a minute
+    python benchmarks/tracking.py --raw benchmarks/out/raw --objects mug sphere   # the captures of
+        # benchmarks/synth.py --objects (their test capture only: no other captures' fusion)
 
-Writes benchmarks/out/tracking.json: <obj>_<key> per object and <key> averaged over objects.
+Writes benchmarks/out/tracking.json: <obj>_<key> per object and <key> averaged over objects; and
+per object benchmarks/out/<obj>.json (merged with benchmarks/synth.py's keys there), with the true
+shape's rotation symmetries found (``symmetries``, ``symmetry_tol_mm``).
 Targets: ape_px_median <= 12, obj_iou_median >= 0.80, obj_pos_err_mm_median <= 10,
 obj_rot_err_deg_median <= 10, chamfer_mm <= 3, lost_frame_pct <= 2, track_fps >= 30, reconstruct_s <= 120.
 """
@@ -35,6 +39,8 @@ import numpy as np  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+import bench_objects  # noqa: E402  (benchmarks/bench_objects.py)
+
 from hoic import config as config_mod  # noqa: E402
 from hoic.capture import Capture, load_object_yaml  # noqa: E402
 from hoic.eval.evaluate import evaluate_trajectory, load_trajectory  # noqa: E402
@@ -52,9 +58,20 @@ TARGETS = {
     "track_fps": (">=", 30.0),
     "reconstruct_s": ("<=", 120.0),
 }
-KEYS = ("ape_px_median", "fingertip_err_mm_median", "obj_pos_err_mm_median", "obj_rot_err_deg_median",
-        "obj_iou_median", "chamfer_mm", "lost_frame_pct", "pen_mm", "hand_acc_cm_s2", "obj_acc_cm_s2",
-        "track_fps", "reconstruct_s")
+KEYS = (
+    "ape_px_median",
+    "fingertip_err_mm_median",
+    "obj_pos_err_mm_median",
+    "obj_rot_err_deg_median",
+    "obj_iou_median",
+    "chamfer_mm",
+    "lost_frame_pct",
+    "pen_mm",
+    "hand_acc_cm_s2",
+    "obj_acc_cm_s2",
+    "track_fps",
+    "reconstruct_s",
+)
 
 
 def _median(x) -> float:
@@ -62,17 +79,18 @@ def _median(x) -> float:
     return float(np.median(x[np.isfinite(x)])) if np.isfinite(x).any() else float("nan")
 
 
-def bench_object(obj: str, cfg: dict, work: Path, tmp: Path, max_frames: int) -> dict:
-    raw = ROOT / "raw" / obj
+def bench_object(obj: str, cfg: dict, work: Path | None, tmp: Path, max_frames: int, raw_root: Path) -> dict:
+    raw = raw_root / obj
     meta = load_object_yaml(raw)
     cap_name = meta["test_captures"][0]
     cap_dir = raw / cap_name
     out = tmp / obj
     tcfg = dict(cfg["tracking"], max_frames=max_frames)
-    s = track_capture(cap_dir, meta, out / cap_name / "track.npz", out / cap_name / "fusion.npz", seed=cfg["seed"],
-                      **tcfg)
+    s = track_capture(
+        cap_dir, meta, out / cap_name / "track.npz", out / cap_name / "fusion.npz", seed=cfg["seed"], **tcfg
+    )
     fusion = {cap_name: out / cap_name / "fusion.npz"}
-    for f in sorted((work / obj).glob("*/fusion.npz")):
+    for f in sorted((work / obj).glob("*/fusion.npz")) if work is not None else ():
         if f.parent.name != cap_name:
             fusion[f.parent.name] = f
     t0 = time.perf_counter()
@@ -86,9 +104,16 @@ def bench_object(obj: str, cfg: dict, work: Path, tmp: Path, max_frames: int) ->
     traj = load_trajectory(out / cap_name / "kinematic.npz")
     kin = dict(np.load(out / cap_name / "kinematic.npz"))
     full = _Truncated(capture, T)
-    ev = evaluate_trajectory(traj, full, out / "object", method="kinematic",
-                             world_from_camera=kin["world_from_camera"],
-                             object_from_true=np.asarray(align["object_from_true_symmetric"]), **cfg["metrics"])
+    ev = evaluate_trajectory(
+        traj,
+        full,
+        out / "object",
+        method="kinematic",
+        world_from_camera=kin["world_from_camera"],
+        object_from_true=np.asarray(align["object_from_true_symmetric"]),
+        any_rotation=bool(align["any_rotation"]),
+        **cfg["metrics"],
+    )
     se, row = ev.series, ev.row
     return {
         "ape_px_median": _median(se["ape_px"]),
@@ -106,6 +131,10 @@ def bench_object(obj: str, cfg: dict, work: Path, tmp: Path, max_frames: int) ->
         "frames": T,
         "captures_fused": len(fusion),
         "parts": model["parts"],
+        "symmetries": int(align["symmetries"]),
+        "any_rotation": int(align["any_rotation"]),
+        "symmetry_tol_mm": float(align["symmetry_tol_mm"]),
+        "align_fitness": float(align["fitness"]),
     }
 
 
@@ -123,8 +152,10 @@ class _Truncated:
         lab = self._cap.labels()
         if lab is None:
             return None
-        return {k: (v[: self._n] if k in ("fingertips_px", "hand_pose", "object_pose", "fingertips_3d") else v)
-                for k, v in lab.items()}
+        return {
+            k: (v[: self._n] if k in ("fingertips_px", "hand_pose", "object_pose", "fingertips_3d") else v)
+            for k, v in lab.items()
+        }
 
     def object_mask(self, i: int):
         return self._cap.object_mask(i)
@@ -133,25 +164,37 @@ class _Truncated:
         return getattr(self._cap, name)
 
 
+def _missed(r: dict) -> list[str]:
+    return [k for k, (op, v) in TARGETS.items() if not (r[k] <= v if op == "<=" else r[k] >= v)]
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="box only, first 120 frames")
     p.add_argument("--objects", nargs="*", default=None)
-    p.add_argument("--work", default=str(ROOT / "work"), help="pipeline outputs (other captures' fusion.npz)")
+    p.add_argument("--raw", default=str(ROOT / "raw"), help="raw folder of the objects")
+    p.add_argument(
+        "--work",
+        default=None,
+        help="pipeline outputs (other captures' fusion.npz); default work/ with the project's raw/, "
+        "none with another --raw",
+    )
     p.add_argument("--max-frames", type=int, default=None)
     args = p.parse_args()
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(message)s")
     cfg = config_mod.load(ROOT / "config.yaml")
+    raw_root = Path(args.raw).resolve()
+    work = Path(args.work) if args.work else (ROOT / "work" if raw_root == (ROOT / "raw").resolve() else None)
     objects = args.objects or (["box"] if args.quick else sorted(cfg["synth"]["objects"]))
     max_frames = args.max_frames if args.max_frames is not None else (120 if args.quick else 0)
     results = {}
     with tempfile.TemporaryDirectory(prefix="bench_tracking_") as tmp:
         for obj in objects:
-            if not (ROOT / "raw" / obj / "object.yaml").is_file():
-                print(f"{obj}: no raw/{obj}/object.yaml, skipped")
+            if not (raw_root / obj / "object.yaml").is_file():
+                print(f"{obj}: no {raw_root / obj / 'object.yaml'}, skipped")
                 continue
             try:
-                results[obj] = bench_object(obj, cfg, Path(args.work), Path(tmp), max_frames)
+                results[obj] = bench_object(obj, cfg, work, Path(tmp), max_frames, raw_root)
             except (OSError, ValueError) as e:
                 print(f"{obj}: skipped ({e})")
     if not results:
@@ -168,7 +211,15 @@ def main() -> int:
             flat[f"{o}_{k}"] = results[o][k]
         flat[k] = float(np.nanmean(vals))
     for o in results:
-        for k in ("frames", "captures_fused", "parts"):
+        for k in (
+            "frames",
+            "captures_fused",
+            "parts",
+            "symmetries",
+            "any_rotation",
+            "symmetry_tol_mm",
+            "align_fitness",
+        ):
             flat[f"{o}_{k}"] = results[o][k]
     flat["quick"] = int(args.quick)
     out = ROOT / "benchmarks" / "out" / "tracking.json"
@@ -176,8 +227,20 @@ def main() -> int:
     tmp_out = out.with_suffix(".json.tmp")
     tmp_out.write_text(json.dumps(flat, indent=1))
     os.replace(tmp_out, out)
-    missed = [k for k, (op, v) in TARGETS.items() if not (flat[k] <= v if op == "<=" else flat[k] >= v)]
-    print(f"wrote {out}; targets missed: {', '.join(missed) if missed else 'none'}")
+    for o, r in results.items():
+        bench_objects.write_results(
+            o, {f"tracking_{k}" if k in ("frames", "parts") else k: v for k, v in r.items()}
+        )
+        print(
+            f"{o}: {'every rotation' if r['any_rotation'] else r['symmetries']} rotation symmetries at "
+            f"{r['symmetry_tol_mm']:.2f} mm; targets missed: "
+            f"{', '.join(_missed(r)) or 'none'}"
+        )
+    missed = _missed(flat)
+    print(
+        f"wrote {out} and benchmarks/out/<object>.json; targets missed (mean over objects): "
+        f"{', '.join(missed) if missed else 'none'}"
+    )
     return 0
 
 

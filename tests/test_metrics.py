@@ -326,6 +326,25 @@ def test_symmetric_object_rotation_error_is_the_closest_symmetry():
     assert rot_sym[0] == pytest.approx(3.0, abs=1e-6)
 
 
+def test_sphere_is_symmetric_under_every_rotation():
+    # a sphere's rotation is undefined: no rotation is an error, the position is its centre's
+    import trimesh
+
+    from hoic.eval.tracking import symmetry_group
+
+    sym, any_rotation = symmetry_group(trimesh.creation.icosphere(subdivisions=3, radius=0.035))
+    assert any_rotation and len(sym) == 1
+    cyl = trimesh.creation.cylinder(radius=0.025, height=0.12, sections=72)
+    assert not symmetry_group(cyl, n=1500)[1]  # one axis of revolution is not every rotation
+    gt = np.array([[0.1, 0.2, 0.3, 1, 0, 0, 0]])
+    turn = geometry.rotvec_to_quat([0.4, -1.1, 2.0])
+    est = np.r_[0.1, 0.2, 0.303, turn][None]
+    pos, rot = metrics.object_pose_errors(est, gt, sym, np.zeros(3), any_rotation=True)
+    assert rot[0] == 0.0 and pos[0] == pytest.approx(3.0, abs=1e-6)
+    _, rot_plain = metrics.object_pose_errors(est, gt, sym, np.zeros(3))
+    assert rot_plain[0] > 90
+
+
 def _scan_like(mesh, rng, noise_mm=0.5, bump_mm=1.5):
     """A scan of ``mesh``: finely tessellated, a low-frequency bump that breaks its exact symmetry,
     millimetre noise along the normals, the bottom left open (as a turntable scan)."""

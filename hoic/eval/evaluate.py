@@ -175,6 +175,7 @@ def evaluate_trajectory(
     method: str,
     world_from_camera: np.ndarray,
     object_from_true: np.ndarray | None = None,
+    any_rotation: bool = False,
     phys_threshold: float = 0.01,
     contact_margin_mm: float = 2.0,
     rest_speed: float = 0.02,
@@ -194,6 +195,7 @@ def evaluate_trajectory(
         method: row name (kinematic, hoic, an ablation).
         world_from_camera: (4, 4) the capture's camera in the trajectory's world frame.
         object_from_true: (4, 4) true mesh frame -> reconstructed frame, for the object 3-D errors.
+        any_rotation: every rotation is a symmetry of the true shape (a sphere): no rotation error.
         phys_threshold: (||f_res|| + ||tau_res||) / m below it is plausible (Sec. 4.2: 0.01).
         contact_margin_mm: collision distance that still counts as contact (> the parts' shrink).
         rest_speed / rest_angular_speed: m/s, rad/s; above either the object is moving, and a moving
@@ -259,7 +261,9 @@ def evaluate_trajectory(
     series["hand_acc"] = 100.0 * metrics.acceleration_magnitude(hand_pts, fps)
     series["obj_acc"] = 100.0 * metrics.acceleration_magnitude(com, fps)
 
-    tip_err, pos_err, rot_err = _errors_3d(labels, fk.tip_pos, op, object_from_true, probe.com_local, series)
+    tip_err, pos_err, rot_err = _errors_3d(
+        labels, fk.tip_pos, op, object_from_true, probe.com_local, series, any_rotation
+    )
 
     # re-initialisations and the virtual (non-contact) force on the object, where the file has them
     series["resets"] = traj["resets"].astype(float) if "resets" in traj else np.full(T, np.nan)
@@ -358,7 +362,9 @@ def _phys(probe, contacts, op, fps, threshold, rest_speed, rest_angular_speed, s
     return plausible & valid, ratio, valid
 
 
-def _errors_3d(labels, tips, op, object_from_true, com_local, series) -> tuple[float, float, float]:
+def _errors_3d(
+    labels, tips, op, object_from_true, com_local, series, any_rotation: bool = False
+) -> tuple[float, float, float]:
     T = len(op)
     for k in ("fingertip_err_mm", "obj_pos_err_mm", "obj_rot_err_deg"):
         series[k] = np.full(T, np.nan)
@@ -370,7 +376,9 @@ def _errors_3d(labels, tips, op, object_from_true, com_local, series) -> tuple[f
         series["fingertip_err_mm"] = metrics.nanmean_rows(1e3 * np.linalg.norm(tips - gt_tips, axis=-1))
         tip_err = metrics.point_errors_mm(tips, gt_tips)
     if "object_pose" in labels and object_from_true is not None:
-        pos, rot = metrics.object_pose_errors(op, labels["object_pose"], object_from_true, com_local)
+        pos, rot = metrics.object_pose_errors(
+            op, labels["object_pose"], object_from_true, com_local, any_rotation
+        )
         series["obj_pos_err_mm"], series["obj_rot_err_deg"] = pos, rot
         pos_err, rot_err = metrics.nanmean(pos), metrics.nanmean(rot)
     elif "object_pose" in labels:
@@ -410,12 +418,14 @@ def evaluate_file(
         method=method,
         world_from_camera=wfc,
         object_from_true=load_alignment(alignment, aligned),
+        any_rotation=bool(aligned.get("any_rotation", False)),
         **metrics_cfg,
     )
     if "symmetry_tol_mm" in aligned:
         # how the rotation error treats symmetry (stated in metrics.md; not a metric column)
         ev.row["obj_symmetries"] = int(aligned["symmetries"])
         ev.row["obj_symmetry_tol_mm"] = float(aligned["symmetry_tol_mm"])
+        ev.row["obj_any_rotation"] = int(bool(aligned.get("any_rotation", False)))
     save_npz(out, **{k: ev.series[k] for k in SERIES}, **{ROW_KEY: np.array(json.dumps(ev.row))})
     return ev
 

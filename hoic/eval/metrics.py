@@ -224,6 +224,7 @@ def object_pose_errors(
     gt_true_pose: np.ndarray,
     object_from_true: np.ndarray,
     com_local: np.ndarray,
+    any_rotation: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Per-frame object position (mm, at the centre of mass) and rotation (deg) errors, (T,) each.
 
@@ -237,6 +238,9 @@ def object_pose_errors(
     defined up to its symmetries (a plain box looks the same turned 180 degrees about any axis), so
     each frame takes the candidate with the smallest rotation error, as the symmetry-aware pose
     errors of the BOP benchmark do; the position error is measured with that same candidate.
+    ``any_rotation``: every rotation about the centre of mass is a symmetry of the true shape (a
+    sphere, ``hoic.eval.tracking.symmetry_group``): the closest symmetric pose has the estimate's
+    own rotation, so the rotation error is 0 and the position error is that of the centre of mass.
     """
     est = geometry.pose_to_mat(np.asarray(est_pose, float))
     gt = np.asarray(gt_true_pose, float)
@@ -250,6 +254,8 @@ def object_pose_errors(
     gt_obj = geometry.pose_to_mat(gt[ok])[:, None] @ np.linalg.inv(cands)[None]
     ang = geometry.rot_angle_between(est[ok, None, :3, :3], gt_obj[..., :3, :3])
     best = np.argmin(ang, axis=1)
+    if any_rotation:
+        ang = np.zeros_like(ang)
     n = np.arange(len(best))
     c = np.append(np.asarray(com_local, float), 1.0)
     pos[ok] = 1e3 * np.linalg.norm((est[ok] @ c)[:, :3] - (gt_obj[n, best] @ c)[:, :3], axis=-1)

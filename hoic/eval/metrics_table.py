@@ -88,10 +88,20 @@ def method_means(rows: list[dict]) -> dict[str, dict[str, float]]:
 
 def _symmetry_note(rows: list[dict]) -> list[str]:
     """The line saying how the object rotation error treats the true shape's symmetries."""
-    sym = {(r["obj_symmetries"], r["obj_symmetry_tol_mm"]) for r in rows if "obj_symmetry_tol_mm" in r}
+    sym = {
+        (r["obj_symmetries"], r["obj_symmetry_tol_mm"], r.get("obj_any_rotation", 0))
+        for r in rows
+        if "obj_symmetry_tol_mm" in r
+    }
     if len(sym) != 1:
         return []
-    k, tol = sym.pop()
+    k, tol, any_rotation = sym.pop()
+    if any_rotation:
+        return [
+            "Obj rot. err.: every rotation maps the true shape onto itself (a sphere, decided at "
+            f"{tol:.2f} mm): "
+            "its rotation is undefined and counts as no error."
+        ]
     return [
         f"Obj rot. err.: the closest of the true shape's {k} rotation symmetries (decided at {tol:.2f} mm, "
         "the reconstruction's Chamfer distance to the true mesh: turns it matches itself under to that "

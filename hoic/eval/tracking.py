@@ -63,7 +63,19 @@ def shape_symmetries(
     mesh: trimesh.Trimesh, *, step_deg: float = 5.0, tol_mm: float = 0.5, n: int = 3000, seed: int = 0
 ) -> np.ndarray:
     """Rotations about the centre of mass that map the shape onto itself to ``tol_mm``, (K, 4, 4) in
-    the mesh's own frame, identity first.
+    the mesh's own frame, identity first (``symmetry_group``'s rotations; a sphere: the identity
+    alone, every rotation being one of its symmetries)."""
+    return symmetry_group(mesh, step_deg=step_deg, tol_mm=tol_mm, n=n, seed=seed)[0]
+
+
+def symmetry_group(
+    mesh: trimesh.Trimesh, *, step_deg: float = 5.0, tol_mm: float = 0.5, n: int = 3000, seed: int = 0
+) -> tuple[np.ndarray, bool]:
+    """(rotations (K, 4, 4), any_rotation) of the shape's rotation symmetries about its centre of
+    mass to ``tol_mm``, in the mesh's own frame, identity first. ``any_rotation``: the shape is a
+    body of revolution about two principal axes, so every rotation maps it onto itself (two
+    different continuous rotation symmetries generate all rotations: a sphere); the rotations are
+    then the identity alone and the rotation of such a shape is undefined.
 
     Searched on a grid, in the principal frame: the 24 axis-permuting rotations, each composed with
     turns of ``step_deg`` about every principal axis. A candidate's discrepancy is the mean distance
@@ -99,6 +111,8 @@ def shape_symmetries(
         return tree.query(samples @ R.T)[0].mean() - floor
 
     revolution = [all(discrepancy(R) <= tol for R in _axis_rotations(a, step_deg)) for a in range(3)]
+    if sum(revolution) >= 2:
+        return np.eye(4)[None], True
     # a coarse pass on a tenth of the samples rejects most candidates cheaply
     few = pts[: max(n // 10, 50)]
     coarse = [R for R in cands if discrepancy(R, few) <= 3.0 * tol]
@@ -116,7 +130,7 @@ def shape_symmetries(
         S = np.eye(4)
         S[:3, :3] = R
         out.append(back @ S @ to_principal)
-    return np.array(out)
+    return np.array(out), False
 
 
 def surface_distance(points: np.ndarray, mesh: trimesh.Trimesh) -> np.ndarray:
@@ -150,7 +164,8 @@ def write_alignment(
     """object_from_true.json for the evaluation: the alignment, its fitness, the aligned Chamfer
     distance, and the alignment under each rotation symmetry of the true shape, decided at the
     reconstruction's accuracy (its Chamfer distance; ``SYMMETRY_TOL_FLOOR_MM`` at least): poses the
-    reconstruction cannot tell apart are not counted as rotation errors."""
+    reconstruction cannot tell apart are not counted as rotation errors. ``any_rotation``: every
+    rotation is a symmetry (a sphere; ``symmetry_group``), so no rotation is an error."""
     mesh = trimesh.load(Path(object_dir) / "mesh.obj", force="mesh")
     true = trimesh.load(true_mesh_path, force="mesh")
     T, fit = align_to_true(mesh, true, seed=seed)
@@ -158,12 +173,13 @@ def write_alignment(
     aligned.apply_transform(T)
     chamfer = chamfer_mm(mesh, aligned, seed=seed)
     tol = max(SYMMETRY_TOL_FLOOR_MM, chamfer)
-    sym = shape_symmetries(true, tol_mm=tol, seed=seed)
+    sym, any_rotation = symmetry_group(true, tol_mm=tol, seed=seed)
     res = {
         "object_from_true": T.tolist(),
         "fitness": fit,
         "chamfer_mm": chamfer,
         "symmetries": len(sym),
+        "any_rotation": any_rotation,
         "symmetry_tol_mm": tol,
         "object_from_true_symmetric": (T @ sym).tolist(),
     }

@@ -246,6 +246,7 @@ def convex_parts(
     time_limit_s: float = 0.0,
     convex_volume_ratio: float = 0.0,
     protrusion_quantile: float = 1.0,
+    coacd_faces: int = 0,
 ) -> list[trimesh.Trimesh]:
     """CoACD decomposition, capped in hull count and vertices per hull for MuJoCo speed,
     each hull offset inwards by ``shrink_mm`` so the collision model sits inside the mesh, then
@@ -258,9 +259,17 @@ def convex_parts(
     is its own hull (one part, no CoACD): a reconstructed box or can is convex up to noise, and
     CoACD splits such a surface into thin slabs that shrink far inside it. ``protrusion_quantile``
     < 1 lets the farthest few surface points of a part (a hull's sharp corner over a reconstructed
-    rounded edge) stand out instead of pulling the whole part that far in."""
+    rounded edge) stand out instead of pulling the whole part that far in. ``coacd_faces`` > 0: a
+    mesh with more faces is decomposed on a copy decimated to that many (CoACD's time grows with the
+    faces), and the parts are still offset to stay inside ``mesh`` itself."""
     t0 = time.time()
-    v, f = np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int32)
+    src = mesh
+    if coacd_faces > 0 and len(mesh.faces) > coacd_faces:
+        from hoic.tracking.reconstruction import decimate
+
+        src = decimate(mesh, coacd_faces)
+        log.info("CoACD on a copy decimated from %d to %d faces", len(mesh.faces), len(src.faces))
+    v, f = np.asarray(src.vertices, float), np.asarray(src.faces, np.int32)
     kw = dict(threshold=threshold, max_convex_hull=max_convex_hull, max_ch_vertex=max_ch_vertex, seed=seed)
     fill = (
         mesh.volume / mesh.convex_hull.volume if mesh.is_watertight and mesh.convex_hull.volume > 0 else 0.0

@@ -99,8 +99,16 @@ def sample_appearance(rng: np.random.Generator, meta: dict) -> Appearance:
     )
 
 
+# CoACD of a true mesh with more faces runs on a copy decimated to this many (a repaired mesh file
+# has up to hoic.synth.mesh_input.MAX_FACES = 20000: CoACD took 148 s on the mug's); the demo
+# shapes have fewer (box 12, bottle 960, banana 1960 faces), so their object models are unchanged
+COACD_FACES = 4000
+
+
 def build_object_model(mesh: trimesh.Trimesh, meta: dict, out: Path, coacd_threshold: float) -> None:
-    parts = object_model.convex_parts(mesh, threshold=coacd_threshold, shrink_mm=0.0, seed=0)
+    parts = object_model.convex_parts(
+        mesh, threshold=coacd_threshold, shrink_mm=0.0, seed=0, coacd_faces=COACD_FACES
+    )
     object_model.write_object_model(
         out, meta["name"], mesh, parts, mass=meta.get("mass"), density=meta.get("density")
     )

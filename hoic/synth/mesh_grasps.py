@@ -11,7 +11,8 @@ side, thumb on the near side) becomes a ``grasps.Template``:
              along the pair's tangent (the grip line's perpendicular in the hand's plane);
   power:     the thumb on the near side, the four finger pads spread along the far side in the
              tangent's direction, the palm over the pair's midpoint from the approach direction
-             (when the surface above the midpoint is within a palm's reach of the contacts).
+             (when the surface above the midpoint is within a palm's reach of the contacts, and
+             above them: not the floor of a cup seen through its opening).
 
 ``plan_grasp`` solves the IK for the template as ``grasps.plan_grasp`` does; the caller
 (``programs.plan``) rehearses it and skips what fails. The demo shapes never come here.
@@ -103,8 +104,10 @@ class MeshGrasps:
             for k, off in enumerate((-0.026, -0.008, 0.01, 0.026))
         }
         pads[4] = _surface(ik, c, -xh * 0.012 * s, -f - 0.2 * a)
+        # the surface seen from the approach side above the midpoint; below it (a mug's floor seen
+        # through its opening) there is no top for the palm to rest on
         top_pt = ik.surface(c, a)
-        palm = top_pt if np.dot(top_pt.point - c, a) < PALM_REACH_M else None
+        palm = top_pt if 0.0 < np.dot(top_pt.point - c, a) < PALM_REACH_M else None
         tg = GraspTargets(pads, palm, xh, RELAXED)
         return Template("mesh_wrap", "power", tg, a, f, (0, 1, 2, 3, 4))
 

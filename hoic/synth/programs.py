@@ -490,7 +490,9 @@ def release(ctx: Context, g: grasp_mod.Grasp, T_grasp: np.ndarray):
         if float((ctx.ik.sdf(probes) - rad).min()) > 0.02:
             break
     yield from move(ctx, back)
-    for _ in range(5):  # let it settle (a curved object may rock for a moment)
+    # let it settle (a curved object may rock for a moment): 1 s for a demo shape; 3 s for a
+    # mesh-file object (a sphere's hull rocked on its facets for 2.4 s before coming to rest)
+    for _ in range(5 if ctx.shape is not None else 15):
         yield from hold(ctx, 0.2)
         v = take.d.qvel[take.scene.object_qvel]
         if np.linalg.norm(v[:3]) < 0.01 and np.linalg.norm(v[3:]) < 0.15:

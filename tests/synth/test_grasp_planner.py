@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import shapes
 
 from hoic.synth import grasp_planner, mesh_input
+from hoic.testing import shapes
 
 
 def _closed(name: str, voxels: int = mesh_input.VOXELS):

@@ -9,15 +9,15 @@ import json
 
 import numpy as np
 import pytest
-import shapes
 import trimesh
-import yaml
 
 from hoic.capture import Capture, validate_object
 from hoic.geometry import quat_to_mat
-from hoic.synth import mesh_grasps, programs
+from hoic.synth import mesh_grasps, mesh_input, programs
 from hoic.synth.generate import generate_capture
+from hoic.synth.grasp_ik import GraspIK
 from hoic.synth.objects import write_true_mesh
+from hoic.testing import shapes
 
 # a grasp cycle starts only with programs.CYCLE_SECONDS left after the protocol's first second
 SECONDS = 8.5
@@ -36,23 +36,9 @@ def _small_camera(cfg: dict) -> dict:
 def _mesh_object(raw, name: str) -> tuple:
     """raw/<name>/ with the test shape as an STL in millimetres, its true mesh.obj (as rule
     demo_mesh makes it) and object.yaml; returns (folder, synth.objects entry)."""
+    entry = shapes.write_mesh_object(raw, name, test_capture="clip", mass=0.05)
     obj = raw / name
-    obj.mkdir(parents=True)
-    mesh, _ = shapes.SHAPES[name]()
-    mesh.export(obj / f"{name}.stl")
-    entry = {"mesh": f"{name}.stl", "mesh_units": "mm"}
     write_true_mesh(obj / "mesh.obj", entry)
-    (obj / "object.yaml").write_text(
-        yaml.safe_dump(
-            {
-                "name": name,
-                "mass": 0.05,
-                "mesh": "mesh.obj",
-                "test_captures": ["clip"],
-                "color_hints": {"object_rgb": [60, 160, 80], "hand_rgb": [205, 155, 125]},
-            }
-        )
-    )
     return obj, entry
 
 
@@ -95,3 +81,22 @@ def test_rest_rotation_keeps_a_stable_own_orientation_else_the_most_probable():
     pose = programs.object_rest_pose(R, np.asarray(tilted.vertices), np.zeros(2), 0.3)
     low = (tilted.vertices @ quat_to_mat(pose[3:]).T + pose[:3])[:, 2].min()
     assert low == pytest.approx(0, abs=1e-9)
+
+
+def test_mug_power_grasp_keeps_the_palm_off_the_floor_of_the_cup():
+    # seen from above through its opening, the surface over a grip across the mug's body is the
+    # cup's floor, below the grip: a palm target there is out of the hand's reach (the IK was
+    # left 46-87 mm off on every power grasp of the mug)
+    mesh, _ = shapes.mug()
+    mesh.apply_scale(1e-3)
+    mesh = mesh_input.repair(mesh, voxels=48).mesh
+    planner = mesh_grasps.MeshGrasps(mesh, samples=1000)
+    R = np.eye(3)  # standing on its base, as it was modelled
+    pairs = planner.pairs(R, -mesh.bounds[0, 2])
+    ik = GraspIK(mesh, np.array([0, 0, 1.0, -mesh.bounds[0, 2]]))
+    rng = np.random.default_rng(0)
+    up = np.array([0, 0, 1.0])
+    for _ in range(10):
+        t = planner.template(ik, "power", pairs, np.array([0, 1.0, 0]), up, rng)
+        c = 0.5 * (t.targets.pads[4].point + t.targets.pads[1].point)
+        assert t.targets.palm is None or t.targets.palm.point[2] > c[2]

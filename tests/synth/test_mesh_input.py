@@ -11,13 +11,13 @@ from pathlib import Path
 import numpy as np
 import open3d as o3d
 import pytest
-import shapes
 import trimesh
 
 from hoic import config as config_mod
 from hoic.capture import CaptureError
 from hoic.synth import mesh_input
 from hoic.synth.objects import REPAIR_REPORT, make_mesh, write_true_mesh
+from hoic.testing import shapes
 
 ROOT = Path(__file__).resolve().parents[2]
 

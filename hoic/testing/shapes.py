@@ -1,11 +1,17 @@
 """Test shapes for the mesh-file objects (hoic/synth/mesh_input.py), in millimetres, each with its
-analytic volume (mm^3). The venv has no boolean backend (no manifold3d, no Blender), so a shape of
-several parts is the parts concatenated, overlapping: the repair's voxel fill makes their union."""
+analytic volume (mm^3): a mug with a handle, a sphere, a cylinder lying on its side, an L-shaped
+block and a noisy open-bottomed box scan. The venv has no boolean backend (no manifold3d, no
+Blender), so a shape of several parts is the parts concatenated, overlapping: the repair's voxel
+fill makes their union. Used by the tests of tests/synth/ and by ``benchmarks/synth.py --objects``
+(``write_mesh_object`` lays one out as a user does for their own object)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import trimesh
+import yaml
 
 # mug: cup of outer radius R, height H, wall T, floor B; handle a torus in the xz plane
 MUG_R, MUG_H, MUG_T, MUG_B = 40.0, 95.0, 6.0, 8.0
@@ -111,3 +117,30 @@ SHAPES = {
     "l_block": l_block,
     "open_scan": open_scan,
 }
+
+
+MASS_KG = 0.05  # every shape: light, like the demo objects (21-50 g)
+OBJECT_RGB = [60, 160, 80]  # green: far from the skin's chromaticity
+
+
+def write_mesh_object(raw: str | Path, name: str, test_capture: str = "clip", mass: float = MASS_KG) -> dict:
+    """raw/<name>/ as a user lays out their own object (README, "Your own object"): the shape as an
+    STL in millimetres and an object.yaml naming the true mesh ``mesh.obj`` (which rule demo_mesh,
+    ``hoic.synth.objects.write_true_mesh``, makes from the STL) and ``test_capture`` as its test
+    capture. Returns the ``synth.objects`` entry (``{mesh, mesh_units}``)."""
+    obj = Path(raw) / name
+    obj.mkdir(parents=True, exist_ok=True)
+    mesh, _ = SHAPES[name]()
+    mesh.export(obj / f"{name}.stl")
+    (obj / "object.yaml").write_text(
+        yaml.safe_dump(
+            {
+                "name": name,
+                "mass": float(mass),
+                "mesh": "mesh.obj",
+                "test_captures": [test_capture],
+                "color_hints": {"object_rgb": OBJECT_RGB, "hand_rgb": [205, 155, 125]},
+            }
+        )
+    )
+    return {"mesh": f"{name}.stl", "mesh_units": "mm"}
