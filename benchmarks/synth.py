@@ -21,7 +21,8 @@ made as rule demo_mesh makes it (a mesh file repaired, ``repair_s``), one captur
 (--seconds, default 20; 640x480 unless the config says otherwise) made as rule synth makes it
 (``model_s``: the simulator's CoACD object model), then ``hoic validate`` on the folder
 (``validate_ok``). Per object: benchmarks/out/<name>.json (keys above, ``repair_*``,
-``validate_*``); the capture stays for ``benchmarks/tracking.py --raw benchmarks/out/raw``.
+``validate_*``), and <name>_<key> in benchmarks/out/synth.json; the capture stays for
+``benchmarks/tracking.py --raw benchmarks/out/raw``.
 
     python benchmarks/synth.py --objects mug sphere lying_cylinder l_block open_scan
 """
@@ -168,6 +169,14 @@ def main_objects(args, cfg: dict) -> int:
     for name in args.objects:
         print(f"{name}: demo_mesh + synth ({args.seconds:g} s) into {scratch / name}", flush=True)
         rows[name] = run_object(name, cfg, args.seconds, scratch)
+        bench_objects.write_results(
+            name,
+            {
+                f"synth_{k}" if not k.startswith(("synth_", "reject", "repair_", "validate_")) else k: v
+                for k, v in rows[name].items()
+                if not k.startswith("_")
+            },
+        )
     print(
         f"{'object':15s} {'repair':24s} {'repair_s':>8s} {'model_s':>7s} {'sim_s':>6s} {'render_s':>8s} "
         f"{'attempts':>8s} {'rejected':>8s} {'reject_rate':>11s} {'validate':>8s}"
@@ -179,13 +188,10 @@ def main_objects(args, cfg: dict) -> int:
             f"{r['render_s']:8.1f} {r['attempts']:8d} {r['rejected']:8d} {r['reject_rate']:11.3f} "
             f"{'ok' if r['validate_ok'] else 'FAILED':>8s}"
         )
-        bench_objects.write_results(
-            name,
-            {
-                f"synth_{k}" if not k.startswith(("synth_", "reject", "repair_", "validate_")) else k: v
-                for k, v in r.items()
-            },
-        )
+    flat = {f"{n}_{k}": v for n, r in rows.items() for k, v in r.items()}
+    flat["reject_rate"] = float(np.mean([r["reject_rate"] for r in rows.values()]))
+    OUT.parent.mkdir(parents=True, exist_ok=True)
+    OUT.write_text(json.dumps(flat, indent=1))
     missed = [n for n, r in rows.items() if r["reject_rate"] > 0.5 or not r["validate_ok"]]
     print(
         "wrote benchmarks/out/<object>.json; reject_rate <= 0.5 and validate ok missed by: "

@@ -194,7 +194,11 @@ def main() -> int:
                 print(f"{obj}: no {raw_root / obj / 'object.yaml'}, skipped")
                 continue
             try:
-                results[obj] = bench_object(obj, cfg, work, Path(tmp), max_frames, raw_root)
+                results[obj] = r = bench_object(obj, cfg, work, Path(tmp), max_frames, raw_root)
+                bench_objects.write_results(
+                    obj, {f"tracking_{k}" if k in ("frames", "parts") else k: v for k, v in r.items()}
+                )
+                print(f"{obj}: " + ", ".join(f"{k} {r[k]:.2f}" for k in KEYS), flush=True)
             except (OSError, ValueError) as e:
                 print(f"{obj}: skipped ({e})")
     if not results:
@@ -228,9 +232,6 @@ def main() -> int:
     tmp_out.write_text(json.dumps(flat, indent=1))
     os.replace(tmp_out, out)
     for o, r in results.items():
-        bench_objects.write_results(
-            o, {f"tracking_{k}" if k in ("frames", "parts") else k: v for k, v in r.items()}
-        )
         print(
             f"{o}: {'every rotation' if r['any_rotation'] else r['symmetries']} rotation symmetries at "
             f"{r['symmetry_tol_mm']:.2f} mm; targets missed: "

@@ -247,6 +247,7 @@ def convex_parts(
     convex_volume_ratio: float = 0.0,
     protrusion_quantile: float = 1.0,
     coacd_faces: int = 0,
+    coacd_options: dict | None = None,
 ) -> list[trimesh.Trimesh]:
     """CoACD decomposition, capped in hull count and vertices per hull for MuJoCo speed,
     each hull offset inwards by ``shrink_mm`` so the collision model sits inside the mesh, then
@@ -261,7 +262,8 @@ def convex_parts(
     < 1 lets the farthest few surface points of a part (a hull's sharp corner over a reconstructed
     rounded edge) stand out instead of pulling the whole part that far in. ``coacd_faces`` > 0: a
     mesh with more faces is decomposed on a copy decimated to that many (CoACD's time grows with the
-    faces), and the parts are still offset to stay inside ``mesh`` itself."""
+    faces), and the parts are still offset to stay inside ``mesh`` itself. ``coacd_options``: more
+    keyword arguments of ``coacd.run_coacd`` (its tree search: ``mcts_iterations``, ...)."""
     t0 = time.time()
     src = mesh
     if coacd_faces > 0 and len(mesh.faces) > coacd_faces:
@@ -271,6 +273,7 @@ def convex_parts(
         log.info("CoACD on a copy decimated from %d to %d faces", len(mesh.faces), len(src.faces))
     v, f = np.asarray(src.vertices, float), np.asarray(src.faces, np.int32)
     kw = dict(threshold=threshold, max_convex_hull=max_convex_hull, max_ch_vertex=max_ch_vertex, seed=seed)
+    kw.update(coacd_options or {})
     fill = (
         mesh.volume / mesh.convex_hull.volume if mesh.is_watertight and mesh.convex_hull.volume > 0 else 0.0
     )

@@ -10,9 +10,11 @@ side, thumb on the near side) becomes a ``grasps.Template``:
   precision: the thumb pad on the near contact, index and middle on the far one, side by side
              along the pair's tangent (the grip line's perpendicular in the hand's plane);
   power:     the thumb on the near side, the four finger pads spread along the far side in the
-             tangent's direction, the palm over the pair's midpoint from the approach direction
-             (when the surface above the midpoint is within a palm's reach of the contacts, and
-             above them: not the floor of a cup seen through its opening).
+             tangent's direction; the palm hovers over them and presses in once the fingers have
+             closed (``programs.close``), as the banana's top grasp does. A palm target on the
+             surface above the grip left the IK 22-48 mm off (median over draws: sphere 23, lying
+             cylinder 22, L-block 48 across its 30 mm bar, the mug 65 with the cup's floor seen
+             through its opening) against 6-15 mm without it.
 
 ``plan_grasp`` solves the IK for the template as ``grasps.plan_grasp`` does; the caller
 (``programs.plan``) rehearses it and skips what fails. The demo shapes never come here.
@@ -29,7 +31,6 @@ from hoic.synth.grasps import RELAXED, Grasp, Template, _unit, best_of
 
 WIDTH_M = {"precision": (0.02, 0.085), "power": (0.03, 0.105)}  # thumb-index pinch is narrower
 TOP_PAIRS = 20  # a candidate is drawn from this many of the best-suited pairs
-PALM_REACH_M = 0.045  # the palm goes on top only when the top is this close to the grip line
 UPRIGHT_DEG = 10.0  # a stable pose this close to the mesh's own z-up keeps the mesh's orientation
 
 
@@ -104,11 +105,7 @@ class MeshGrasps:
             for k, off in enumerate((-0.026, -0.008, 0.01, 0.026))
         }
         pads[4] = _surface(ik, c, -xh * 0.012 * s, -f - 0.2 * a)
-        # the surface seen from the approach side above the midpoint; below it (a mug's floor seen
-        # through its opening) there is no top for the palm to rest on
-        top_pt = ik.surface(c, a)
-        palm = top_pt if 0.0 < np.dot(top_pt.point - c, a) < PALM_REACH_M else None
-        tg = GraspTargets(pads, palm, xh, RELAXED)
+        tg = GraspTargets(pads, None, xh, RELAXED)  # the palm hovers (see the module's text)
         return Template("mesh_wrap", "power", tg, a, f, (0, 1, 2, 3, 4))
 
 

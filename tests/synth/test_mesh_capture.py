@@ -83,20 +83,20 @@ def test_rest_rotation_keeps_a_stable_own_orientation_else_the_most_probable():
     assert low == pytest.approx(0, abs=1e-9)
 
 
-def test_mug_power_grasp_keeps_the_palm_off_the_floor_of_the_cup():
-    # seen from above through its opening, the surface over a grip across the mug's body is the
-    # cup's floor, below the grip: a palm target there is out of the hand's reach (the IK was
-    # left 46-87 mm off on every power grasp of the mug)
-    mesh, _ = shapes.mug()
+@pytest.mark.parametrize("name", ["mug", "l_block"])
+def test_power_grasp_of_a_mug_and_an_l_block_is_within_the_ik_limit(name, synth_cfg):
+    # a palm target on the surface above the grip (the mug: the cup's floor seen through its
+    # opening; the L-block: the top of its 30 mm bar) left every power IK 46-87 mm off, past the
+    # 40 mm at which programs.plan re-plans, so every power cycle was rejected
+    mesh, _ = shapes.SHAPES[name]()
     mesh.apply_scale(1e-3)
     mesh = mesh_input.repair(mesh, voxels=48).mesh
+    R = mesh_grasps.rest_rotation(mesh)
+    height = -(mesh.vertices @ R.T)[:, 2].min()
+    ik = GraspIK(mesh, np.concatenate([R.T @ [0, 0, 1.0], [height]]))
     planner = mesh_grasps.MeshGrasps(mesh, samples=1000)
-    R = np.eye(3)  # standing on its base, as it was modelled
-    pairs = planner.pairs(R, -mesh.bounds[0, 2])
-    ik = GraspIK(mesh, np.array([0, 0, 1.0, -mesh.bounds[0, 2]]))
     rng = np.random.default_rng(0)
-    up = np.array([0, 0, 1.0])
-    for _ in range(10):
-        t = planner.template(ik, "power", pairs, np.array([0, 1.0, 0]), up, rng)
-        c = 0.5 * (t.targets.pads[4].point + t.targets.pads[1].point)
-        assert t.targets.palm is None or t.targets.palm.point[2] > c[2]
+    for yaw in (-0.3, 0.3):
+        fwd = R.T @ np.array([-np.sin(yaw), np.cos(yaw), 0.0])
+        g = mesh_grasps.plan_grasp(ik, planner, "power", R, height, fwd, rng)
+        assert g is not None and g.error < synth_cfg["motion"]["max_ik_error"]
