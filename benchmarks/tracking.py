@@ -123,6 +123,8 @@ def bench_object(obj: str, cfg: dict, work: Path | None, tmp: Path, max_frames: 
         "obj_iou_median": _median(se["obj_iou"]),
         "chamfer_mm": float(align["chamfer_mm"]),
         "lost_frame_pct": float(s["lost_pct"]),
+        "hand_lost_pct": float(s["hand_lost_pct"]),
+        "object_lost_pct": float(s["object_lost_pct"]),
         "pen_mm": float(row["pen_mm"]),
         "hand_acc_cm_s2": float(row["hand_smo"]),
         "obj_acc_cm_s2": float(row["obj_smo"]),
@@ -180,6 +182,7 @@ def main() -> int:
         "none with another --raw",
     )
     p.add_argument("--max-frames", type=int, default=None)
+    p.add_argument("--keep", default=None, help="keep each object's track, object model and alignment here")
     args = p.parse_args()
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(message)s")
     cfg = config_mod.load(ROOT / "config.yaml")
@@ -189,6 +192,7 @@ def main() -> int:
     max_frames = args.max_frames if args.max_frames is not None else (120 if args.quick else 0)
     results = {}
     with tempfile.TemporaryDirectory(prefix="bench_tracking_") as tmp:
+        tmp = args.keep or tmp
         for obj in objects:
             if not (raw_root / obj / "object.yaml").is_file():
                 print(f"{obj}: no {raw_root / obj / 'object.yaml'}, skipped")

@@ -69,13 +69,20 @@ def shape_symmetries(
 
 
 def symmetry_group(
-    mesh: trimesh.Trimesh, *, step_deg: float = 5.0, tol_mm: float = 0.5, n: int = 3000, seed: int = 0
+    mesh: trimesh.Trimesh,
+    *,
+    step_deg: float = 5.0,
+    tol_mm: float = 0.5,
+    n: int = 3000,
+    seed: int = 0,
+    any_rotation: bool = True,
 ) -> tuple[np.ndarray, bool]:
     """(rotations (K, 4, 4), any_rotation) of the shape's rotation symmetries about its centre of
     mass to ``tol_mm``, in the mesh's own frame, identity first. ``any_rotation``: the shape is a
     body of revolution about two principal axes, so every rotation maps it onto itself (two
     different continuous rotation symmetries generate all rotations: a sphere); the rotations are
-    then the identity alone and the rotation of such a shape is undefined.
+    then the identity alone and the rotation of such a shape is undefined. ``any_rotation=False``
+    skips that conclusion: the grid's rotations within ``tol_mm`` are returned as for any shape.
 
     Searched on a grid, in the principal frame: the 24 axis-permuting rotations, each composed with
     turns of ``step_deg`` about every principal axis. A candidate's discrepancy is the mean distance
@@ -111,7 +118,7 @@ def symmetry_group(
         return tree.query(samples @ R.T)[0].mean() - floor
 
     revolution = [all(discrepancy(R) <= tol for R in _axis_rotations(a, step_deg)) for a in range(3)]
-    if sum(revolution) >= 2:
+    if any_rotation and sum(revolution) >= 2:
         return np.eye(4)[None], True
     # a coarse pass on a tenth of the samples rejects most candidates cheaply
     few = pts[: max(n // 10, 50)]
@@ -174,6 +181,11 @@ def write_alignment(
     chamfer = chamfer_mm(mesh, aligned, seed=seed)
     tol = max(SYMMETRY_TOL_FLOOR_MM, chamfer)
     sym, any_rotation = symmetry_group(true, tol_mm=tol, seed=seed)
+    if any_rotation and not symmetry_group(true, tol_mm=SYMMETRY_TOL_FLOOR_MM, seed=seed)[1]:
+        # every rotation only at a poor reconstruction's tolerance (a lying cylinder at 15 mm): the
+        # shape is no sphere, so its rotation is not undefined; the grid's symmetries at that tolerance
+        sym = symmetry_group(true, tol_mm=tol, seed=seed, any_rotation=False)[0]
+        any_rotation = False
     res = {
         "object_from_true": T.tolist(),
         "fitness": fit,
