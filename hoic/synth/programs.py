@@ -491,7 +491,7 @@ def release(ctx: Context, g: grasp_mod.Grasp, T_grasp: np.ndarray):
             break
     yield from move(ctx, back)
     # let it settle (a curved object may rock for a moment): 1 s for a demo shape; 3 s for a
-    # mesh-file object (a sphere's hull rocked on its facets for 2.4 s before coming to rest)
+    # mesh-file object (a sphere still rocked on its hull's facets after 1 s, at rest 1.4 s later)
     for _ in range(5 if ctx.shape is not None else 15):
         yield from hold(ctx, 0.2)
         v = take.d.qvel[take.scene.object_qvel]
