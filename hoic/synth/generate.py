@@ -103,22 +103,17 @@ def sample_appearance(rng: np.random.Generator, meta: dict) -> Appearance:
 # more (a repaired mesh file has up to hoic.synth.mesh_input.MAX_FACES = 20000: CoACD took 148 s on
 # the mug's, 36 s on a 4000-face copy), with the shallower tree search of the object stage's first
 # fallback (COACD_SEARCH: CoACD's default search ran over 5 minutes on the noisy box scan's 4000-face
-# copy, and over 100 s on a 1000-face one, without finishing; this one took 84 s), and one convex
-# part when the mesh fills CONVEX_VOLUME_RATIO of its hull (the sphere, the cylinder). The demo
-# shapes are decomposed as they always were.
+# copy, and over 100 s on a 1000-face one, without finishing; this one took 80 s). A convex mesh is
+# decomposed too: its hull alone, capped to 48 vertices, let the sphere sink 3 mm into the table. The
+# demo shapes are decomposed as they always were.
 COACD_FACES = 4000
 COACD_SEARCH = {"mcts_iterations": 30, "mcts_nodes": 10, "mcts_max_depth": 2, "resolution": 500}
-CONVEX_VOLUME_RATIO = 0.95
 
 
 def build_object_model(
     mesh: trimesh.Trimesh, meta: dict, out: Path, coacd_threshold: float, mesh_file: bool = False
 ) -> None:
-    kw = {}
-    if mesh_file:
-        kw = dict(
-            coacd_faces=COACD_FACES, coacd_options=COACD_SEARCH, convex_volume_ratio=CONVEX_VOLUME_RATIO
-        )
+    kw = dict(coacd_faces=COACD_FACES, coacd_options=COACD_SEARCH) if mesh_file else {}
     parts = object_model.convex_parts(mesh, threshold=coacd_threshold, shrink_mm=0.0, seed=0, **kw)
     object_model.write_object_model(
         out, meta["name"], mesh, parts, mass=meta.get("mass"), density=meta.get("density")
