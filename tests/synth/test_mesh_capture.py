@@ -9,15 +9,15 @@ import json
 
 import numpy as np
 import pytest
-import shapes
 import trimesh
-import yaml
 
 from hoic.capture import Capture, validate_object
 from hoic.geometry import quat_to_mat
-from hoic.synth import mesh_grasps, programs
+from hoic.synth import mesh_grasps, mesh_input, programs
 from hoic.synth.generate import generate_capture
+from hoic.synth.grasp_ik import GraspIK
 from hoic.synth.objects import write_true_mesh
+from hoic.testing import shapes
 
 # a grasp cycle starts only with programs.CYCLE_SECONDS left after the protocol's first second
 SECONDS = 8.5
@@ -36,23 +36,9 @@ def _small_camera(cfg: dict) -> dict:
 def _mesh_object(raw, name: str) -> tuple:
     """raw/<name>/ with the test shape as an STL in millimetres, its true mesh.obj (as rule
     demo_mesh makes it) and object.yaml; returns (folder, synth.objects entry)."""
+    entry = shapes.write_mesh_object(raw, name, test_capture="clip", mass=0.05)
     obj = raw / name
-    obj.mkdir(parents=True)
-    mesh, _ = shapes.SHAPES[name]()
-    mesh.export(obj / f"{name}.stl")
-    entry = {"mesh": f"{name}.stl", "mesh_units": "mm"}
     write_true_mesh(obj / "mesh.obj", entry)
-    (obj / "object.yaml").write_text(
-        yaml.safe_dump(
-            {
-                "name": name,
-                "mass": 0.05,
-                "mesh": "mesh.obj",
-                "test_captures": ["clip"],
-                "color_hints": {"object_rgb": [60, 160, 80], "hand_rgb": [205, 155, 125]},
-            }
-        )
-    )
     return obj, entry
 
 
@@ -95,3 +81,22 @@ def test_rest_rotation_keeps_a_stable_own_orientation_else_the_most_probable():
     pose = programs.object_rest_pose(R, np.asarray(tilted.vertices), np.zeros(2), 0.3)
     low = (tilted.vertices @ quat_to_mat(pose[3:]).T + pose[:3])[:, 2].min()
     assert low == pytest.approx(0, abs=1e-9)
+
+
+@pytest.mark.parametrize("name", ["mug", "l_block"])
+def test_power_grasp_of_a_mug_and_an_l_block_is_within_the_ik_limit(name, synth_cfg):
+    # a palm target on the surface above the grip (the mug: the cup's floor seen through its
+    # opening; the L-block: the top of its 30 mm bar) left every power IK 46-87 mm off, past the
+    # 40 mm at which programs.plan re-plans, so every power cycle was rejected
+    mesh, _ = shapes.SHAPES[name]()
+    mesh.apply_scale(1e-3)
+    mesh = mesh_input.repair(mesh, voxels=48).mesh
+    R = mesh_grasps.rest_rotation(mesh)
+    height = -(mesh.vertices @ R.T)[:, 2].min()
+    ik = GraspIK(mesh, np.concatenate([R.T @ [0, 0, 1.0], [height]]))
+    planner = mesh_grasps.MeshGrasps(mesh, samples=1000)
+    rng = np.random.default_rng(0)
+    for yaw in (-0.3, 0.3):
+        fwd = R.T @ np.array([-np.sin(yaw), np.cos(yaw), 0.0])
+        g = mesh_grasps.plan_grasp(ik, planner, "power", R, height, fwd, rng)
+        assert g is not None and g.error < synth_cfg["motion"]["max_ik_error"]
