@@ -345,6 +345,20 @@ def test_sphere_is_symmetric_under_every_rotation():
     assert rot_plain[0] > 90
 
 
+
+def test_symmetry_search_survives_a_tolerance_where_every_axis_is_one_of_revolution():
+    # a poor reconstruction's Chamfer distance (a lying cylinder's 15 mm) makes every axis one of
+    # revolution; the shape is no sphere, and the grid's rotations at that tolerance stand in (the
+    # symmetry search used to fail on it: no axis left to test a minimum along)
+    import trimesh
+
+    from hoic.eval.tracking import symmetry_group
+
+    cyl = trimesh.creation.cylinder(radius=0.03, height=0.1, sections=32)
+    sym, any_rotation = symmetry_group(cyl, tol_mm=40.0, step_deg=45.0, n=300, any_rotation=False)
+    assert not any_rotation and np.allclose(sym[0], np.eye(4)) and len(sym) > 2
+
+
 def _scan_like(mesh, rng, noise_mm=0.5, bump_mm=1.5):
     """A scan of ``mesh``: finely tessellated, a low-frequency bump that breaks its exact symmetry,
     millimetre noise along the normals, the bottom left open (as a turntable scan)."""

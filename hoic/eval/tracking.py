@@ -123,7 +123,10 @@ def symmetry_group(
     # a coarse pass on a tenth of the samples rejects most candidates cheaply
     few = pts[: max(n // 10, 50)]
     coarse = [R for R in cands if discrepancy(R, few) <= 3.0 * tol]
-    steps = np.concatenate([_axis_rotations(a, step_deg)[[1, -1]] for a in range(3) if not revolution[a]])
+    # a symmetry is a minimum: no grid neighbour about an axis that is not one of revolution does
+    # better (at a tolerance where every axis is one, as a lying cylinder at 15 mm, none is checked)
+    around = [_axis_rotations(a, step_deg)[[1, -1]] for a in range(3) if not revolution[a]]
+    steps = np.concatenate(around) if around else np.zeros((0, 3, 3))
     keep = []
     for R in coarse:
         e = discrepancy(R)
