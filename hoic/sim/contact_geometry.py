@@ -255,13 +255,13 @@ def qp_terms(
 
 
 @numba.njit(cache=True)
-def _unit_tangent_into(n, ref, t) -> bool:
+def _unit_tangent_into(n, ref, t, tol) -> bool:
     """t = the unit tangential part of ``ref`` at the unit normal n (``_unit_tangent``); False
     (t untouched) where ref is (nearly) parallel to n or zero."""
     rn = ref[0] * n[0] + ref[1] * n[1] + ref[2] * n[2]
     u0, u1, u2 = ref[0] - rn * n[0], ref[1] - rn * n[1], ref[2] - rn * n[2]
     uu = u0 * u0 + u1 * u1 + u2 * u2
-    if not uu > _REF_TOL * (ref[0] * ref[0] + ref[1] * ref[1] + ref[2] * ref[2]) + 1e-300:
+    if not uu > tol * (ref[0] * ref[0] + ref[1] * ref[1] + ref[2] * ref[2]) + 1e-300:
         return False
     inv = 1.0 / np.sqrt(uu)
     t[0], t[1], t[2] = u0 * inv, u1 * inv, u2 * inv
@@ -299,13 +299,13 @@ def _qp_terms(points, normals, com, gravity, mu, rel_vel, rel_ang_vel, has_v, ha
             for m in range(3):
                 ref[m] = v[m] - vn * n[m]
             if ref[0] * ref[0] + ref[1] * ref[1] + ref[2] * ref[2] > sliding_speed * sliding_speed:
-                found = _unit_tangent_into(n, ref, t1)
+                found = _unit_tangent_into(n, ref, t1, ref_tol)
         if not found:  # then "up"
             for m in range(3):
                 ref[m] = -gravity[k, m]
-            found = _unit_tangent_into(n, ref, t1)
+            found = _unit_tangent_into(n, ref, t1, ref_tol)
         if not found:  # then the lever arm
-            found = _unit_tangent_into(n, r, t1)
+            found = _unit_tangent_into(n, r, t1, ref_tol)
         if not found:  # then the coordinate axis least aligned with n
             a = 0
             for m in range(1, 3):
