@@ -370,6 +370,7 @@ properties:
           enabled: {type: boolean, default: true, description: "false = the 'base controller off' ablation"}
           frequency_hz: {type: number, exclusiveMinimum: 0, default: 2.0, description: "natural frequency of the PD (mass and inertia normalised)"}
           damping_ratio: {type: number, minimum: 0, default: 1.0, description: "damping ratio of the PD"}
+          sampled_gains: {type: boolean, default: true, description: "gains that place the poles of the loop sampled at the policy step (stable at any frequency); false: the continuous-time wn^2, 2 zeta wn held over the step"}
           start: {type: number, minimum: 0, default: 1.0, description: "gain scale at the first training iteration"}
           floor: {type: number, minimum: 0, default: 0.3, description: "gain scale at the end of the decay, for the rest of training and at refinement"}
           decay_fraction: {type: number, minimum: 0, maximum: 1, default: 0.6, description: "fraction of the training run over which the scale decays linearly from start to floor"}
@@ -384,6 +385,10 @@ properties:
       rest_speed: {type: number, minimum: 0, default: 0.03, description: "m/s: slower counts as still"}
       rest_angular_speed: {type: number, minimum: 0, default: 0.3, description: "rad/s: slower counts as still"}
       rest_window_s: {type: number, minimum: 0, default: 0.4, description: "s: the speeds of the rest test are the net motion across this window (the tracker's frame-to-frame jitter cancels in it); 0 = central differences"}
+      rest_support_mm: {type: number, exclusiveMinimum: 0, default: 1.0, description: "a resting run's pose is tilted as little as needed for the collision vertices within this of the table top to carry it (hoic.refine.heuristic.support_pose); below the metric's contact margin, about the reconstruction's accuracy"}
+      rest_support_inset_mm: {type: number, minimum: 0, default: 1.0, description: "the centre of mass's vertical lies this far inside the hull of those vertices"}
+      rest_max_tilt_deg: {type: number, minimum: 0, default: 8.0, description: "largest tilt searched; a run that needs more is not a rest (the object leans on the hand) and keeps its tracked poses"}
+      rest_tilt_step_deg: {type: number, exclusiveMinimum: 0, default: 0.25, description: "grid step of the tilt search"}
       revolution_tol_mm: {type: number, minimum: 0, default: 1.5, description: "a reconstructed mesh that matches itself turned about a principal axis to within this (mm, mean surface distance beyond its sampling) is a body of revolution: its spin about that axis is unobservable and does not count as motion"}
       close_mm: {type: number, minimum: 0, default: 10.0, description: "fingers within this of the collision model close onto a held object"}
       pad_depth_mm: {type: number, minimum: 0, default: 0.2, description: "a closed finger reaches this far into the collision model (the heuristic method's output)"}

@@ -1,6 +1,6 @@
 """Contact-aware references (hoic/refine/heuristic.py): fingers closed onto / opened out of a held
-object's collision model, a resting object set down, settled and held still, contact forces
-that explain it."""
+object's collision model, a resting object set down in the nearest pose the table carries and held
+still, contact forces that explain it."""
 
 from __future__ import annotations
 
@@ -61,21 +61,32 @@ def test_far_finger_of_a_held_object_closes_onto_it(scene):
     assert (before[:, 4] < -0.011).all() and not out["closed"][:, 4].any()
 
 
-def test_resting_object_is_settled_and_held_still_and_its_contacts_explain_it(scene):
-    xml, probe = scene
+def _resting(tilt_rad: float, lift_m: float = 0.002, n: int = 60):
+    """The demo box still near the table, tilted about x, with tracker jitter; the hand far above."""
     rng = np.random.default_rng(0)
-    h, o = demo.demo_motion(60)
+    h, o = demo.demo_motion(n)
     h[:, 2] += 0.05  # hand well above the box
-    # tracker jitter, 2 mm above the table and tilted 4 degrees: one edge would touch the table
-    o[:, :3] += rng.normal(0.0, 0.0007, (60, 3))
-    o[:, 2] += 0.002
-    o[:, 3:] = geometry.quat_mul(geometry.rotvec_to_quat(np.array([0.07, 0.0, 0.0])), o[:, 3:])
+    o[:, :3] += rng.normal(0.0, 0.0007, (n, 3))
+    o[:, 2] += lift_m
+    o[:, 3:] = geometry.quat_mul(geometry.rotvec_to_quat(np.array([tilt_rad, 0.0, 0.0])), o[:, 3:])
+    return h, o
+
+
+def _tilt_deg(pose):
+    return np.degrees(np.arccos(np.clip(geometry.quat_to_mat(pose[3:])[2, 2], -1.0, 1.0)))
+
+
+def test_resting_object_is_tilted_only_until_the_table_carries_it_and_held_still(scene):
+    xml, probe = scene
+    # 2 mm above the table and tilted 4 degrees: one edge would touch the table, which cannot carry
+    # the weight without a torque
+    h, o = _resting(0.07)
     out = heuristic.correct_motion(h, o, 30.0, xml, table_height=0.0)
     assert out["rest"].all()
     np.testing.assert_allclose(out["object_pose"], out["object_pose"][:1].repeat(60, 0), atol=1e-12)
-    # settled onto its face: upright again, collision model on the table
-    up = geometry.quat_to_mat(out["object_pose"][0, 3:])[:, 2]
-    assert up[2] > np.cos(np.radians(0.5))
+    # tilted back towards its face far enough to stand (its face within 1 mm of the table under
+    # the centre of mass needs < 3 degrees), not all the way flat
+    assert 0.3 < _tilt_deg(out["object_pose"][0]) < 3.0
     low = heuristic.lowest_height(out["object_pose"][:1], probe.collision_vertices())[0]
     assert abs(low) < 2e-4
     # held still on the table: its contacts carry the weight, nothing is left over
@@ -88,6 +99,31 @@ def test_resting_object_is_settled_and_held_still_and_its_contacts_explain_it(sc
     assert np.linalg.norm(raw["residual_force"][inner], axis=1).mean() > 10 * res.mean() + 1e-4
     assert (out["contact_hand_body"] == -1).all() and len(out["contact_frame"]) > 0
     np.testing.assert_allclose(out["net_contact_force"][inner, 2], probe.mass * 9.81, rtol=1e-3)
+
+
+def test_resting_object_that_stands_keeps_its_tracked_rotation(scene):
+    xml, _ = scene
+    # 0.5 degrees: its face is within 0.5 mm of the table everywhere, it stands as tracked (a
+    # simulator settling it would snap it flat onto the reconstructed face)
+    h, o = _resting(np.radians(0.5))
+    out = heuristic.correct_motion(h, o, 30.0, xml, table_height=0.0)
+    assert out["rest"].all()
+    mean = heuristic.smooth_quaternions(o[:, 3:], 0.0).mean(axis=0)
+    mean /= np.linalg.norm(mean)
+    assert np.degrees(geometry.quat_angle_between(out["object_pose"][0, 3:], mean)) < 1e-6
+
+
+def test_object_leaning_far_from_standing_is_no_rest(scene):
+    xml, _ = scene
+    # still, its lowest corner on the table, tilted 20 degrees: nothing within rest_max_tilt_deg
+    # stands, so the hand must be holding it; the frames keep their tracked (smoothed) poses
+    h, o = _resting(np.radians(20.0), lift_m=0.0)
+    o[:, 2] -= heuristic.lowest_height(o, ContactProbe(xml, 0.0, 0.0).collision_vertices()).min()
+    out = heuristic.correct_motion(h, o, 30.0, xml, table_height=0.0)
+    assert not out["rest"].any()
+    assert np.degrees(geometry.quat_angle_between(out["object_pose"][:, 3:], o[:, 3:])).max() < 1.0
+    loose = heuristic.correct_motion(h, o, 30.0, xml, table_height=0.0, cfg={"rest_max_tilt_deg": 25.0})
+    assert loose["rest"].all() and _tilt_deg(loose["object_pose"][0]) < 20.0
 
 
 def test_smoothing_keeps_rotations_through_a_quaternion_sign_flip():

@@ -12,9 +12,9 @@ controller in the simulator can hold an object that way. Per capture, in order:
    measured over ``rest_window_s`` (the net motion across the window: the tracker's frame-to-frame
    jitter of a resting object, a degree or two per frame, cancels in it, a real motion does not);
    a body of revolution's spin about its axis does not count, ``revolution_axis``)
-   hold one pose (the tracker's jitter is not motion): the run's mean pose with its collision
-   model set down on the table top and let settle there in the simulator, so that it rests on a
-   face and the table's contacts carry it.
+   hold one pose (the tracker's jitter is not motion): the run's mean pose tilted as little as
+   needed (``support_pose``) for its collision model, set down on the table top, to be carried by
+   the table's contacts; a run that needs more than ``rest_max_tilt_deg`` is no rest.
 3. **Closing**: in the other frames (the object is lifted or moving: held), every finger whose
    capsules are within ``close_mm`` of the object's collision model (MuJoCo's own distances: what
    the simulation and the metrics' contacts see) curls (its three flexion joints together) until
@@ -166,54 +166,117 @@ def rest_frames(
     return ok & (np.abs(low) < height) & (v < speed) & (w < angular_speed)
 
 
-def settle(model, pose: np.ndarray, table_height: float, seconds: float = 0.6) -> np.ndarray:
-    """The pose (7,) the object's collision model comes to rest in when let go at ``pose`` on the
-    table (``model``: the scene of ``hoic.sim.scene.build_scene``, the hand held out of the way): a
-    tracked resting pose a few degrees off its face touches the table with one edge, which cannot
-    carry the weight without a torque."""
-    import mujoco
+def support_pose(
+    pose: np.ndarray,
+    vertices: np.ndarray,
+    com_local: np.ndarray,
+    table_height: float,
+    support_m: float,
+    inset_m: float,
+    max_tilt: float,
+    step: float,
+    carried=None,
+) -> np.ndarray | None:
+    """The resting pose (7,) nearest ``pose`` that the table can carry, or None.
 
-    from hoic.sim import scene as sim_scene
+    Candidates are ``pose`` tilted about its centre of mass (world x and y, a grid of ``step`` rad
+    out to ``max_tilt``; the heading is kept) and lowered until its lowest collision vertex touches
+    the table top. The first in order of tilt angle whose vertices within ``support_m`` of the table
+    hold the centre of mass's vertical inside their convex hull, ``inset_m`` from its edge, wins:
+    the weight then needs no torque from the table, and contacts at those vertices explain it.
+    ``carried`` (pose -> bool), when given, must also accept the candidate: the contacts that
+    MuJoCo's collider reports there (a few per convex part, not every near vertex) must carry it.
 
-    oq = sim_scene.SceneIndex.from_model(model, fps=1.0 / model.opt.timestep).object_qpos
-    d = mujoco.MjData(model)
-    d.qpos[:3] = [0.0, 0.0, table_height + 1.0]  # the hand a metre above the table, held there
-    d.ctrl[:3] = d.qpos[:3]
-    d.qpos[oq : oq + 7] = pose
-    d.qpos[oq + 2] += 1e-4  # let go just above the table
-    mujoco.mj_step(model, d, nstep=int(round(seconds / model.opt.timestep)))
-    out = d.qpos[oq : oq + 7].copy()
-    out[3:] /= np.linalg.norm(out[3:])
-    return out
+    Why not let the simulator settle the object: a rigid object falls onto the face of its
+    *reconstructed* underside, which the camera never sees and which is the reconstruction's worst
+    part; the demo banana settled 3-5 degrees away from the tracked pose (itself about 2 degrees
+    from the truth), while a tilt of 2.5-4 degrees finds a supported pose with ``support_m`` = 1 mm,
+    within the reconstruction's accuracy. None: no pose within ``max_tilt`` stands (the object is
+    held, or tips over)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    R0 = geometry.quat_to_mat(pose[3:7])
+    com = pose[:3] + R0 @ com_local
+    rel = (np.asarray(vertices, float) - com_local) @ R0.T  # world offsets from the COM
+    g = np.arange(-max_tilt, max_tilt + 0.5 * step, step) if step > 0 else np.zeros(1)
+    tx, ty = (a.ravel() for a in np.meshgrid(g, g, indexing="ij"))
+    tilt = np.stack([tx, ty, np.zeros_like(tx)], axis=1)
+    angle = np.linalg.norm(tilt, axis=1)
+    tilt = tilt[np.argsort(angle, kind="stable")]
+    tilt = tilt[np.linalg.norm(tilt, axis=1) <= max_tilt + 1e-12]
+    Rt = geometry.rotvec_to_mat(tilt)
+    heights = rel @ Rt[:, 2, :].T  # (V, K): each vertex's height above the COM per candidate
+    for k in range(len(Rt)):
+        z = heights[:, k]
+        low = z <= z.min() + support_m
+        if low.sum() < 3:
+            continue
+        xy = rel[low] @ Rt[k, :2, :].T
+        try:
+            eq = ConvexHull(xy).equations
+        except QhullError:  # collinear: an edge, not a face
+            continue
+        if np.all(eq[:, 2] <= -inset_m):  # the COM (the origin here) lies inside, inset
+            R = Rt[k] @ R0
+            c = np.array([com[0], com[1], table_height - z.min()])
+            out = np.r_[c - R @ com_local, geometry.mat_to_quat(R)]
+            if carried is None or carried(out):
+                return out
+    return None
+
+
+def table_carries(probe: ContactProbe, pose: np.ndarray, tolerance: float = 1e-3) -> bool:
+    """True when the object held still at ``pose`` (7,), the hand out of reach, is carried by its
+    table contacts at ``probe``'s margin: the surface contact model leaves a residual under
+    ``tolerance`` of its weight (the Phys. metric's own test, at rest)."""
+    o = np.repeat(np.asarray(pose, float)[None], 3, axis=0)
+    h = np.zeros((3, hand.NUM_DOF))
+    h[:, :3] = pose[:3] + np.array([0.0, 0.0, 1.0])
+    cts = probe.contacts(h, o)
+    if len(cts) == 0:
+        return False
+    res = probe.explain_motion(cts, o, 30.0)[0]
+    r = np.linalg.norm(res.f_res[1]) + np.linalg.norm(res.tau_res[1])
+    return bool(r < tolerance * probe.mass * np.linalg.norm(probe.gravity))
 
 
 def hold_rest(
     object_pose: np.ndarray,
     rest: np.ndarray,
     vertices: np.ndarray,
+    com_local: np.ndarray,
     table_height: float | None,
-    object_xml: str | os.PathLike | None = None,
-) -> np.ndarray:
-    """Each run of rest frames holds one pose: the run's mean position and rotation, lowered or
-    raised so that its lowest vertex touches the table top, then (``object_xml`` given) settled
-    on the table by the simulator (``settle``)."""
+    cfg: dict,
+    carried=None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each run of rest frames holds one pose: the run's mean position and rotation, set down on
+    the table in the nearest pose the table carries (``support_pose``). Returns the poses and the
+    rest mask: a run with no such pose within ``rest_max_tilt_deg`` is no rest (the object leans
+    on the hand) and keeps its tracked poses."""
     o = np.array(object_pose, float)
-    model = None
+    rest = np.array(rest, bool)
+    if table_height is None:
+        return o, rest
     for a, b in runs(rest):
         q = smooth_quaternions(o[a:b, 3:], 0.0)
         mean_q = q.mean(axis=0)
         mean_q /= np.linalg.norm(mean_q)
-        pose = np.r_[o[a:b, :3].mean(axis=0), mean_q]
-        if table_height is not None:
-            pose[2] -= lowest_height(pose[None], vertices)[0] - table_height
-            if object_xml is not None:
-                if model is None:
-                    from hoic.sim.scene import build_scene
-
-                    model = build_scene(object_xml, table_height)
-                pose = settle(model, pose, table_height)
-        o[a:b] = pose
-    return o
+        pose = support_pose(
+            np.r_[o[a:b, :3].mean(axis=0), mean_q],
+            vertices,
+            com_local,
+            table_height,
+            1e-3 * cfg["rest_support_mm"],
+            1e-3 * cfg["rest_support_inset_mm"],
+            np.radians(cfg["rest_max_tilt_deg"]),
+            np.radians(cfg["rest_tilt_step_deg"]),
+            carried,
+        )
+        if pose is None:
+            rest[a:b] = False
+        else:
+            o[a:b] = pose
+    return o, rest
 
 
 def finger_depth(
@@ -342,7 +405,9 @@ def correct_motion(
     for a, b in runs(rest):
         if b - a < max(3, int(4 * c["smooth_sigma_frames"])):
             rest[a:b] = False
-    o = hold_rest(o, rest, verts, table_height, object_xml)
+    support = ContactProbe(object_xml, table_height, 1e-3 * c["rest_support_mm"]) if table_height is not None else None
+    o, rest = hold_rest(o, rest, verts, probe.com_local, table_height, c,
+                        carried=None if support is None else lambda p: table_carries(support, p))  # fmt: skip
     # the transitions between rest and motion are smoothed again (no step in the object's path)
     _, o = smooth_motion(h, o, ok & ~rest, c["smooth_sigma_frames"])
 

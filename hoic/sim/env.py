@@ -309,6 +309,7 @@ class ImitationEnv:
             frequency_hz=c["frequency_hz"],
             damping_ratio=c["damping_ratio"],
             s=s,
+            hold_s=self.dt if c["sampled_gains"] else 0.0,
         )
 
     def _diverged(self, fr: SimFrame) -> np.ndarray:

@@ -11,7 +11,14 @@ the reference object pose, in world frame::
     tau = s ( I ( wn^2 e_R + 2 zeta wn (w~ - w) + alpha~ ) + w x I w ),   e_R = log(R~ R^T)
 
 with the mass m and world inertia I of the object model, so the gains are one natural frequency
-``wn = 2 pi frequency_hz`` and one damping ratio for any object. The scale ``s`` follows a
+``wn = 2 pi frequency_hz`` and one damping ratio for any object.
+
+The wrench is computed once per policy step and held over it (a zero-order hold of ``hold_s``);
+continuous-time gains ``wn^2, 2 zeta wn`` held that long go unstable near wn T ~ 1 (4-5 Hz at
+30 Hz). ``pd_gains`` instead places the poles of the *sampled* loop (a double integrator under a
+held acceleration) at ``exp(s T)`` of the continuous ones: the same response at low frequency,
+stable at any frequency (deadbeat as wn T grows), so refinement can hold the object as tightly
+as its reference deserves. The scale ``s`` follows a
 schedule over training (``scale``): ``start`` at iteration 0, linear down to ``floor`` at
 ``decay_fraction`` of the run, ``floor`` afterwards and at refinement.
 
@@ -47,6 +54,23 @@ def scale(progress: float | None, cfg: dict) -> float:
     return float(cfg["start"] + x * (cfg["floor"] - cfg["start"]))
 
 
+def pd_gains(frequency_hz: float, damping_ratio: float, hold_s: float = 0.0) -> tuple[float, float]:
+    """(kp, kd) per unit mass / inertia for an acceleration held over ``hold_s`` seconds.
+
+    The sampled double integrator x+ = x + T v + T^2/2 a, v+ = v + T a under a = -kp x - kd v
+    has the characteristic polynomial z^2 - (2 - kp T^2/2 - kd T) z + (1 - kd T + kp T^2/2);
+    matching it to (z - z1)(z - z2), z_i = exp(s_i T) with s_i the continuous poles of
+    (wn, zeta), gives kp = (1 - tr + det) / T^2, kd = (3 - tr - det) / (2 T) with tr = z1 + z2,
+    det = z1 z2. As T -> 0 these tend to wn^2 and 2 zeta wn; ``hold_s`` = 0 returns those."""
+    wn, zeta, T = 2.0 * np.pi * float(frequency_hz), float(damping_ratio), float(hold_s)
+    if T <= 0.0:
+        return wn * wn, 2.0 * zeta * wn
+    # z1 + z2 = 2 exp(-zeta wn T) cosh(wn T sqrt(zeta^2 - 1)): cos for an underdamped pair
+    tr = 2.0 * np.exp(-zeta * wn * T) * np.cosh(wn * T * np.sqrt(complex(zeta * zeta - 1.0))).real
+    det = np.exp(-2.0 * zeta * wn * T)
+    return (1.0 - tr + det) / (T * T), (3.0 - tr - det) / (2.0 * T)
+
+
 def base_wrench(
     com: np.ndarray,
     com_vel: np.ndarray,
@@ -66,17 +90,18 @@ def base_wrench(
     frequency_hz: float,
     damping_ratio: float,
     s: float,
+    hold_s: float = 0.0,
 ) -> np.ndarray:
     """(E, 6) world force (N) and torque about the COM (N m) of the base controller (module
     docstring). Simulated state: com, com_vel (E, 3), rot (E, 3, 3) and the same rotation as quat
     (E, 4 wxyz, any norm), ang_vel (E, 3) (world); reference: ref_com, ref_com_vel, ref_com_acc,
-    ref_quat, ref_ang_vel, ref_ang_acc; inertia_local (3, 3) in the object frame."""
+    ref_quat, ref_ang_vel, ref_ang_acc; inertia_local (3, 3) in the object frame; ``hold_s``: how
+    long the wrench is held (``pd_gains``)."""
     E = len(com)
     out = np.zeros((E, 6))
     if s == 0.0:
         return out
-    wn = 2.0 * np.pi * float(frequency_hz)
-    kp, kd = wn * wn, 2.0 * float(damping_ratio) * wn
+    kp, kd = pd_gains(frequency_hz, damping_ratio, hold_s)
     lin = kp * (ref_com - com) + kd * (ref_com_vel - com_vel) + ref_com_acc - np.asarray(gravity)[None]
     out[:, :3] = s * mass * lin
     # the rotation error R_ref R^T as a rotation vector, composed in quaternions (closed form)
