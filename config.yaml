@@ -222,6 +222,9 @@ env:
     floor: 1.0                # ... decaying linearly to this (refinement uses it too); at the demo budget
                               # lower floors let the hand drop the box (docs/benchmarks.md) ...
     decay_fraction: 0.6       # ... over this fraction of the training run
+    updates_per_step: 1       # wrench recomputed this often per policy step (training: once; refine: below)
+    max_feedback_g: 2.0       # PD part capped at 2 m|g| (torque: x the radius of gyration): no pinning the
+                              # object against the hand with many times its weight (feed-forward uncapped)
 
 # Contact-aware references (rule heuristic, hoic/refine/heuristic.py): the kinematic output smoothed, set
 # down on the table where it rests, fingers closed onto the held object, contact forces solved.
@@ -292,8 +295,9 @@ refine:
   num_threads: 1              # stepping threads of the one simulated hand
   torch_threads: 1            # policy inference threads
   log_every: 300              # frames between progress lines
-  object_controller_hz: 4.0   # base object controller's natural frequency in refinement (training: env.object_controller,
-                              # 2 Hz); held over a policy step it is stable to about 4-5 Hz (docs/refinement.md)
+  object_controller_hz: 16.0  # base object controller's natural frequency in refinement (training: env.object_controller,
+  object_controller_updates: 5  # 2 Hz, once per step) and its updates per policy step (150 Hz): the hand's contacts
+                              # otherwise turn a light object within a step (docs/refinement.md)
   live:                       # `hoic live raw/<obj>/<cap>`: tracker + policy, one frame at a time
     realtime: true            # deliver frames at the capture's frame rate (false: as fast as possible)
     max_frames: 0             # > 0: play only the first n frames

@@ -370,6 +370,8 @@ properties:
           enabled: {type: boolean, default: true, description: "false = the 'base controller off' ablation"}
           frequency_hz: {type: number, exclusiveMinimum: 0, default: 2.0, description: "natural frequency of the PD (mass and inertia normalised)"}
           damping_ratio: {type: number, minimum: 0, default: 1.0, description: "damping ratio of the PD"}
+          updates_per_step: {type: integer, minimum: 1, default: 1, description: "times per policy step the wrench is recomputed from the simulated state (the substeps in that many chunks; rollout stepper; n_substeps must divide)"}
+          max_feedback_g: {type: [number, "null"], exclusiveMinimum: 0, default: null, description: "cap of the PD (feedback) part: force at this many times the object's weight, torque at the weight times the largest radius of gyration times this; the feed-forward part is not capped. null = no cap"}
           sampled_gains: {type: boolean, default: true, description: "gains that place the poles of the loop sampled at the policy step (stable at any frequency); false: the continuous-time wn^2, 2 zeta wn held over the step"}
           start: {type: number, minimum: 0, default: 1.0, description: "gain scale at the first training iteration"}
           floor: {type: number, minimum: 0, default: 0.3, description: "gain scale at the end of the decay, for the rest of training and at refinement"}
@@ -474,6 +476,7 @@ properties:
       torch_threads: {type: integer, minimum: 1, default: 1, description: "policy inference threads"}
       log_every: {type: integer, minimum: 0, default: 300, description: "frames between progress lines (0 = none)"}
       object_controller_hz: {type: [number, "null"], exclusiveMinimum: 0, default: null, description: "natural frequency (Hz) of the base object controller in refinement; null = the policy's env.object_controller.frequency_hz"}
+      object_controller_updates: {type: [integer, "null"], minimum: 1, default: null, description: "base object controller updates per policy step in refinement (env.object_controller.updates_per_step); null = the policy's"}
       live:
         type: object
         description: "hoic live: a raw capture through tracker + policy, one frame at a time"

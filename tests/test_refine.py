@@ -290,8 +290,8 @@ def test_refine_file_simulates_with_the_policys_own_configuration(tiny_n1, tmp_p
 
 
 def test_refinement_controller_frequency_holds_the_object_closer(tiny, tmp_path):
-    """refine.object_controller_hz: a stiffer base object controller in refinement than in training
-    keeps the simulated object closer to a reference that moves it (in the air, out of the hand's
+    """refine.object_controller_hz / _updates: a stiffer base object controller, recomputed five
+    times a policy step, in refinement than in training keeps the simulated object closer to a reference that moves it (in the air, out of the hand's
     reach: the controller alone carries it)."""
     root, _ = tiny
     h, o = _motion(30)
@@ -301,9 +301,10 @@ def test_refinement_controller_frequency_holds_the_object_closer(tiny, tmp_path)
     kin = tmp_path / "kinematic.npz"
     save_npz(kin, hand_pose=h, object_pose=o, fps=np.float64(30.0))
     err = {}
-    for hz in (None, 4.0):
+    for hz, updates in ((None, None), (16.0, 5)):
         out = tmp_path / f"refined_{hz}.npz"
         refine.refine_file(kin, root / "policy" / "exported" / "policy.pt", root / "object" / "object.xml",
-                           out, table_height=0.0, object_controller_hz=hz)  # fmt: skip
+                           out, table_height=0.0, object_controller_hz=hz,
+                           object_controller_updates=updates)  # fmt: skip
         err[hz] = np.linalg.norm(np.load(out)["object_pose"][:, :3] - o[:, :3], axis=1).mean()
-    assert err[4.0] < 0.9 * err[None], err
+    assert err[16.0] < 0.5 * err[None], err

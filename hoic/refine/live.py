@@ -158,7 +158,8 @@ def run_live(
         policy,
         fps,
         table_height=config["package"]["table_height"],
-        **{**sections, "env": refinement_env(sections["env"], rcfg["object_controller_hz"])},
+        **{**sections, "env": refinement_env(
+            sections["env"], rcfg["object_controller_hz"], rcfg["object_controller_updates"])},  # fmt: skip
         reset_on_deviation=rcfg["reset_on_deviation"],
         num_threads=rcfg["num_threads"],
         name=f"live {cap.path}",

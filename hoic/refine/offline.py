@@ -130,15 +130,20 @@ class _WindowEnv(ImitationEnv):
         self.frame_idx[:] = frame
 
 
-def refinement_env(env: dict, object_controller_hz: float | None) -> dict:
+def refinement_env(
+    env: dict, object_controller_hz: float | None, object_controller_updates: int | None = None
+) -> dict:
     """The policy's ``env`` section as refinement runs it: the base object controller's natural
-    frequency set to ``object_controller_hz`` (config ``refine``; None: the policy's own). The
-    controller's wrench is held over a policy step, so it stays stable up to about 4-5 Hz at 30 Hz;
-    refinement can hold the simulated object closer to its reference than training needed (the
+    frequency set to ``object_controller_hz`` and its updates per policy step to
+    ``object_controller_updates`` (config ``refine``; None: the policy's own). Refinement holds
+    the simulated object closer to its reference than training needs: a wrench recomputed only
+    once per policy step lets the hand's contacts turn a light object within the step (the
     measured effect: docs/refinement.md)."""
-    if object_controller_hz is None:
-        return env
-    ctl = {**env.get("object_controller", {}), "frequency_hz": float(object_controller_hz)}
+    ctl = dict(env.get("object_controller", {}))
+    if object_controller_hz is not None:
+        ctl["frequency_hz"] = float(object_controller_hz)
+    if object_controller_updates is not None:
+        ctl["updates_per_step"] = int(object_controller_updates)
     return {**env, "object_controller": ctl}
 
 
@@ -499,6 +504,7 @@ def refine_file(
     torch_threads: int = 1,
     log_every: int = 300,
     object_controller_hz: float | None = None,
+    object_controller_updates: int | None = None,
     live: dict | None = None,  # noqa: ARG001 - the ``refine`` section's settings of ``hoic live``
 ) -> dict:
     """The refine stage: work/<obj>/<cap>/kinematic.npz -> results/<obj>/<cap>/refined.npz (atomic).
@@ -510,7 +516,7 @@ def refine_file(
     resets and their frames, frames/s)."""
     kin = read_kinematic(kinematic, hand_key="auto")
     sections = train.policy_config(policy)
-    env = refinement_env(sections["env"], object_controller_hz)
+    env = refinement_env(sections["env"], object_controller_hz, object_controller_updates)
     rewards, contact_model = sections["rewards"], sections["contact_model"]
     torch.set_num_threads(max(1, int(torch_threads)))
     fps = float(kin["fps"])

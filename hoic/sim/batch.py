@@ -363,14 +363,26 @@ class BatchSim:
             self._warp.set_rows(ids, self._raw.qpos[ids], self._raw.qvel[ids])
         self._assemble(ids)
 
-    def step(self, ctrl: np.ndarray, wrench: np.ndarray) -> SimFrame:
+    def step(self, ctrl: np.ndarray, wrench: np.ndarray, wrench_update=None, updates: int = 1) -> SimFrame:
         """One policy step of every env: PD targets ``ctrl`` (E, nu) and the object wrench
-        ``wrench`` (E, 6: force N, torque N m, world frame, at the centre of mass)."""
+        ``wrench`` (E, 6: force N, torque N m, world frame, at the centre of mass).
+
+        ``updates`` > 1 (rollout stepper): the substeps run in that many equal chunks and
+        ``wrench_update(j, qpos, qvel)`` gives the wrench (E, 6) of chunk j >= 1 from the states
+        (E, nq), (E, nv) at its start (a controller faster than the policy); ``wrench`` is chunk
+        0's, and ``self.wrench`` afterwards the mean applied over the step."""
         self._prev_ctrl[:] = np.where(self._fresh[:, None], ctrl, self._ctrl)
         self._fresh[:] = False
         self._ctrl[:] = ctrl
         self._wrench[:] = wrench
-        if self._rollout is not None:
+        if updates > 1:
+            if self._rollout is None or wrench_update is None or self.index.n_substeps % updates:
+                raise ValueError(
+                    f"wrench updates within a step need the rollout stepper, an update function and "
+                    f"substeps ({self.index.n_substeps}) divisible by updates ({updates})"
+                )
+            self._step_rollout(wrench_update, int(updates))
+        elif self._rollout is not None:
             self._step_rollout()
         elif self._warp is not None:
             self._step_warp()
@@ -382,7 +394,7 @@ class BatchSim:
         self._assemble(slice(None))
         return self.frame
 
-    def _step_rollout(self) -> None:
+    def _step_rollout(self, wrench_update=None, updates: int = 1) -> None:
         m, n, nu = self.model, self.index.n_substeps, self.model.nu
         c = self._control
         p = self._prev_ctrl[:, None]
@@ -391,9 +403,26 @@ class BatchSim:
         c[:, :, w0 : w0 + 6] = self._wrench[:, None]
         t0 = self._state[:, 0].copy()
         ro = self._rollout
-        ro.rollout(self._physics_list, self._physics_datas, self._state, c, control_spec=_CONTROL, nstep=n,
-                   state=self._trajectory, skip_checks=True)  # fmt: skip
-        self._state[:] = self._trajectory[:, -1]
+        if updates == 1:
+            ro.rollout(self._physics_list, self._physics_datas, self._state, c, control_spec=_CONTROL, nstep=n,
+                       state=self._trajectory, skip_checks=True)  # fmt: skip
+            self._state[:] = self._trajectory[:, -1]
+        else:
+            k, nq, nv = n // updates, m.nq, m.nv
+            chunk = np.empty((self.num_envs, k, c.shape[2]))  # contiguous, as rollout reads it
+            traj = np.empty((self.num_envs, k, self._state.shape[1]))
+            mean = np.zeros_like(self._wrench)
+            for j in range(updates):
+                chunk[:] = c[:, j * k : (j + 1) * k]
+                if j > 0:
+                    q, v = self._state[:, 1 : 1 + nq], self._state[:, 1 + nq : 1 + nq + nv]
+                    chunk[:, :, w0 : w0 + 6] = np.asarray(wrench_update(j, q, v))[:, None]
+                mean += chunk[:, 0, w0 : w0 + 6] / updates
+                ro.rollout(self._physics_list, self._physics_datas, self._state, chunk, control_spec=_CONTROL,
+                           nstep=k, state=traj, skip_checks=True)  # fmt: skip
+                self._state[:] = traj[:, -1]
+                c[:, j * k : (j + 1) * k, w0 : w0 + 6] = chunk[:, :, w0 : w0 + 6]
+            self._wrench[:] = mean
         # the read-out step: its sensor data is the new state's (its integration is discarded)
         self._readout_control[:] = c[:, -1:]
         ro.rollout(self._readout_list, self._readout_datas, self._state, self._readout_control,

@@ -258,9 +258,21 @@ class ImitationEnv:
             lead=self.pd_lead,
         )
         # the policy's compensation is a residual on the base object controller's wrench
-        wrench = wrench + self.base_wrench(self.frame_idx)
+        policy_wrench = wrench
+        wrench = policy_wrench + self.base_wrench(self.frame_idx)
         prev_v, prev_w = fr.object_cvel[:, 3:].copy(), fr.object_cvel[:, :3].copy()
-        self.sim.step(ctrl, wrench)
+        updates = int(self.controller["updates_per_step"]) if self.controller_scale() > 0.0 else 1
+        if updates > 1:
+            frames, oq, ov = self.frame_idx, self.index.object_qpos, self.index.object_qvel
+
+            def update(j, qpos, qvel):
+                state = oc.free_body_state(qpos[:, oq : oq + 7], qvel[:, ov : ov + 6], self.index.com_local)
+                return policy_wrench + self.base_wrench(frames, target, j / updates, state)
+
+            self.sim.step(ctrl, wrench, update, updates)
+            wrench = self.sim.wrench.copy()  # the mean applied over the step
+        else:
+            self.sim.step(ctrl, wrench)
         self.wrench[:] = wrench
         self.frame_idx = target
         self.episode_length += 1
@@ -283,33 +295,51 @@ class ImitationEnv:
         """Gain scale of the base object controller now (``hoic.sim.object_controller.scale``)."""
         return oc.scale(self.progress, self.controller)
 
-    def base_wrench(self, frames: np.ndarray) -> np.ndarray:
-        """(E, 6) base controller wrench towards reference ``frames`` (the frames the envs are at)
-        from the current simulated state; its feed-forward is the reference's acceleration."""
+    def base_wrench(self, frames: np.ndarray, target=None, x: float = 0.0, state=None) -> np.ndarray:
+        """(E, 6) base controller wrench towards the reference at ``frames`` (the frames the envs
+        are at), or ``x`` of the way on to ``target``, from the simulated state (``state``:
+        ``oc.free_body_state``'s tuple; None: the current frame's); its feed-forward is the
+        reference's acceleration at ``frames``. Held over a policy step divided by
+        ``updates_per_step``."""
         s = self.controller_scale()
-        fr = self.sim.frame
         if s == 0.0:
             return np.zeros((self.num_envs, 6))
+        if state is None:
+            fr = self.sim.frame
+            state = (fr.object_com, fr.object_cvel[:, 3:], fr.object_rot, fr.qpos[:, 30:34], fr.object_angvel)
+        f = frames
+        ref_com, ref_vel = self.ref_com[f], self.ref_com_vel[f]
+        ref_quat, ref_w = self.ref.object_pose[f, 3:7], self.ref.object_vel[f, 3:]
+        if x > 0.0:
+            t = target
+            ref_com = ref_com + x * (self.ref_com[t] - ref_com)
+            ref_vel = ref_vel + x * (self.ref_com_vel[t] - ref_vel)
+            ref_w = ref_w + x * (self.ref.object_vel[t, 3:] - ref_w)
+            q1 = self.ref.object_pose[t, 3:7]
+            q1 = np.where(np.einsum("ei,ei->e", q1, ref_quat)[:, None] < 0, -q1, q1)
+            ref_quat = ref_quat + x * (q1 - ref_quat)  # normalised where it is used (any norm)
         c = self.controller
+        com, com_vel, rot, quat, ang_vel = state
         return oc.base_wrench(
-            fr.object_com,
-            fr.object_cvel[:, 3:],
-            fr.object_rot,
-            fr.qpos[:, 30:34],
-            fr.object_angvel,
-            self.ref_com[frames],
-            self.ref_com_vel[frames],
-            self.ref_com_acc[frames],
-            self.ref.object_pose[frames, 3:7],
-            self.ref.object_vel[frames, 3:],
-            self.ref_ang_acc[frames],
+            com,
+            com_vel,
+            rot,
+            quat,
+            ang_vel,
+            ref_com,
+            ref_vel,
+            self.ref_com_acc[f],
+            ref_quat,
+            ref_w,
+            self.ref_ang_acc[f],
             self.index.mass,
             self.index.inertia_local,
             self.gravity,
             frequency_hz=c["frequency_hz"],
             damping_ratio=c["damping_ratio"],
             s=s,
-            hold_s=self.dt if c["sampled_gains"] else 0.0,
+            hold_s=self.dt / c["updates_per_step"] if c["sampled_gains"] else 0.0,
+            max_feedback_g=c["max_feedback_g"],
         )
 
     def _diverged(self, fr: SimFrame) -> np.ndarray:

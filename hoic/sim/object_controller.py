@@ -91,26 +91,53 @@ def base_wrench(
     damping_ratio: float,
     s: float,
     hold_s: float = 0.0,
+    max_feedback_g: float | None = None,
 ) -> np.ndarray:
     """(E, 6) world force (N) and torque about the COM (N m) of the base controller (module
     docstring). Simulated state: com, com_vel (E, 3), rot (E, 3, 3) and the same rotation as quat
     (E, 4 wxyz, any norm), ang_vel (E, 3) (world); reference: ref_com, ref_com_vel, ref_com_acc,
     ref_quat, ref_ang_vel, ref_ang_acc; inertia_local (3, 3) in the object frame; ``hold_s``: how
-    long the wrench is held (``pd_gains``)."""
+    long the wrench is held (``pd_gains``); ``max_feedback_g``: the feedback (PD) part's force is
+    capped at that many times the object's weight m |g|, its torque at the same times m |g| rho
+    (rho the largest radius of gyration), so that a stiff controller cannot pin the object against
+    the hand with forces many times its weight; the feed-forward part is never capped."""
     E = len(com)
     out = np.zeros((E, 6))
     if s == 0.0:
         return out
     kp, kd = pd_gains(frequency_hz, damping_ratio, hold_s)
-    lin = kp * (ref_com - com) + kd * (ref_com_vel - com_vel) + ref_com_acc - np.asarray(gravity)[None]
-    out[:, :3] = s * mass * lin
+    g = np.asarray(gravity)
+    f_fb = mass * (kp * (ref_com - com) + kd * (ref_com_vel - com_vel))
     # the rotation error R_ref R^T as a rotation vector, composed in quaternions (closed form)
     e_rot = geometry.quat_to_rotvec(geometry.quat_mul(ref_quat, geometry.quat_conj(quat)))
     inertia = rot @ inertia_local @ np.swapaxes(rot, -1, -2)
-    ang = kp * e_rot + kd * (ref_ang_vel - ang_vel) + ref_ang_acc
+    t_fb = (inertia @ (kp * e_rot + kd * (ref_ang_vel - ang_vel))[..., None])[..., 0]
+    if max_feedback_g is not None:
+        weight = mass * float(np.linalg.norm(g))
+        rho = np.sqrt(np.linalg.eigvalsh(inertia_local).max() / mass)
+        f_fb = _cap(f_fb, max_feedback_g * weight)
+        t_fb = _cap(t_fb, max_feedback_g * weight * rho)
+    out[:, :3] = s * (f_fb + mass * (ref_com_acc - g[None]))
     Iw = (inertia @ ang_vel[..., None])[..., 0]
-    out[:, 3:] = s * ((inertia @ ang[..., None])[..., 0] + geometry.cross(ang_vel, Iw))
+    out[:, 3:] = s * (t_fb + (inertia @ ref_ang_acc[..., None])[..., 0] + geometry.cross(ang_vel, Iw))
     return out
+
+
+def _cap(v: np.ndarray, limit: float) -> np.ndarray:
+    """Rows of v (E, 3) scaled down to norm ``limit`` where longer."""
+    n = np.linalg.norm(v, axis=1, keepdims=True)
+    return v * np.minimum(1.0, limit / np.maximum(n, 1e-300))
+
+
+def free_body_state(qpos: np.ndarray, qvel: np.ndarray, com_local: np.ndarray) -> tuple:
+    """The base controller's view of a free body from MuJoCo's free-joint coordinates: qpos (E, 7)
+    (position, wxyz quaternion), qvel (E, 6) (origin velocity in world, angular velocity in the
+    body frame) -> com, com_vel, rot, quat, ang_vel (world)."""
+    quat = qpos[:, 3:7]
+    rot = geometry.quat_to_mat(quat)
+    arm = rot @ com_local
+    ang_vel = (rot @ qvel[:, 3:6, None])[..., 0]
+    return qpos[:, :3] + arm, qvel[:, :3] + geometry.cross(ang_vel, arm), rot, quat, ang_vel
 
 
 def clip_gradient(
