@@ -129,6 +129,10 @@ tracking:
     lost_residual_m: 0.004
     lost_inlier_frac: 0.7
     lost_min_points: 60
+  carry:                  # a held object the hand hides moves with the hand (flagged object_carried, never fused)
+    enabled: true
+    reach_mm: 120.0       # the palm was this close to the object when it was lost from view ...
+    min_motion_mm: 10.0   # ... and has moved this far since: the object moves with it
   object:
     voxel_m: 0.002
     sdf_trunc_m: 0.005

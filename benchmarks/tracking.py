@@ -35,6 +35,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
+import yaml  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -183,9 +184,18 @@ def main() -> int:
     )
     p.add_argument("--max-frames", type=int, default=None)
     p.add_argument("--keep", default=None, help="keep each object's track, object model and alignment here")
+    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="config overrides, dotted keys, YAML values (e.g. tracking.carry.enabled=false)")  # fmt: skip
     args = p.parse_args()
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(message)s")
     cfg = config_mod.load(ROOT / "config.yaml")
+    for kv in args.set:
+        key, _, value = kv.partition("=")
+        *path, last = key.split(".")
+        node = cfg
+        for k in path:
+            node = node[k]
+        node[last] = yaml.safe_load(value)
     raw_root = Path(args.raw).resolve()
     work = Path(args.work) if args.work else (ROOT / "work" if raw_root == (ROOT / "raw").resolve() else None)
     objects = args.objects or (["box"] if args.quick else sorted(cfg["synth"]["objects"]))
@@ -230,6 +240,7 @@ def main() -> int:
         ):
             flat[f"{o}_{k}"] = results[o][k]
     flat["quick"] = int(args.quick)
+    flat["overrides"] = list(args.set)
     out = ROOT / "benchmarks" / "out" / "tracking.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp_out = out.with_suffix(".json.tmp")

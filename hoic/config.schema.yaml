@@ -195,6 +195,15 @@ properties:
       fusion_every: {type: integer, minimum: 1, default: 3, description: "every n-th well-tracked frame is kept for the canonical fusion"}
       log_every: {type: integer, minimum: 1, default: 150, description: "frames between progress lines"}
       max_frames: {type: integer, minimum: 0, default: 0, description: "> 0: track only the first n frames"}
+      carry:
+        type: object
+        description: "hand-object coupling through occlusion (hoic/tracking/track.py FrameTracker._carry, object_tracker.carried_pose)"
+        additionalProperties: false
+        default: {}
+        properties:
+          enabled: {type: boolean, default: true, description: "a frame without an object fit takes the pose the holding hand carries the object to (flagged object_carried; never fused)"}
+          reach_mm: {type: number, minimum: 0, default: 120.0, description: "a hidden object is carried only if the palm was within this of it when it was lost from view"}
+          min_motion_mm: {type: number, minimum: 0, default: 10.0, description: "... and once that hand has moved this far since (a grasp closes before it lifts; an object left behind would be in view)"}
       segmentation:
         type: object
         description: colour + depth segmentation (hoic/tracking/segmentation.py)

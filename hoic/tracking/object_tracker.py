@@ -13,6 +13,12 @@ Only confident fits are fused into the TSDF, so a bad frame does not corrupt the
 model is the TSDF's zero crossing, refreshed every few frames (frame-to-model tracking, not
 frame-to-frame: drift does not accumulate while the model covers the visible side).
 
+Through occlusion (``carried_pose``, ``ObjectTracker.carry``): a held object that the hand hides
+(a sphere in a power grasp) moves with the hand, so a frame without an object fit takes the pose
+the hand carries it to once the hand moves (flagged *carried*, not lost: an estimate from the
+hand, never fused into the model). Re-acquisition: a lost object that is in view again far from
+where it was last (set down elsewhere while hidden) is searched for from its observed centroid.
+
 Known limit (measured on the synthetic captures): when the hand leaves only one flat face of a box
 in view, that plane does not fix the pose along itself; ICP can then slide or flip to a wrong pose
 with a good fit, which is reported as tracked (an honest artifact of a geometry-only tracker).
@@ -135,6 +141,18 @@ class ObjectTracker:
                               self.max_dist)
                 if (r.fitness, -r.inlier_rmse) > (res.fitness, -res.inlier_rmse):
                     res, wide = r, True
+        if not self._ok(res) and len(self._model_pts):
+            # in view again far from its last pose (moved while hidden): from its observed centroid
+            seen = geometry.transform_points(self.world_from_camera, pts).mean(axis=0)
+            shift = seen - geometry.transform_points(self.world_from_object, self._model_pts).mean(axis=0)
+            if np.linalg.norm(shift) > self.max_dist:
+                start = self.world_from_object.copy()
+                start[:3, 3] += shift
+                coarse = self._icp(src, start, 3 * self.max_dist)
+                r = self._icp(src, self.world_from_camera @ np.linalg.inv(np.asarray(coarse.transformation)),
+                              self.max_dist)  # fmt: skip
+                if (r.fitness, -r.inlier_rmse) > (res.fitness, -res.inlier_rmse):
+                    res, wide = r, True
         if not self._ok(res):
             return ObjectFit(self.world_from_object.copy(), res.fitness, res.inlier_rmse, n, True)
         T = self.world_from_camera @ np.linalg.inv(np.asarray(res.transformation))
@@ -145,6 +163,11 @@ class ObjectTracker:
             if self._since_refresh >= self.model_refresh:
                 self._refresh_model()
         return ObjectFit(T.copy(), res.fitness, res.inlier_rmse, n, False)
+
+    def carry(self, world_from_object: np.ndarray) -> None:
+        """Take ``world_from_object`` as this frame's pose (the hand carried the object here): the
+        next frame's prediction and ICP start from it; the model is left as it is."""
+        self._prev, self.world_from_object = self.world_from_object, np.asarray(world_from_object, float).copy()
 
     def predict(self) -> np.ndarray:
         """Constant-velocity prediction of world_from_object (4, 4) for the next frame."""
@@ -172,6 +195,23 @@ class ObjectTracker:
         if len(p) > max_points:
             p = p[:: int(np.ceil(len(p) / max_points))]
         return geometry.transform_points(W, p)
+
+
+def carried_pose(
+    hand_at_loss: np.ndarray, object_at_loss: np.ndarray, hand_now: np.ndarray, min_motion_m: float, reach_m: float
+) -> np.ndarray | None:
+    """world_from_object (4, 4) of an object that the hand carries while it cannot be seen, or None.
+
+    At the first frame without a fit the object was at ``object_at_loss`` and the palm at
+    ``hand_at_loss`` (world_from_*, 4 x 4). A hidden object whose palm was within ``reach_m`` then,
+    once that hand has moved ``min_motion_m`` (a grasp closes before it lifts), moves with it: had
+    it stayed, it would be in view where it was and ICP would find it there. Before that it stays
+    where it was."""
+    if np.linalg.norm(object_at_loss[:3, 3] - hand_at_loss[:3, 3]) > reach_m:
+        return None
+    if np.linalg.norm(hand_now[:3, 3] - hand_at_loss[:3, 3]) < min_motion_m:
+        return None
+    return hand_now @ np.linalg.inv(hand_at_loss) @ object_at_loss
 
 
 def _orthonormalise(T: np.ndarray) -> np.ndarray:

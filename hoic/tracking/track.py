@@ -20,7 +20,8 @@ Outputs (written atomically with ``hoic.capture.save_npz``):
 
 * ``track.npz``: hand_pose (T, 26) world; object_pose_local (T, 7) world_from_local, where *local*
   is this capture's own object frame (``object_tracker``); fit_residual (T,) m (median distance of the
-  observed hand points to the fitted model); hand_lost, object_lost, lost (T,) bool; object_fitness
+  observed hand points to the fitted model); hand_lost, object_lost, lost (T,) bool; object_carried
+  (T,) bool (no object fit, the pose carried by the holding hand: ``FrameTracker._carry``); object_fitness
   (T,); timestamps (T,) s; fps; K (3, 3), width, height of the raw images; world_from_camera (4, 4);
   world_estimated (bool); track_fps: frames per second of the processing (segmentation, object
   ICP + TSDF, hand fit; image decoding excluded) per second of the process's CPU time (all
@@ -48,7 +49,7 @@ import numpy as np
 from hoic import geometry
 from hoic.capture import Capture, CaptureError, save_npz
 from hoic.tracking.hand_tracker import HandTracker
-from hoic.tracking.object_tracker import ObjectTracker
+from hoic.tracking.object_tracker import ObjectTracker, carried_pose
 from hoic.tracking.segmentation import (
     Segmentation,
     Segmenter,
@@ -115,6 +116,7 @@ class FrameResult:
     fit_residual: float  # m, median distance of the observed hand points to the fit; NaN without a pose
     object_fitness: float  # ICP inlier share; 0 before the object is first seen
     segmentation: Segmentation | None  # the frame's masks (fusion key frames); None: no depth at all
+    object_carried: bool = False  # no object fit: the pose is where the holding hand carried it
 
     @property
     def lost(self) -> bool:
@@ -133,7 +135,7 @@ class FrameTracker:
             (``CONFIG_KEYS``; ``FrameTracker.from_config`` picks them out of the whole section).
     """
 
-    CONFIG_KEYS = ("process_width", "init_frames", "segmentation", "hand", "object")
+    CONFIG_KEYS = ("process_width", "init_frames", "segmentation", "hand", "object", "carry")
 
     def __init__(
         self,
@@ -146,6 +148,7 @@ class FrameTracker:
         segmentation: dict | None = None,
         hand: dict | None = None,
         object: dict | None = None,  # noqa: A002 - the config section's name
+        carry: dict | None = None,
     ):
         intr = capture.intrinsics
         self.capture = capture
@@ -169,6 +172,8 @@ class FrameTracker:
         self.hand = HandTracker(self.K_proc, self.world_from_camera, seed=seed + 2, **(hand or {}))
         self.init_frames = int(init_frames)
         self.frame = 0  # index of the next frame
+        self.carry = {"enabled": True, "reach_mm": 120.0, "min_motion_mm": 10.0, **(carry or {})}
+        self._loss: tuple[np.ndarray, np.ndarray] | None = None  # (world_from_hand, world_from_object) at a loss
 
     @classmethod
     def from_config(cls, capture: Capture, object_meta: dict, *, seed: int, tracking: dict) -> FrameTracker:
@@ -206,6 +211,9 @@ class FrameTracker:
         pose, fr, hand_lost = self.hand.step(obs, allow_protocol=i < self.init_frames)
         of = self.obj.step(depth, s.object)
         started = self.obj.started
+        carried = False
+        if self.carry["enabled"] and started:
+            carried = self._carry(pose, hand_lost, of)
         return FrameResult(
             index=i,
             hand_pose=None if pose is None else pose.copy(),
@@ -216,7 +224,30 @@ class FrameTracker:
             fit_residual=float(fr.residual) if pose is not None and fr is not None else np.nan,
             object_fitness=float(of.fitness) if started else 0.0,
             segmentation=s,
+            object_carried=carried,
         )
+
+    def _carry(self, hand_pose, hand_lost: bool, of) -> bool:
+        """Hand-object coupling through occlusion (``object_tracker.carried_pose``): sets ``of`` to
+        the carried pose when the object has no fit and the hand that hid it moved; returns
+        whether it did."""
+        if not of.lost:
+            self._loss = None
+            return False
+        if hand_pose is None or hand_lost:  # nothing to carry it with: the object keeps its pose
+            self._loss = None
+            return False
+        W_hand = np.eye(4)
+        W_hand[:3, :3] = geometry.rotvec_to_mat(hand_pose[3:6])
+        W_hand[:3, 3] = hand_pose[:3]
+        if self._loss is None:
+            self._loss = (W_hand, of.world_from_object.copy())
+        W = carried_pose(*self._loss, W_hand, 1e-3 * self.carry["min_motion_mm"], 1e-3 * self.carry["reach_mm"])
+        if W is None:
+            return False
+        self.obj.carry(W)
+        of.world_from_object, of.lost = W.copy(), False
+        return True
 
 
 def track_capture(
@@ -234,6 +265,7 @@ def track_capture(
     segmentation: dict | None = None,
     hand: dict | None = None,
     object: dict | None = None,  # noqa: A002 - the config section's name
+    carry: dict | None = None,
 ) -> dict:
     """Track one capture; returns a summary (frames, lost shares, track_fps). Keyword arguments
     other than ``seed`` are the ``tracking`` config section; ``max_frames`` > 0 cuts the capture."""
@@ -249,6 +281,7 @@ def track_capture(
         segmentation=segmentation,
         hand=hand,
         object=object,
+        carry=carry,
     )
     T = len(cap) if max_frames <= 0 else min(len(cap), max_frames)
     hp, wp = ft.height, ft.width
@@ -259,6 +292,7 @@ def track_capture(
     fitness = np.zeros(T)
     hand_lost = np.ones(T, bool)
     obj_lost = np.ones(T, bool)
+    carried = np.zeros(T, bool)
     zero_depth: list[int] = []
     fus_depth, fus_mask, fus_pose, fus_frames = [], [], [], []
     t_proc = c_proc = 0.0
@@ -278,7 +312,8 @@ def track_capture(
             obj_pose[i] = r.object_pose
             obj_lost[i] = r.object_lost
             fitness[i] = r.object_fitness
-            if not r.object_lost and i % fusion_every == 0:
+            carried[i] = r.object_carried
+            if not r.object_lost and not r.object_carried and i % fusion_every == 0:
                 fus_depth.append(_roi_depth(depth, r.segmentation.object))
                 fus_mask.append(r.segmentation.object)
                 fus_pose.append(np.linalg.inv(ft.world_from_camera) @ r.world_from_object)
@@ -347,6 +382,7 @@ def track_capture(
         fit_residual=residual,
         hand_lost=hand_lost,
         object_lost=obj_lost,
+        object_carried=carried,
         lost=lost,
         object_fitness=fitness,
         timestamps=np.arange(T) / intr.fps,
@@ -364,6 +400,7 @@ def track_capture(
         "frames": T,
         "hand_lost_pct": 100 * hand_lost.mean(),
         "object_lost_pct": 100 * obj_lost.mean(),
+        "object_carried_pct": 100 * carried.mean(),
         "lost_pct": 100 * lost.mean(),
         "track_fps": track_fps,
         "track_fps_wall": T / max(t_proc, 1e-9),

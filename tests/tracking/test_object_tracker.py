@@ -54,3 +54,24 @@ def test_too_few_points_is_lost_and_holds_the_pose():
     tr = ObjectTracker(K, 320, 240, intr.world_from_camera)
     fit = tr.step(np.zeros((240, 320), np.float32), np.zeros((240, 320), bool))
     assert fit.lost and not tr.started
+
+
+def _pose(x, turn=0.0):
+    T = np.eye(4)
+    T[:3, :3] = geometry.rotvec_to_mat(np.array([0.0, 0.0, turn]))
+    T[:3, 3] = [x, 0.0, 0.1]
+    return T
+
+
+def test_hidden_object_moves_with_the_hand_that_hid_it_once_the_hand_moves():
+    from hoic.tracking.object_tracker import carried_pose
+
+    hand0, obj0 = _pose(0.0), _pose(0.05)  # lost from view 5 cm from the palm
+    # the grasp closes, the hand has not moved yet: the object stays where it was
+    assert carried_pose(hand0, obj0, _pose(0.004), 0.01, 0.12) is None
+    # lifted and turned: the object keeps its pose relative to the palm
+    now = _pose(0.03, turn=0.5)
+    W = carried_pose(hand0, obj0, now, 0.01, 0.12)
+    np.testing.assert_allclose(np.linalg.inv(now) @ W, np.linalg.inv(hand0) @ obj0, atol=1e-12)
+    # a hand 20 cm away did not hide it in a grasp: nothing is carried
+    assert carried_pose(_pose(-0.15), obj0, _pose(0.0), 0.01, 0.12) is None
