@@ -129,7 +129,7 @@ tracking:
     lost_residual_m: 0.004
     lost_inlier_frac: 0.7
     lost_min_points: 60
-  carry:                  # a held object the hand hides moves with the hand (flagged object_carried, never fused)
+  carry:                  # an object the hand hides stays, then moves with the hand (flagged object_hidden, never fused)
     enabled: true
     reach_mm: 120.0       # the palm was this close to the object when it was lost from view ...
     min_motion_mm: 10.0   # ... and has moved this far since: the object moves with it
@@ -142,6 +142,7 @@ tracking:
     tukey_m: 0.005
     model_refresh: 3
     model_voxel_m: 0.004
+    max_below_table_m: 0.01  # a fit sinking the model deeper than this into the table is rejected (null: no table)
     min_points: 40
     min_fitness: 0.3
     max_rmse_m: 0.005

@@ -9,14 +9,15 @@ stage later moves every capture's local frame onto the object's one canonical fr
 Per frame: predict the pose with a constant-velocity model, ICP (open3d, point-to-plane, Tukey
 kernel) of the observed object points (camera frame) to the model points (object frame); a failed
 fit is retried with a 3x wider correspondence distance from the prediction and from the last pose.
-Only confident fits are fused into the TSDF, so a bad frame does not corrupt the model. The ICP
+Only confident fits are fused into the TSDF, so a bad frame does not corrupt the model. A fit
+that puts the model more than ``max_below_table_m`` into the table (world z = 0) is no fit. The ICP
 model is the TSDF's zero crossing, refreshed every few frames (frame-to-model tracking, not
 frame-to-frame: drift does not accumulate while the model covers the visible side).
 
-Through occlusion (``carried_pose``, ``ObjectTracker.carry``): a held object that the hand hides
-(a sphere in a power grasp) moves with the hand, so a frame without an object fit takes the pose
-the hand carries it to once the hand moves (flagged *carried*, not lost: an estimate from the
-hand, never fused into the model). Re-acquisition: a lost object that is in view again far from
+Through occlusion (``hidden_pose``, ``ObjectTracker.carry``): an object the hand hides (a sphere
+in a power grasp) stays where it was until the hand moves, then moves with it; such a frame
+without an object fit is flagged *hidden*, not lost (an estimate from the hand, never fused into
+the model). Re-acquisition: a lost object that is in view again far from
 where it was last (set down elsewhere while hidden) is searched for from its observed centroid.
 
 Known limit (measured on the synthetic captures): when the hand leaves only one flat face of a box
@@ -67,6 +68,7 @@ class ObjectTracker:
         min_fitness: float = 0.3,
         max_rmse_m: float = 0.005,
         fuse_fitness: float = 0.8,
+        max_below_table_m: float | None = 0.01,
         seed: int = 0,
     ):
         self.K = np.asarray(K, float)
@@ -83,6 +85,7 @@ class ObjectTracker:
         self.model_voxel = model_voxel_m
         self.min_points, self.min_fitness, self.max_rmse = min_points, min_fitness, max_rmse_m
         self.fuse_fitness = fuse_fitness
+        self.max_below_table = max_below_table_m  # world z = 0 is the table top; None: no table
         self.rng = np.random.default_rng(seed)
         self.world_from_object: np.ndarray | None = None
         self._prev: np.ndarray | None = None
@@ -176,7 +179,14 @@ class ObjectTracker:
         return _orthonormalise(self.world_from_object @ np.linalg.inv(self._prev) @ self.world_from_object)
 
     def _ok(self, res) -> bool:
-        return res.fitness >= self.min_fitness and res.inlier_rmse <= self.max_rmse
+        if res.fitness < self.min_fitness or res.inlier_rmse > self.max_rmse:
+            return False
+        if self.max_below_table is None or not len(self._model_pts):
+            return True
+        # a fit that sinks the model into the table (world z = 0) is a wrong minimum, however well
+        # the visible points match (the demo bottle set down swung 125 degrees, 5 cm into the table)
+        W = self.world_from_camera @ np.linalg.inv(np.asarray(res.transformation))
+        return float((self._model_pts @ W[:3, :3].T)[:, 2].min() + W[2, 3]) >= -self.max_below_table
 
     def _icp(self, src: o3d.geometry.PointCloud, world_from_object: np.ndarray, max_dist: float):
         """Point-to-plane ICP (Tukey kernel) of camera-frame points to the model from a pose guess."""
@@ -197,20 +207,20 @@ class ObjectTracker:
         return geometry.transform_points(W, p)
 
 
-def carried_pose(
+def hidden_pose(
     hand_at_loss: np.ndarray, object_at_loss: np.ndarray, hand_now: np.ndarray, min_motion_m: float, reach_m: float
 ) -> np.ndarray | None:
-    """world_from_object (4, 4) of an object that the hand carries while it cannot be seen, or None.
+    """world_from_object (4, 4) of an object hidden by the hand, or None (not hidden by it).
 
     At the first frame without a fit the object was at ``object_at_loss`` and the palm at
-    ``hand_at_loss`` (world_from_*, 4 x 4). A hidden object whose palm was within ``reach_m`` then,
-    once that hand has moved ``min_motion_m`` (a grasp closes before it lifts), moves with it: had
-    it stayed, it would be in view where it was and ICP would find it there. Before that it stays
-    where it was."""
+    ``hand_at_loss`` (world_from_*, 4 x 4). An object whose palm was within ``reach_m`` then is
+    hidden by that hand: it stays where it was until the hand has moved ``min_motion_m`` (a grasp
+    closes before it lifts), then moves with it (had it stayed, it would be in view where it was
+    and ICP would find it there)."""
     if np.linalg.norm(object_at_loss[:3, 3] - hand_at_loss[:3, 3]) > reach_m:
         return None
     if np.linalg.norm(hand_now[:3, 3] - hand_at_loss[:3, 3]) < min_motion_m:
-        return None
+        return object_at_loss.copy()
     return hand_now @ np.linalg.inv(hand_at_loss) @ object_at_loss
 
 

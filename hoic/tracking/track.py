@@ -20,8 +20,8 @@ Outputs (written atomically with ``hoic.capture.save_npz``):
 
 * ``track.npz``: hand_pose (T, 26) world; object_pose_local (T, 7) world_from_local, where *local*
   is this capture's own object frame (``object_tracker``); fit_residual (T,) m (median distance of the
-  observed hand points to the fitted model); hand_lost, object_lost, lost (T,) bool; object_carried
-  (T,) bool (no object fit, the pose carried by the holding hand: ``FrameTracker._carry``); object_fitness
+  observed hand points to the fitted model); hand_lost, object_lost, lost (T,) bool; object_hidden
+  (T,) bool (no object fit, hidden by the hand: the pose inferred from it, ``FrameTracker._carry``); object_fitness
   (T,); timestamps (T,) s; fps; K (3, 3), width, height of the raw images; world_from_camera (4, 4);
   world_estimated (bool); track_fps: frames per second of the processing (segmentation, object
   ICP + TSDF, hand fit; image decoding excluded) per second of the process's CPU time (all
@@ -49,7 +49,7 @@ import numpy as np
 from hoic import geometry
 from hoic.capture import Capture, CaptureError, save_npz
 from hoic.tracking.hand_tracker import HandTracker
-from hoic.tracking.object_tracker import ObjectTracker, carried_pose
+from hoic.tracking.object_tracker import ObjectTracker, hidden_pose
 from hoic.tracking.segmentation import (
     Segmentation,
     Segmenter,
@@ -116,7 +116,7 @@ class FrameResult:
     fit_residual: float  # m, median distance of the observed hand points to the fit; NaN without a pose
     object_fitness: float  # ICP inlier share; 0 before the object is first seen
     segmentation: Segmentation | None  # the frame's masks (fusion key frames); None: no depth at all
-    object_carried: bool = False  # no object fit: the pose is where the holding hand carried it
+    object_hidden: bool = False  # no object fit: hidden by the hand, the pose inferred from it
 
     @property
     def lost(self) -> bool:
@@ -211,9 +211,9 @@ class FrameTracker:
         pose, fr, hand_lost = self.hand.step(obs, allow_protocol=i < self.init_frames)
         of = self.obj.step(depth, s.object)
         started = self.obj.started
-        carried = False
+        hidden = False
         if self.carry["enabled"] and started:
-            carried = self._carry(pose, hand_lost, of)
+            hidden = self._carry(pose, hand_lost, of)
         return FrameResult(
             index=i,
             hand_pose=None if pose is None else pose.copy(),
@@ -224,13 +224,13 @@ class FrameTracker:
             fit_residual=float(fr.residual) if pose is not None and fr is not None else np.nan,
             object_fitness=float(of.fitness) if started else 0.0,
             segmentation=s,
-            object_carried=carried,
+            object_hidden=hidden,
         )
 
     def _carry(self, hand_pose, hand_lost: bool, of) -> bool:
-        """Hand-object coupling through occlusion (``object_tracker.carried_pose``): sets ``of`` to
-        the carried pose when the object has no fit and the hand that hid it moved; returns
-        whether it did."""
+        """Hand-object coupling through occlusion (``object_tracker.hidden_pose``): when the object
+        has no fit and the tracked hand hides it, sets ``of`` to the inferred pose (still until the
+        hand moves, carried with it after); returns whether it did."""
         if not of.lost:
             self._loss = None
             return False
@@ -242,7 +242,7 @@ class FrameTracker:
         W_hand[:3, 3] = hand_pose[:3]
         if self._loss is None:
             self._loss = (W_hand, of.world_from_object.copy())
-        W = carried_pose(*self._loss, W_hand, 1e-3 * self.carry["min_motion_mm"], 1e-3 * self.carry["reach_mm"])
+        W = hidden_pose(*self._loss, W_hand, 1e-3 * self.carry["min_motion_mm"], 1e-3 * self.carry["reach_mm"])
         if W is None:
             return False
         self.obj.carry(W)
@@ -292,7 +292,7 @@ def track_capture(
     fitness = np.zeros(T)
     hand_lost = np.ones(T, bool)
     obj_lost = np.ones(T, bool)
-    carried = np.zeros(T, bool)
+    hidden = np.zeros(T, bool)
     zero_depth: list[int] = []
     fus_depth, fus_mask, fus_pose, fus_frames = [], [], [], []
     t_proc = c_proc = 0.0
@@ -312,8 +312,8 @@ def track_capture(
             obj_pose[i] = r.object_pose
             obj_lost[i] = r.object_lost
             fitness[i] = r.object_fitness
-            carried[i] = r.object_carried
-            if not r.object_lost and not r.object_carried and i % fusion_every == 0:
+            hidden[i] = r.object_hidden
+            if not r.object_lost and not r.object_hidden and i % fusion_every == 0:
                 fus_depth.append(_roi_depth(depth, r.segmentation.object))
                 fus_mask.append(r.segmentation.object)
                 fus_pose.append(np.linalg.inv(ft.world_from_camera) @ r.world_from_object)
@@ -382,7 +382,7 @@ def track_capture(
         fit_residual=residual,
         hand_lost=hand_lost,
         object_lost=obj_lost,
-        object_carried=carried,
+        object_hidden=hidden,
         lost=lost,
         object_fitness=fitness,
         timestamps=np.arange(T) / intr.fps,
@@ -400,7 +400,7 @@ def track_capture(
         "frames": T,
         "hand_lost_pct": 100 * hand_lost.mean(),
         "object_lost_pct": 100 * obj_lost.mean(),
-        "object_carried_pct": 100 * carried.mean(),
+        "object_hidden_pct": 100 * hidden.mean(),
         "lost_pct": 100 * lost.mean(),
         "track_fps": track_fps,
         "track_fps_wall": T / max(t_proc, 1e-9),

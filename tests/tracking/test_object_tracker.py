@@ -63,15 +63,41 @@ def _pose(x, turn=0.0):
     return T
 
 
-def test_hidden_object_moves_with_the_hand_that_hid_it_once_the_hand_moves():
-    from hoic.tracking.object_tracker import carried_pose
+def test_hidden_object_stays_then_moves_with_the_hand_that_hid_it():
+    from hoic.tracking.object_tracker import hidden_pose
 
     hand0, obj0 = _pose(0.0), _pose(0.05)  # lost from view 5 cm from the palm
     # the grasp closes, the hand has not moved yet: the object stays where it was
-    assert carried_pose(hand0, obj0, _pose(0.004), 0.01, 0.12) is None
+    np.testing.assert_array_equal(hidden_pose(hand0, obj0, _pose(0.004), 0.01, 0.12), obj0)
     # lifted and turned: the object keeps its pose relative to the palm
     now = _pose(0.03, turn=0.5)
-    W = carried_pose(hand0, obj0, now, 0.01, 0.12)
+    W = hidden_pose(hand0, obj0, now, 0.01, 0.12)
     np.testing.assert_allclose(np.linalg.inv(now) @ W, np.linalg.inv(hand0) @ obj0, atol=1e-12)
     # a hand 20 cm away did not hide it in a grasp: nothing is carried
-    assert carried_pose(_pose(-0.15), obj0, _pose(0.0), 0.01, 0.12) is None
+    assert hidden_pose(_pose(-0.15), obj0, _pose(0.0), 0.01, 0.12) is None
+
+
+def test_a_fit_that_sinks_the_model_into_the_table_is_no_fit():
+    import open3d as o3d
+
+    intr = camera()
+    r = SceneRenderer(intr, make_mesh("box", (39, 61, 106)), object_rgb=BOX_RGB)
+    K = intr.K.copy()
+    K[:2] /= 2
+    T = np.eye(4)
+    T[:3, 3] = [0.0, 0.0, 0.06]  # the box's bottom 7 mm above the table top
+    f = r.render(None, geometry.mat_to_pose(T))
+    r.close()
+    d, m = f.depth[::2, ::2], f.object[::2, ::2]
+    trackers = {lim: ObjectTracker(K, 320, 240, intr.world_from_camera, max_below_table_m=lim) for lim in (0.01, None)}
+    for tr in trackers.values():
+        for _ in range(4):
+            assert not tr.step(d, m).lost
+    for drop, ok in ((0.01, True), (0.04, False)):  # the model's lowest point 3 mm / 33 mm into the table
+        W = trackers[0.01].world_from_object.copy()
+        W[2, 3] -= drop
+        res = o3d.pipelines.registration.RegistrationResult()
+        res.fitness, res.inlier_rmse = 0.95, 0.001
+        res.transformation = np.linalg.inv(W) @ intr.world_from_camera  # camera -> object, as ICP returns
+        assert trackers[0.01]._ok(res) is ok
+        assert trackers[None]._ok(res)  # no table: any well-matching fit
