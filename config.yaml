@@ -129,8 +129,8 @@ tracking:
     lost_residual_m: 0.004
     lost_inlier_frac: 0.7
     lost_min_points: 60
-  carry:                  # an object the hand hides stays, then moves with the hand (flagged object_hidden, never fused)
-    enabled: true
+  carry:                  # an object the hand hides stays, then moves with the hand (flagged object_hidden, never fused);
+    enabled: false        # off in the demo: on, it changed the demo box's and banana's tracks for the worse (docs/tracking.md)
     reach_mm: 120.0       # the palm was this close to the object when it was lost from view ...
     min_motion_mm: 10.0   # ... and has moved this far since: the object moves with it
   object:
@@ -142,7 +142,8 @@ tracking:
     tukey_m: 0.005
     model_refresh: 3
     model_voxel_m: 0.004
-    max_below_table_m: 0.01  # a fit sinking the model deeper than this into the table is rejected (null: no table)
+    max_below_table_m: null  # > 0: a fit sinking the model deeper than this (m) into the table is rejected (null: off)
+    reacquire_after: 0    # > 0: after this many frames without a fit, ICP also starts from the observed centroid (0: off)
     min_points: 40
     min_fitness: 0.3
     max_rmse_m: 0.005

@@ -201,7 +201,7 @@ properties:
         additionalProperties: false
         default: {}
         properties:
-          enabled: {type: boolean, default: true, description: "a frame without an object fit, the object hidden by the tracked hand, takes the pose inferred from the hand (flagged object_hidden; never fused)"}
+          enabled: {type: boolean, default: false, description: "a frame without an object fit, the object hidden by the tracked hand, takes the pose inferred from the hand (flagged object_hidden; never fused)"}
           reach_mm: {type: number, minimum: 0, default: 120.0, description: "a hidden object is carried only if the palm was within this of it when it was lost from view"}
           min_motion_mm: {type: number, minimum: 0, default: 10.0, description: "... and once that hand has moved this far since (a grasp closes before it lifts; an object left behind would be in view)"}
       segmentation:
@@ -255,7 +255,8 @@ properties:
           min_points: {type: integer, minimum: 1, default: 40, description: "fewer object points than this: object lost in the frame"}
           min_fitness: {type: number, minimum: 0, default: 0.3, description: "ICP fitness below which the frame is lost (not fused)"}
           max_rmse_m: {type: number, exclusiveMinimum: 0, default: 0.005, description: "ICP inlier RMSE above which the frame is lost (m)"}
-          max_below_table_m: {type: [number, "null"], minimum: 0, default: 0.01, description: "an ICP fit that puts the object's model deeper than this below the table top (world z = 0) is rejected as a wrong minimum; null = no table"}
+          max_below_table_m: {type: [number, "null"], minimum: 0, default: null, description: "an ICP fit that puts the object's model deeper than this below the table top (world z = 0) is rejected as a wrong minimum; null = off"}
+          reacquire_after: {type: integer, minimum: 0, default: 0, description: "after this many consecutive frames without a fit, ICP also starts from the observed points' centroid (an object set down elsewhere while hidden); 0 = off"}
           fuse_fitness: {type: number, minimum: 0, maximum: 1, default: 0.8, description: "ICP fitness below which a tracked frame is not fused into the model"}
   contact_model:
     type: object

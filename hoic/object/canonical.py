@@ -396,7 +396,7 @@ def write_kinematic(
 
     Keys: hand_pose (T, 26), object_pose (T, 7) (canonical mesh frame in world), fit_residual (T,),
     lost (T,) bool, timestamps (T,), fps, K (3, 3), width, height, world_from_camera (4, 4); also
-    hand_lost, object_lost, object_fitness, world_estimated, track_fps."""
+    hand_lost, object_lost, object_hidden, object_fitness, world_estimated, track_fps."""
     with np.load(track_npz) as z:
         tr = {k: z[k] for k in z.files}
     frames = read_frames(frames_json_dir)

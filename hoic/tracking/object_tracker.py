@@ -68,7 +68,8 @@ class ObjectTracker:
         min_fitness: float = 0.3,
         max_rmse_m: float = 0.005,
         fuse_fitness: float = 0.8,
-        max_below_table_m: float | None = 0.01,
+        max_below_table_m: float | None = None,
+        reacquire_after: int = 0,
         seed: int = 0,
     ):
         self.K = np.asarray(K, float)
@@ -86,6 +87,10 @@ class ObjectTracker:
         self.min_points, self.min_fitness, self.max_rmse = min_points, min_fitness, max_rmse_m
         self.fuse_fitness = fuse_fitness
         self.max_below_table = max_below_table_m  # world z = 0 is the table top; None: no table
+        # a re-acquisition from the observed centroid is tried after this many frames without a
+        # fit (0: never); after one bad frame the last pose is the better start
+        self.reacquire_after = int(reacquire_after)
+        self._failures = 0
         self.rng = np.random.default_rng(seed)
         self.world_from_object: np.ndarray | None = None
         self._prev: np.ndarray | None = None
@@ -132,6 +137,7 @@ class ObjectTracker:
             return ObjectFit(T.copy(), 1.0, 0.0, n, False)
         pred = self.predict()
         if n < self.min_points or self.model is None:
+            self._failures += 1
             return ObjectFit(self.world_from_object.copy(), 0.0, np.inf, n, True)
         src = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
         res, wide = self._icp(src, pred, self.max_dist), False
@@ -144,7 +150,7 @@ class ObjectTracker:
                               self.max_dist)
                 if (r.fitness, -r.inlier_rmse) > (res.fitness, -res.inlier_rmse):
                     res, wide = r, True
-        if not self._ok(res) and len(self._model_pts):
+        if not self._ok(res) and len(self._model_pts) and 0 < self.reacquire_after <= self._failures:
             # in view again far from its last pose (moved while hidden): from its observed centroid
             seen = geometry.transform_points(self.world_from_camera, pts).mean(axis=0)
             shift = seen - geometry.transform_points(self.world_from_object, self._model_pts).mean(axis=0)
@@ -157,7 +163,9 @@ class ObjectTracker:
                 if (r.fitness, -r.inlier_rmse) > (res.fitness, -res.inlier_rmse):
                     res, wide = r, True
         if not self._ok(res):
+            self._failures += 1
             return ObjectFit(self.world_from_object.copy(), res.fitness, res.inlier_rmse, n, True)
+        self._failures = 0
         T = self.world_from_camera @ np.linalg.inv(np.asarray(res.transformation))
         self._prev, self.world_from_object = self.world_from_object, T
         if res.fitness >= self.fuse_fitness and not wide:  # grow the model only from confident fits

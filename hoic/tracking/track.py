@@ -172,7 +172,7 @@ class FrameTracker:
         self.hand = HandTracker(self.K_proc, self.world_from_camera, seed=seed + 2, **(hand or {}))
         self.init_frames = int(init_frames)
         self.frame = 0  # index of the next frame
-        self.carry = {"enabled": True, "reach_mm": 120.0, "min_motion_mm": 10.0, **(carry or {})}
+        self.carry = {"enabled": False, "reach_mm": 120.0, "min_motion_mm": 10.0, **(carry or {})}
         self._loss: tuple[np.ndarray, np.ndarray] | None = None  # (world_from_hand, world_from_object) at a loss
 
     @classmethod
@@ -245,7 +245,8 @@ class FrameTracker:
         W = hidden_pose(*self._loss, W_hand, 1e-3 * self.carry["min_motion_mm"], 1e-3 * self.carry["reach_mm"])
         if W is None:
             return False
-        self.obj.carry(W)
+        if not np.array_equal(W, self._loss[1]):  # carried: the object tracker follows the hand;
+            self.obj.carry(W)  # still, its state stays as after any frame without a fit
         of.world_from_object, of.lost = W.copy(), False
         return True
 
