@@ -143,7 +143,8 @@ tracking:
     model_refresh: 3
     model_voxel_m: 0.004
     max_below_table_m: null  # > 0: a fit sinking the model deeper than this (m) into the table is rejected (null: off)
-    reacquire_after: 0    # > 0: after this many frames without a fit, ICP also starts from the observed centroid (0: off)
+    reacquire_after: 0    # > 0: after this many frames without a fit, ICP also starts from the observed centroid (0: off;
+                          # measured with carry at 1: docs/tracking.md)
     min_points: 40
     min_fitness: 0.3
     max_rmse_m: 0.005

@@ -245,8 +245,10 @@ class FrameTracker:
         W = hidden_pose(*self._loss, W_hand, 1e-3 * self.carry["min_motion_mm"], 1e-3 * self.carry["reach_mm"])
         if W is None:
             return False
-        if not np.array_equal(W, self._loss[1]):  # carried: the object tracker follows the hand;
-            self.obj.carry(W)  # still, its state stays as after any frame without a fit
+        # the object tracker takes the inferred pose, also while it stays: its constant-velocity
+        # prediction then says still (leaving the pre-loss velocity in it lost the sphere: object
+        # error 8.8 -> 61 mm, measured)
+        self.obj.carry(W)
         of.world_from_object, of.lost = W.copy(), False
         return True
 
