@@ -198,13 +198,12 @@ def support_pose(
     R0 = geometry.quat_to_mat(pose[3:7])
     com = pose[:3] + R0 @ com_local
     rel = (np.asarray(vertices, float) - com_local) @ R0.T  # world offsets from the COM
-    g = np.arange(-max_tilt, max_tilt + 0.5 * step, step) if step > 0 else np.zeros(1)
+    g = np.arange(-max_tilt, max_tilt + 0.5 * step, step)
     tx, ty = (a.ravel() for a in np.meshgrid(g, g, indexing="ij"))
     tilt = np.stack([tx, ty, np.zeros_like(tx)], axis=1)
     angle = np.linalg.norm(tilt, axis=1)
-    tilt = tilt[np.argsort(angle, kind="stable")]
-    tilt = tilt[np.linalg.norm(tilt, axis=1) <= max_tilt + 1e-12]
-    Rt = geometry.rotvec_to_mat(tilt)
+    order = np.argsort(angle, kind="stable")
+    Rt = geometry.rotvec_to_mat(tilt[order[angle[order] <= max_tilt + 1e-12]])  # nearest first
     heights = rel @ Rt[:, 2, :].T  # (V, K): each vertex's height above the COM per candidate
     for k in range(len(Rt)):
         z = heights[:, k]
@@ -235,7 +234,7 @@ def table_carries(probe: ContactProbe, pose: np.ndarray, tolerance: float = 1e-3
     cts = probe.contacts(h, o)
     if len(cts) == 0:
         return False
-    res = probe.explain_motion(cts, o, 30.0)[0]
+    res = probe.explain_motion(cts, o, 30.0)[0]  # three still frames: no acceleration at any rate
     r = np.linalg.norm(res.f_res[1]) + np.linalg.norm(res.tau_res[1])
     return bool(r < tolerance * probe.mass * np.linalg.norm(probe.gravity))
 

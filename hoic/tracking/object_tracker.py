@@ -17,8 +17,9 @@ frame-to-frame: drift does not accumulate while the model covers the visible sid
 Through occlusion (``hidden_pose``, ``ObjectTracker.carry``): an object the hand hides (a sphere
 in a power grasp) stays where it was until the hand moves, then moves with it; such a frame
 without an object fit is flagged *hidden*, not lost (an estimate from the hand, never fused into
-the model). Re-acquisition: a lost object that is in view again far from
-where it was last (set down elsewhere while hidden) is searched for from its observed centroid.
+the model). Re-acquisition (``reacquire_after`` > 0): a lost object in view again far from where it
+was last (set down elsewhere while hidden) is also searched for from its observed centroid. Both,
+and the table test, are opt-in (config ``tracking``).
 
 Known limit (measured on the synthetic captures): when the hand leaves only one flat face of a box
 in view, that plane does not fix the pose along itself; ICP can then slide or flip to a wrong pose
@@ -144,12 +145,7 @@ class ObjectTracker:
         if not self._ok(res):
             # the prediction outside ICP's basin (a fast turn under occlusion): a 3x wider pass from
             # the prediction and from the last pose, then the fine one; the better fit wins
-            for start in (pred, self.world_from_object):
-                coarse = self._icp(src, start, 3 * self.max_dist)
-                r = self._icp(src, self.world_from_camera @ np.linalg.inv(np.asarray(coarse.transformation)),
-                              self.max_dist)
-                if (r.fitness, -r.inlier_rmse) > (res.fitness, -res.inlier_rmse):
-                    res, wide = r, True
+            res, wide = self._wider(src, (pred, self.world_from_object), res, wide)
         if not self._ok(res) and len(self._model_pts) and 0 < self.reacquire_after <= self._failures:
             # in view again far from its last pose (moved while hidden): from its observed centroid
             seen = geometry.transform_points(self.world_from_camera, pts).mean(axis=0)
@@ -157,11 +153,7 @@ class ObjectTracker:
             if np.linalg.norm(shift) > self.max_dist:
                 start = self.world_from_object.copy()
                 start[:3, 3] += shift
-                coarse = self._icp(src, start, 3 * self.max_dist)
-                r = self._icp(src, self.world_from_camera @ np.linalg.inv(np.asarray(coarse.transformation)),
-                              self.max_dist)  # fmt: skip
-                if (r.fitness, -r.inlier_rmse) > (res.fitness, -res.inlier_rmse):
-                    res, wide = r, True
+                res, wide = self._wider(src, (start,), res, wide)
         if not self._ok(res):
             self._failures += 1
             return ObjectFit(self.world_from_object.copy(), res.fitness, res.inlier_rmse, n, True)
@@ -174,6 +166,17 @@ class ObjectTracker:
             if self._since_refresh >= self.model_refresh:
                 self._refresh_model()
         return ObjectFit(T.copy(), res.fitness, res.inlier_rmse, n, False)
+
+    def _wider(self, src, starts, res, wide):
+        """(res, wide): the best of ``res`` and, from each start pose, a 3x wider ICP pass then the
+        fine one (``wide`` True when one of those won)."""
+        for start in starts:
+            coarse = self._icp(src, start, 3 * self.max_dist)
+            r = self._icp(src, self.world_from_camera @ np.linalg.inv(np.asarray(coarse.transformation)),
+                          self.max_dist)  # fmt: skip
+            if (r.fitness, -r.inlier_rmse) > (res.fitness, -res.inlier_rmse):
+                res, wide = r, True
+        return res, wide
 
     def carry(self, world_from_object: np.ndarray) -> None:
         """Take ``world_from_object`` as this frame's pose (the hand carried the object here): the
