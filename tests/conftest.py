@@ -2,9 +2,16 @@
 
 from __future__ import annotations
 
-from pathlib import Path
+import os
 
-import pytest
+# One OpenMP thread, as every stage and `hoic` command sets before open3d loads: its multi-threaded
+# ICP reductions are not bit-reproducible, and tests compare two trackings of one capture bit for
+# bit. Set here because a test module may import open3d (hoic.object) before hoic.tracking does.
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+from pathlib import Path  # noqa: E402
+
+import pytest  # noqa: E402
 from builders import write_object_yaml, write_tiny_capture
 
 
