@@ -142,7 +142,10 @@ tracking:
     tukey_m: 0.005
     model_refresh: 3
     model_voxel_m: 0.004
-    max_below_table_m: null  # > 0: a fit sinking the model deeper than this (m) into the table is rejected (null: off)
+    max_below_table_m: 0.01  # a fit sinking the model deeper than this (m) into the table is rejected (null: off)
+    max_free_space: 1.0   # a fit with more of the model than this share where the camera sees through is rejected (1: off)
+    fuse_free_space: 0.1  # ... is tracked but not fused into the model above this share (1: off; docs/tracking.md)
+    free_space_margin_m: 0.01  # a model point this far in front of the observed surface at its pixel is in free space
     reacquire_after: 0    # > 0: after this many frames without a fit, ICP also starts from the observed centroid (0: off;
                           # measured with carry at 1: docs/tracking.md)
     min_points: 40

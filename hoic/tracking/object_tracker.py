@@ -70,6 +70,9 @@ class ObjectTracker:
         max_rmse_m: float = 0.005,
         fuse_fitness: float = 0.8,
         max_below_table_m: float | None = None,
+        max_free_space: float = 1.0,
+        fuse_free_space: float = 1.0,
+        free_space_margin_m: float = 0.01,
         reacquire_after: int = 0,
         seed: int = 0,
     ):
@@ -88,6 +91,9 @@ class ObjectTracker:
         self.min_points, self.min_fitness, self.max_rmse = min_points, min_fitness, max_rmse_m
         self.fuse_fitness = fuse_fitness
         self.max_below_table = max_below_table_m  # world z = 0 is the table top; None: no table
+        self.max_free_space, self.fuse_free_space = max_free_space, fuse_free_space
+        self.free_space_margin = free_space_margin_m
+        self._depth: np.ndarray | None = None  # this frame's depth, for the free-space test
         # a re-acquisition from the observed centroid is tried after this many frames without a
         # fit (0: never); after one bad frame the last pose is the better start
         self.reacquire_after = int(reacquire_after)
@@ -126,6 +132,7 @@ class ObjectTracker:
         """Track one frame: depth (H, W) m and the object mask (H, W) at processing resolution."""
         pts = self._points(depth, mask)
         n = len(pts)
+        self._depth = depth
         masked = np.where(mask, depth, 0.0).astype(np.float32)
         if not self.started:
             if n < self.min_points:
@@ -160,7 +167,9 @@ class ObjectTracker:
         self._failures = 0
         T = self.world_from_camera @ np.linalg.inv(np.asarray(res.transformation))
         self._prev, self.world_from_object = self.world_from_object, T
-        if res.fitness >= self.fuse_fitness and not wide:  # grow the model only from confident fits
+        # grow the model only from confident fits: a fit that slid off (ICP fitness stays near 1 on
+        # a wrong pose that matches the visible side) fused once corrupts every later fit
+        if res.fitness >= self.fuse_fitness and not wide and self.free_space(T) <= self.fuse_free_space:
             self.volume.integrate(masked, self.camera_from_world @ T)
             self._since_refresh += 1
             if self._since_refresh >= self.model_refresh:
@@ -189,14 +198,39 @@ class ObjectTracker:
             return self.world_from_object.copy()
         return _orthonormalise(self.world_from_object @ np.linalg.inv(self._prev) @ self.world_from_object)
 
+    def free_space(self, world_from_object: np.ndarray) -> float:
+        """Share of the model's points, at a pose, that the camera sees through: in the image, on a
+        pixel with depth, and more than ``free_space_margin_m`` in front of the observed surface
+        there. The visible points are matched by a wrong pose too (a curved or symmetric side fits
+        several ways); the model's other parts then stand in space the camera sees empty. Points
+        behind the observed surface (the object's far side, or hidden by the hand) are no evidence."""
+        if self._depth is None or not len(self._model_pts):
+            return 0.0
+        P = self.camera_from_world @ world_from_object
+        pc = self._model_pts @ P[:3, :3].T + P[:3, 3]
+        pc = pc[pc[:, 2] > 1e-3]
+        u = np.round(pc[:, 0] / pc[:, 2] * self.K[0, 0] + self.K[0, 2]).astype(int)
+        v = np.round(pc[:, 1] / pc[:, 2] * self.K[1, 1] + self.K[1, 2]).astype(int)
+        h, w = self._depth.shape
+        inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
+        d = self._depth[v[inside], u[inside]]
+        seen = d > 0
+        if not seen.any():
+            return 0.0
+        return float(np.mean(d[seen] > pc[inside, 2][seen] + self.free_space_margin))
+
     def _ok(self, res) -> bool:
         if res.fitness < self.min_fitness or res.inlier_rmse > self.max_rmse:
             return False
-        if self.max_below_table is None or not len(self._model_pts):
+        if self.max_below_table is None and self.max_free_space >= 1.0 or not len(self._model_pts):
+            return True
+        W = self.world_from_camera @ np.linalg.inv(np.asarray(res.transformation))
+        if self.max_free_space < 1.0 and self.free_space(W) > self.max_free_space:
+            return False
+        if self.max_below_table is None:
             return True
         # a fit that sinks the model into the table (world z = 0) is a wrong minimum, however well
         # the visible points match (the demo bottle set down swung 125 degrees, 5 cm into the table)
-        W = self.world_from_camera @ np.linalg.inv(np.asarray(res.transformation))
         return float((self._model_pts @ W[:3, :3].T)[:, 2].min() + W[2, 3]) >= -self.max_below_table
 
     def _icp(self, src: o3d.geometry.PointCloud, world_from_object: np.ndarray, max_dist: float):

@@ -101,3 +101,53 @@ def test_a_fit_that_sinks_the_model_into_the_table_is_no_fit():
         res.transformation = np.linalg.inv(W) @ intr.world_from_camera  # camera -> object, as ICP returns
         assert trackers[0.01]._ok(res) is ok
         assert trackers[None]._ok(res)  # no table: any well-matching fit
+
+
+def _tracked_box(**kw):
+    """A box on the table, tracked for 4 frames; (tracker, depth, mask, intrinsics)."""
+    intr = camera()
+    r = SceneRenderer(intr, make_mesh("box", (39, 61, 106)), object_rgb=BOX_RGB)
+    K = intr.K.copy()
+    K[:2] /= 2
+    T = np.eye(4)
+    T[:3, 3] = [0.0, 0.0, 0.06]
+    f = r.render(None, geometry.mat_to_pose(T))
+    r.close()
+    d, m = f.depth[::2, ::2].copy(), f.object[::2, ::2].copy()
+    tr = ObjectTracker(K, 320, 240, intr.world_from_camera, **kw)
+    for _ in range(4):
+        assert not tr.step(d, m).lost
+    return tr, d, m, intr
+
+
+def test_free_space_sees_a_model_where_the_camera_sees_through():
+    tr, d, m, intr = _tracked_box()
+    W = tr.world_from_object.copy()
+    assert tr.free_space(W) < 0.05  # the tracked pose: the model is where the camera sees the box
+    aside = W.copy()
+    aside[0, 3] += 0.05  # 5 cm sideways: the camera sees the table where much of the model stands
+    assert tr.free_space(aside) > 0.3
+    away = W.copy()  # 3 cm further along the line of sight: behind the seen surface, no evidence
+    ray = W[:3, 3] - intr.world_from_camera[:3, 3]
+    away[:3, 3] += 0.03 * ray / np.linalg.norm(ray)
+    assert tr.free_space(away) < 0.05
+
+
+def test_a_fit_whose_model_stands_in_free_space_is_not_fused():
+    """Only the box's upper half is segmented and the camera sees the table through its lower half
+    (as where a hand's shadow or a wrong segmentation leaves a hole): the upper half still fits, but
+    the model's lower half stands in free space, so with the gate the frame is tracked, not fused."""
+    counts = {}
+    for gate in (0.1, 1.0):
+        tr, d, m, _ = _tracked_box(fuse_free_space=gate)
+        rows = np.nonzero(m.any(axis=1))[0]
+        lower = np.zeros_like(m)
+        lower[rows[len(rows) // 2] :] = m[rows[len(rows) // 2] :]
+        d[lower] = d[lower] + 0.3  # seen through: 30 cm further, the table behind
+        calls = []
+        integrate = tr.volume.integrate
+        tr.volume.integrate = lambda *a, **k: (calls.append(1), integrate(*a, **k))
+        for _ in range(3):
+            assert not tr.step(d, m & ~lower).lost
+        counts[gate] = len(calls)
+    assert counts == {0.1: 0, 1.0: 3}, counts
