@@ -74,3 +74,15 @@ def write_results(name: str, values: dict) -> Path:
     tmp.write_text(json.dumps(old, indent=1))
     os.replace(tmp, path)
     return path
+
+
+def apply_overrides(cfg: dict, pairs: list[str]) -> dict:
+    """Apply ``--set`` overrides in place: dotted keys, YAML values (tracking.carry.enabled=true)."""
+    for kv in pairs:
+        key, _, value = kv.partition("=")
+        *path, last = key.split(".")
+        node = cfg
+        for k in path:
+            node = node[k]
+        node[last] = yaml.safe_load(value)
+    return cfg

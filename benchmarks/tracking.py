@@ -35,7 +35,6 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
-import yaml  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -188,14 +187,7 @@ def main() -> int:
                    help="config overrides, dotted keys, YAML values (e.g. tracking.carry.enabled=false)")  # fmt: skip
     args = p.parse_args()
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(message)s")
-    cfg = config_mod.load(ROOT / "config.yaml")
-    for kv in args.set:
-        key, _, value = kv.partition("=")
-        *path, last = key.split(".")
-        node = cfg
-        for k in path:
-            node = node[k]
-        node[last] = yaml.safe_load(value)
+    cfg = bench_objects.apply_overrides(config_mod.load(ROOT / "config.yaml"), args.set)
     raw_root = Path(args.raw).resolve()
     work = Path(args.work) if args.work else (ROOT / "work" if raw_root == (ROOT / "raw").resolve() else None)
     objects = args.objects or (["box"] if args.quick else sorted(cfg["synth"]["objects"]))

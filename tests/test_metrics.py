@@ -95,6 +95,22 @@ def test_object_pose_errors_through_the_alignment():
     assert pos[0] == pytest.approx(4.0)
 
 
+def test_relative_motion_error_needs_no_alignment():
+    from hoic.eval.tracking import relative_motion_error
+
+    rng = np.random.default_rng(0)
+    true = geometry.pose_to_mat(np.c_[rng.normal(0, 0.1, (6, 3)), rng.normal(size=(6, 4))])
+    X = geometry.pose_to_mat(np.r_[0.03, -0.01, 0.02, geometry.rotvec_to_quat([0.3, -1.0, 2.0])])
+    track = true @ X  # the tracker's own object frame: right motion, arbitrary frame
+    track[0] = np.nan  # no fit at the first frame: the motion is measured from the second on
+    c = np.array([0.01, 0.02, -0.03])  # a point of the true object
+    err = relative_motion_error(track, true, c)
+    assert np.isnan(err[0]) and np.allclose(err[1:], 0.0, atol=1e-12)
+    track[4, :3, 3] += [0.0, 0.005, 0.0]  # a frame 5 mm off (its translation: any point moves 5 mm)
+    err = relative_motion_error(track, true, c)
+    assert err[4] == pytest.approx(0.005) and np.allclose(np.delete(err[1:], 3), 0.0, atol=1e-12)
+
+
 # --------------------------------------------------------------- stage: contacts, QP, renders
 
 

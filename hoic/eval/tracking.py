@@ -200,3 +200,30 @@ def write_alignment(
     }
     write_json(Path(out), res)
     return res
+
+
+def relative_motion_error(
+    world_from_track: np.ndarray,
+    world_from_true: np.ndarray,
+    point: np.ndarray,
+    valid: np.ndarray | None = None,
+) -> np.ndarray:
+    """Per-frame error (m, (T,)) of a capture's tracked object *motion*, with no object model or
+    alignment: a tracker's own object frame differs from the true mesh's by a constant transform X
+    (W_track = W_true @ X), so the motion since a reference frame r, W(t) W(r)^-1, is the same for
+    both when the tracking is right. Measured where each motion takes ``point`` (true object frame,
+    e.g. the mesh's centre; placed at frame r), r = the first ``valid`` frame (default: every frame
+    finite); frames before r are NaN. Used to measure every capture, training captures included, which
+    have no canonical alignment of their own."""
+    Wt = np.asarray(world_from_track, float)
+    Wg = np.asarray(world_from_true, float)
+    ok = np.isfinite(Wt).all(axis=(1, 2)) if valid is None else np.asarray(valid, bool)
+    err = np.full(len(Wt), np.nan)
+    if not ok.any():
+        return err
+    r = int(np.argmax(ok))
+    mt = Wt[r:] @ np.linalg.inv(Wt[r])
+    mg = Wg[r:] @ np.linalg.inv(Wg[r])
+    p = Wg[r, :3, :3] @ np.asarray(point, float) + Wg[r, :3, 3]
+    err[r:] = np.linalg.norm((mt[:, :3, :3] @ p + mt[:, :3, 3]) - (mg[:, :3, :3] @ p + mg[:, :3, 3]), axis=1)
+    return err

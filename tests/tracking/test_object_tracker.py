@@ -133,6 +133,14 @@ def test_free_space_sees_a_model_where_the_camera_sees_through():
     assert tr.free_space(away) < 0.05
 
 
+def _counting(fn, calls: list):
+    def wrapped(*a, **k):
+        calls.append(1)
+        return fn(*a, **k)
+
+    return wrapped
+
+
 def test_a_fit_whose_model_stands_in_free_space_is_not_fused():
     """Only the box's upper half is segmented and the camera sees the table through its lower half
     (as where a hand's shadow or a wrong segmentation leaves a hole): the upper half still fits, but
@@ -144,10 +152,9 @@ def test_a_fit_whose_model_stands_in_free_space_is_not_fused():
         lower = np.zeros_like(m)
         lower[rows[len(rows) // 2] :] = m[rows[len(rows) // 2] :]
         d[lower] = d[lower] + 0.3  # seen through: 30 cm further, the table behind
-        calls = []
-        integrate = tr.volume.integrate
-        tr.volume.integrate = lambda *a, **k: (calls.append(1), integrate(*a, **k))
+        fused = []
+        tr.volume.integrate = _counting(tr.volume.integrate, fused)
         for _ in range(3):
             assert not tr.step(d, m & ~lower).lost
-        counts[gate] = len(calls)
+        counts[gate] = len(fused)
     assert counts == {0.1: 0, 1.0: 3}, counts
