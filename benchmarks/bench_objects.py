@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "out"
 SCRATCH = OUT / "raw"
 CAPTURE = "test_000"  # the capture each object gets (its test capture)
-RESERVED = {"synth", "tracking", "qp", "env", "learning", "evaluate", "refine", "pipeline"}
+RESERVED = {"synth", "tracking", "tracking_captures", "qp", "env", "learning", "evaluate", "refine", "pipeline"}
 
 
 def known(cfg: dict) -> list[str]:

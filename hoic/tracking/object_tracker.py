@@ -9,7 +9,9 @@ stage later moves every capture's local frame onto the object's one canonical fr
 Per frame: predict the pose with a constant-velocity model, ICP (open3d, point-to-plane, Tukey
 kernel) of the observed object points (camera frame) to the model points (object frame); a failed
 fit is retried with a 3x wider correspondence distance from the prediction and from the last pose.
-Only confident fits are fused into the TSDF, so a bad frame does not corrupt the model. A fit
+Only confident fits are fused into the TSDF, so a bad frame does not corrupt the model: ICP's
+fitness, and at most ``fuse_free_space`` of the model where the camera sees through it
+(``free_space``; a wrong pose that matches the visible side keeps fitness near 1). A fit
 that puts the model more than ``max_below_table_m`` into the table (world z = 0) is no fit. The ICP
 model is the TSDF's zero crossing, refreshed every few frames (frame-to-model tracking, not
 frame-to-frame: drift does not accumulate while the model covers the visible side).
@@ -18,8 +20,8 @@ Through occlusion (``hidden_pose``, ``ObjectTracker.carry``): an object the hand
 in a power grasp) stays where it was until the hand moves, then moves with it; such a frame
 without an object fit is flagged *hidden*, not lost (an estimate from the hand, never fused into
 the model). Re-acquisition (``reacquire_after`` > 0): a lost object in view again far from where it
-was last (set down elsewhere while hidden) is also searched for from its observed centroid. Both,
-and the table test, are opt-in (config ``tracking``).
+was last (set down elsewhere while hidden) is also searched for from its observed centroid. Both
+are opt-in (config ``tracking``).
 
 Known limit (measured on the synthetic captures): when the hand leaves only one flat face of a box
 in view, that plane does not fix the pose along itself; ICP can then slide or flip to a wrong pose
