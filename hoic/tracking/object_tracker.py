@@ -163,11 +163,19 @@ class ObjectTracker:
                 start = self.world_from_object.copy()
                 start[:3, 3] += shift
                 res, wide = self._wider(src, (start,), res, wide)
+        if not self._ok(res) and self.max_below_table is not None and self._matches(res):
+            # matched, but sunk into the table: slid along a direction the visible side does not fix
+            # (a bottle along its axis in the hand) and set down; ICP again from it lifted onto the table
+            start = self._pose(res)
+            start[2, 3] -= self._lowest(start)
+            r = self._icp(src, start, self.max_dist)
+            if self._ok(r):
+                res, wide = r, True
         if not self._ok(res):
             self._failures += 1
             return ObjectFit(self.world_from_object.copy(), res.fitness, res.inlier_rmse, n, True)
         self._failures = 0
-        T = self.world_from_camera @ np.linalg.inv(np.asarray(res.transformation))
+        T = self._pose(res)
         self._prev, self.world_from_object = self.world_from_object, T
         # grow the model only from confident fits: a fit that slid off (ICP fitness stays near 1 on
         # a wrong pose that matches the visible side) fused once corrupts every later fit
@@ -183,8 +191,7 @@ class ObjectTracker:
         fine one (``wide`` True when one of those won)."""
         for start in starts:
             coarse = self._icp(src, start, 3 * self.max_dist)
-            r = self._icp(src, self.world_from_camera @ np.linalg.inv(np.asarray(coarse.transformation)),
-                          self.max_dist)  # fmt: skip
+            r = self._icp(src, self._pose(coarse), self.max_dist)
             if (r.fitness, -r.inlier_rmse) > (res.fitness, -res.inlier_rmse):
                 res, wide = r, True
         return res, wide
@@ -221,19 +228,29 @@ class ObjectTracker:
             return 0.0
         return float(np.mean(d[seen] > pc[inside, 2][seen] + self.free_space_margin))
 
+    def _pose(self, res) -> np.ndarray:
+        """world_from_object (4, 4) of an ICP result (camera -> object)."""
+        return self.world_from_camera @ np.linalg.inv(np.asarray(res.transformation))
+
+    def _lowest(self, world_from_object: np.ndarray) -> float:
+        """World z (m) of the model's lowest point at a pose (the table top is z = 0)."""
+        W = world_from_object
+        return float((self._model_pts @ W[:3, :3].T)[:, 2].min() + W[2, 3])
+
+    def _matches(self, res) -> bool:
+        return res.fitness >= self.min_fitness and res.inlier_rmse <= self.max_rmse
+
     def _ok(self, res) -> bool:
-        if res.fitness < self.min_fitness or res.inlier_rmse > self.max_rmse:
+        if not self._matches(res):
             return False
         if self.max_below_table is None and self.max_free_space >= 1.0 or not len(self._model_pts):
             return True
-        W = self.world_from_camera @ np.linalg.inv(np.asarray(res.transformation))
+        W = self._pose(res)
         if self.max_free_space < 1.0 and self.free_space(W) > self.max_free_space:
             return False
-        if self.max_below_table is None:
-            return True
         # a fit that sinks the model into the table (world z = 0) is a wrong minimum, however well
         # the visible points match (the demo bottle set down swung 125 degrees, 5 cm into the table)
-        return float((self._model_pts @ W[:3, :3].T)[:, 2].min() + W[2, 3]) >= -self.max_below_table
+        return self.max_below_table is None or self._lowest(W) >= -self.max_below_table
 
     def _icp(self, src: o3d.geometry.PointCloud, world_from_object: np.ndarray, max_dist: float):
         """Point-to-plane ICP (Tukey kernel) of camera-frame points to the model from a pose guess."""

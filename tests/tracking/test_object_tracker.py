@@ -158,3 +158,29 @@ def test_a_fit_whose_model_stands_in_free_space_is_not_fused():
             assert not tr.step(d, m & ~lower).lost
         counts[gate] = len(fused)
     assert counts == {0.1: 0, 1.0: 3}, counts
+
+
+def test_a_fit_slid_into_the_table_is_lifted_onto_it():
+    """Only the box's front face is in view (a plane: it does not fix the pose along itself), and
+    the tracker's last pose has slid 4 cm down: ICP keeps the slid pose, fitting as well as the
+    true one. The table test rejects it; lifted onto the table and fitted again, the frame is
+    tracked within the few mm the unseen bottom leaves open."""
+    tr, d, m, intr = _tracked_box(max_below_table_m=0.01)
+    true = tr.world_from_object.copy()
+    pts = geometry.transform_points(intr.world_from_camera, _camera_points(d, intr))
+    front = m & (pts[..., 2] < pts[m][:, 2].max() - 0.005)  # the top face left out
+    slid = true.copy()
+    slid[2, 3] -= 0.04
+    tr.world_from_object, tr._prev = slid.copy(), slid.copy()
+    fit = tr.step(d, front)
+    assert not fit.lost
+    assert tr._lowest(fit.world_from_object) >= -0.01
+    assert abs(fit.world_from_object[2, 3] - true[2, 3]) < 0.012
+
+
+def _camera_points(d, intr):
+    """(H, W, 3) camera-frame points of a depth image at half the intrinsics' resolution."""
+    K = intr.K.copy()
+    K[:2] /= 2
+    v, u = np.mgrid[: d.shape[0], : d.shape[1]]
+    return np.stack([(u - K[0, 2]) / K[0, 0] * d, (v - K[1, 2]) / K[1, 1] * d, d], axis=-1)
