@@ -9,6 +9,7 @@ from hoic import geometry
 from hoic.synth.objects import make_mesh
 from hoic.testing.render import SceneRenderer, add_sensor_noise
 from hoic.tracking.object_tracker import ObjectTracker
+from hoic.tracking.segmentation import backproject
 
 
 def test_icp_recovers_known_rigid_motion():
@@ -167,7 +168,9 @@ def test_a_fit_slid_into_the_table_is_lifted_onto_it():
     tracked within the few mm the unseen bottom leaves open."""
     tr, d, m, intr = _tracked_box(max_below_table_m=0.01)
     true = tr.world_from_object.copy()
-    pts = geometry.transform_points(intr.world_from_camera, _camera_points(d, intr))
+    K = intr.K.copy()
+    K[:2] /= 2
+    pts = geometry.transform_points(intr.world_from_camera, backproject(d, K))
     front = m & (pts[..., 2] < pts[m][:, 2].max() - 0.005)  # the top face left out
     slid = true.copy()
     slid[2, 3] -= 0.04
@@ -177,10 +180,3 @@ def test_a_fit_slid_into_the_table_is_lifted_onto_it():
     assert tr._lowest(fit.world_from_object) >= -0.01
     assert abs(fit.world_from_object[2, 3] - true[2, 3]) < 0.012
 
-
-def _camera_points(d, intr):
-    """(H, W, 3) camera-frame points of a depth image at half the intrinsics' resolution."""
-    K = intr.K.copy()
-    K[:2] /= 2
-    v, u = np.mgrid[: d.shape[0], : d.shape[1]]
-    return np.stack([(u - K[0, 2]) / K[0, 0] * d, (v - K[1, 2]) / K[1, 1] * d, d], axis=-1)
