@@ -182,7 +182,8 @@ properties:
       convex_volume_ratio: {type: number, minimum: 0, maximum: 1, default: 0.95, description: "a reconstructed closed mesh that fills at least this fraction of its convex hull is modelled by the hull alone (0 = always CoACD)"}
       protrusion_quantile: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.95, description: "a part is offset inwards until this quantile of its surface points lies inside the mesh (1 = all)"}
       registration_voxel_m: {type: number, exclusiveMinimum: 0, default: 0.004, description: "voxel of the capture-to-reference registration (m)"}
-      min_registration_fitness: {type: number, minimum: 0, maximum: 1, default: 0.5, description: "captures registering worse are left out of the fusion"}
+      min_registration_fitness: {type: number, minimum: 0, maximum: 1, default: 0.85, description: "captures registering worse to the reference are left out of the fusion"}
+      reference_candidates: {type: integer, minimum: 1, default: 4, description: "the largest capture surfaces tried as the reference; the one most captures register to wins"}
       keyframe_max_err_m: {type: number, exclusiveMinimum: 0, default: 0.004, description: "key frames whose object points lie farther (median, m) from the first fused surface are left out of the carved fusion"}
   tracking:
     type: object

@@ -42,6 +42,8 @@ def package_inputs(w):
     else:
         refs = [reference_file(w.obj, c) for c in caps]
         xml = f"work/{w.obj}/object/object.xml"
+        # the captures the object model placed (fused_captures): the others are no reference
+        return {"references": refs, "object_xml": xml, "frames": f"work/{w.obj}/object/frames.json"}
     return {"references": refs, "object_xml": xml}
 
 

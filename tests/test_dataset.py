@@ -94,6 +94,25 @@ def test_package_kinematic_splits_lost_frames(tmp_path):
     assert ref.frame_index[30] == 32  # the second clip starts after the lost frames
 
 
+def test_package_leaves_out_tracked_captures_the_object_model_could_not_place(tmp_path):
+    xml = demo_object(tmp_path / "object")
+    h, o = demo_motion(frames=50)
+    files = {}
+    for c in ("placed", "unplaced"):
+        files[c] = tmp_path / c / "kinematic.npz"
+        save_npz(files[c], hand_pose=h, object_pose=o, lost=np.zeros(50, bool), fps=np.float64(30.0),
+                 fit_residual=np.zeros(50))  # fmt: skip
+    frames = xml.parent / "frames.json"
+    frames.write_text('{"fused_captures": ["placed"]}')
+    ref = dataset.package(files, {}, xml, tmp_path / "d.npz", source="kinematic", min_clip_frames=30)
+    assert ref.captures == ["placed"] and ref.num_frames == 50
+    # ground-truth references do not depend on the reconstructed object's registration
+    gt = {c: write_gt_capture(tmp_path / "gt", c, h, o) for c in ("placed", "unplaced")}
+    assert dataset.package(gt, {}, xml, tmp_path / "g.npz", source="ground_truth").captures == ["placed", "unplaced"]
+    frames.unlink()  # an object model without the list (older frames.json): every capture
+    assert dataset.package(files, {}, xml, tmp_path / "e.npz", source="kinematic").captures == ["placed", "unplaced"]
+
+
 def test_package_bad_input_names_the_file(tmp_path):
     h, o = demo_motion(frames=40)
     bad = write_gt_capture(tmp_path, "bad", h[:, :20], o)

@@ -26,6 +26,7 @@ lost frame: tracking losses (``lost`` in kinematic.npz) and non-finite rows spli
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 from dataclasses import dataclass, field
@@ -339,7 +340,21 @@ def package(
         source: "kinematic" | "heuristic" | "ground_truth" (``read_motion``).
         table_height: table top (world z, m) or None.
         min_clip_frames: shorter runs between lost frames are dropped.
+
+    Tracked references (source kinematic / heuristic) come only from the captures the object model
+    placed in its canonical frame (``fused_captures`` of the frames.json beside ``object_xml``):
+    the others' object poses are off by the registration that failed (the demo banana's two
+    mis-tracked captures: 12-22 degrees), so they are no reference.
     """
+    frames = Path(object_xml).with_name("frames.json")
+    placed = None
+    if source != "ground_truth" and frames.is_file():
+        placed = json.loads(frames.read_text()).get("fused_captures")
+    if placed is not None:
+        left = sorted(set(train) - set(placed))
+        if left:
+            log.warning("%s: %s not used: the object model could not place them", out, ", ".join(left))
+        train = {c: p for c, p in train.items() if c in placed}
     motions, pieces, names, fps_all = [], [], [], set()
     for i, (cap, path) in enumerate(sorted(train.items())):
         h, o, lost, fps = read_motion(path, source)

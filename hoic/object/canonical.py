@@ -3,17 +3,19 @@
 Each capture was tracked in its own object frame (``object_tracker``: origin at the first visible
 points, world-aligned axes). ``build_object``:
 
-1. takes the capture whose own TSDF surface has the most points as the reference;
-2. registers every other capture's surface to it (``register_clouds``: FPFH + RANSAC and
-   principal-axis candidates, each refined by point-to-plane ICP; the best fit wins);
-3. fuses the object pixels of all captures' key frames into one TSDF in the reference frame, whose
+1. registers every capture's own TSDF surface to each of a few candidate references
+   (``register_clouds``: FPFH + RANSAC and principal-axis candidates, each refined by
+   point-to-plane ICP; the best fit wins) and keeps the reference most captures agree with
+   (``choose_reference``); captures registering worse than ``min_registration_fitness`` are
+   left out of the fusion;
+2. fuses the object pixels of all captures' key frames into one TSDF in the reference frame, whose
    surface puts the canonical frame on the object's principal axes with the origin at its
    bounding-box centre (``principal_frame``);
-4. fuses the key frames again in the canonical frame with free-space carving
+3. fuses the key frames again in the canonical frame with free-space carving
    (``reconstruction.CarvedVolume``: closed where the object was never seen), cleans the mesh
    (``reconstruction.clean_mesh``), re-centres the frame on it and re-registers each capture's
    surface to the final mesh by ICP;
-5. builds the CoACD collision model inside the mesh and the object MJCF
+4. builds the CoACD collision model inside the mesh and the object MJCF
    (``hoic.object.model``), with ``frames.json`` (canonical_from_local per capture) beside it.
 
 ``write_kinematic`` then expresses a capture's object trajectory in the canonical frame.
@@ -138,6 +140,47 @@ def register_clouds(
     return best
 
 
+def choose_reference(
+    fusions: dict[str, dict],
+    min_fitness: float,
+    candidates: int,
+    voxel_m: float,
+    seed: int,
+    name: str = "",
+) -> tuple[str, dict[str, np.ndarray], dict[str, float]]:
+    """The capture the others register to best, with each capture's ref_from_local and fitness.
+
+    A capture's own TSDF surface is wrong where its tracker slid for a stretch (the fused side
+    then belongs to a wrong pose), and such a surface can hold the most points: as the reference
+    it put the others' registrations 10-20 degrees off. So the ``candidates`` captures with the
+    largest surfaces are each tried as the reference, and the one that the most other captures
+    register to with fitness >= ``min_fitness`` wins (then the highest total fitness). Each
+    candidate costs one registration per other capture."""
+    names = sorted(fusions, key=lambda c: -len(fusions[c]["cloud_points"]))
+    best = None
+    for ref in names[: max(1, candidates)]:
+        T_ref, fit = {ref: np.eye(4)}, {ref: 1.0}
+        for c in names:
+            if c == ref:
+                continue
+            T, f, rmse = register_clouds(
+                fusions[c]["cloud_points"],
+                fusions[ref]["cloud_points"],
+                src_normals=fusions[c]["cloud_normals"],
+                tgt_normals=fusions[ref]["cloud_normals"],
+                voxel_m=voxel_m,
+                seed=seed,
+            )
+            T_ref[c], fit[c] = T, f
+            log.info("%s: %s -> %s registered, fitness %.2f, rmse %.1f mm", name, c, ref, f, rmse * 1e3)
+        others = [f for c, f in fit.items() if c != ref]
+        key = (sum(f >= min_fitness for f in others), round(sum(others), 3))
+        log.info("%s: reference %s? %d of %d register at fitness >= %.2f", name, ref, key[0], len(others), min_fitness)
+        if best is None or key > best[0]:
+            best = (key, ref, T_ref, fit)
+    return best[1], best[2], best[3]
+
+
 # --------------------------------------------------------------------------------------- the object
 def surface_moments(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
     """Exact centroid (3,) and covariance (3, 3) of the surface (area-weighted), from the triangles:
@@ -223,7 +266,8 @@ def build_object(
     coacd_threshold_reconstructed: float = 0.05,
     coacd_time_limit_s: float = 30.0,
     registration_voxel_m: float = 0.004,
-    min_registration_fitness: float = 0.5,
+    min_registration_fitness: float = 0.85,
+    reference_candidates: int = 4,
     keyframe_max_err_m: float = 0.004,
     coacd_threshold: float = 0.02,
     max_convex_hull: int = 16,
@@ -251,22 +295,9 @@ def build_object(
                 f"(all of {', '.join(fus)} lost the object)"
             ]
         )
-    ref = max(usable, key=lambda c: len(usable[c]["cloud_points"]))
-    ref_from_local: dict[str, np.ndarray] = {ref: np.eye(4)}
-    fitness: dict[str, float] = {ref: 1.0}
-    for c, f in usable.items():
-        if c == ref:
-            continue
-        T, fit, rmse = register_clouds(
-            f["cloud_points"],
-            usable[ref]["cloud_points"],
-            src_normals=f["cloud_normals"],
-            tgt_normals=usable[ref]["cloud_normals"],
-            voxel_m=registration_voxel_m,
-            seed=seed,
-        )
-        ref_from_local[c], fitness[c] = T, fit
-        log.info("%s: %s -> %s registered, fitness %.2f, rmse %.1f mm", meta["name"], c, ref, fit, rmse * 1e3)
+    ref, ref_from_local, fitness = choose_reference(
+        usable, min_registration_fitness, reference_candidates, registration_voxel_m, seed, meta["name"]
+    )
     # 1) object pixels of every well-registered capture in one TSDF (reference frame): a first
     #    surface that fixes the canonical frame and the box the carved volume covers
     K = usable[ref]["K_proc"]
@@ -346,6 +377,7 @@ def build_object(
         "canonical_from_local": {c: T.tolist() for c, T in canon_from_local.items()},
         "registration_fitness": final_fit,
         "fused_frames": n_frames,
+        "fused_captures": fused,
         "lost_captures": sorted(set(fus) - set(usable)),
     }
     props = object_model.write_object_model(

@@ -100,3 +100,44 @@ def test_write_kinematic_refuses_a_capture_without_frame(tracked_clip, tmp_path)
     with pytest.raises(CaptureError, match="has no canonical frame"):
         write_kinematic(tracked_clip["track"], tmp_path, "clip_000", tmp_path / "k.npz")
     assert not (tmp_path / "k.npz").exists()
+
+
+def test_choose_reference_passes_over_a_capture_whose_surface_slid():
+    """A capture whose tracker slid for a stretch fused its side twice, at two poses: the largest
+    surface, and a wrong reference. The reference the other captures agree with is chosen, and
+    the slid capture falls below the fusion's fitness threshold."""
+    from hoic.object.canonical import choose_reference
+
+    mesh = make_mesh("banana", (41, 73, 191))
+    pts, idx = trimesh.sample.sample_surface(mesh, 8000, seed=1)
+    normals = mesh.face_normals[idx]
+    rng = np.random.default_rng(0)
+
+    def view(direction, cos):  # what one capture's camera saw of the object, over its whole length
+        d = np.asarray(direction, float) / np.linalg.norm(direction)
+        keep = normals @ d > cos
+        return pts[keep], normals[keep]
+
+    def local(p, n, rotvec):  # in the capture's own object frame
+        R = geometry.rotvec_to_mat(np.asarray(rotvec, float))
+        return p @ R.T + rng.normal(0, 0.01, 3), n @ R.T
+
+    fusions = {}
+    for name, d, rv in [("a", [1, 0, 0.2], [0.3, 0.1, 0.5]), ("b", [0.2, 1, 0], [-0.4, 0.2, 1.0]),
+                        ("c", [-0.6, 0.8, 0], [0.1, -0.9, 0.2])]:  # fmt: skip
+        p, n = view(d, -0.5)
+        lp, ln = local(p, n, rv)
+        fusions[name] = {"cloud_points": lp, "cloud_normals": ln}
+    # the slid capture: its side once where it was, once 25 degrees turned and 2 cm off
+    p, n = view([0.7, 0.7, 0], 0.1)
+    R_slid = geometry.rotvec_to_mat(np.array([np.radians(25), 0.0, 0.0]))
+    fusions["slid"] = {
+        "cloud_points": np.r_[p, p @ R_slid.T + [0.0, 0.02, 0.0]],
+        "cloud_normals": np.r_[n, n @ R_slid.T],
+    }
+    assert max(fusions, key=lambda c: len(fusions[c]["cloud_points"])) == "slid"
+
+    ref, _, fit = choose_reference(fusions, 0.85, 4, 0.004, 0)
+    assert ref != "slid"
+    assert fit["slid"] < 0.85
+    assert all(fit[c] >= 0.85 for c in "abc"), fit
