@@ -173,8 +173,8 @@ object_model:
   protrusion_quantile: 0.8        # parts are offset in until this quantile of their surface is inside the mesh (0.95: the
                                   # parts bridging a concavity pulled the whole model 1-2 mm in, 3-5 mm at the bottom)
   registration_voxel_m: 0.004     # capture-to-reference surface registration
-  min_registration_fitness: 0.85  # captures registering worse to the reference are left out of the fusion (0.5 fused the
-                                  # banana's two mis-tracked captures at 0.70-0.79: its mesh 14 mm short, 8 mm wide)
+  min_registration_fitness: 0.85  # captures registering worse to the reference are left out of the fusion and of the
+                                  # references (0.5 fused the banana's two mis-tracked captures: docs/tracking.md)
   reference_candidates: 4         # the largest capture surfaces tried as the reference (each: one registration per capture)
   keyframe_max_err_m: 0.004       # key frames farther (median) from the first fused surface are left out
 
