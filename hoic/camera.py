@@ -57,15 +57,29 @@ def camera_intrinsics(camera: dict, fps: float) -> Intrinsics:
     )
 
 
+def to_pixels(points: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Camera-frame points (..., 3) -> pixel coordinates (u, v) (..., 2) of the pinhole K (3, 3)
+    (OpenCV frame, pixel centres at integers). Points at or behind the camera give NaN."""
+    pc = np.asarray(points, float)
+    K = np.asarray(K, float)
+    z = pc[..., 2]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        z = np.where(z > 1e-9, z, np.nan)
+        return np.stack([K[0, 0] * pc[..., 0] / z + K[0, 2], K[1, 1] * pc[..., 1] / z + K[1, 2]], axis=-1)
+
+
+def from_pixels(u: np.ndarray, v: np.ndarray, z: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Pixels (u, v) at depth z (broadcastable arrays) -> camera-frame points (..., 3): the inverse
+    of ``to_pixels``."""
+    u, v, z = np.broadcast_arrays(u, v, z)
+    return np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z], axis=-1)
+
+
 def project(points: np.ndarray, intr: Intrinsics) -> np.ndarray:
     """World points (..., 3) -> pixel (u, v) (..., 2) of ``intr`` (pixel centres at integers).
     Points behind the camera give NaN."""
     T = np.linalg.inv(np.asarray(intr.world_from_camera, float))
-    pc = np.asarray(points, float) @ T[:3, :3].T + T[:3, 3]
-    z = pc[..., 2:3]
-    z = np.where(z > 1e-9, z, np.nan)
-    uv = pc[..., :2] / z
-    return np.stack([intr.fx * uv[..., 0] + intr.cx, intr.fy * uv[..., 1] + intr.cy], axis=-1)
+    return to_pixels(np.asarray(points, float) @ T[:3, :3].T + T[:3, 3], intr.K)
 
 
 def pixel_rays(uv: np.ndarray, intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:

@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from hoic import geometry
+from hoic.camera import to_pixels
 
 # ----------------------------------------------------------------------------- finite differences
 
@@ -92,12 +93,7 @@ def project_points(points: np.ndarray, K: np.ndarray, world_from_camera: np.ndar
     integer coordinates). Points at or behind the camera give NaN.
     """
     cam_from_world = np.linalg.inv(np.asarray(world_from_camera, float))
-    pc = np.asarray(points, float) @ cam_from_world[:3, :3].T + cam_from_world[:3, 3]
-    z = pc[..., 2:3]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        n = np.where(z > 1e-9, pc / z, np.nan)
-    K = np.asarray(K, float)
-    return n @ K[:2, :].T
+    return to_pixels(np.asarray(points, float) @ cam_from_world[:3, :3].T + cam_from_world[:3, 3], K)
 
 
 def pixel_errors(est_px: np.ndarray, label_px: np.ndarray) -> np.ndarray:

@@ -35,6 +35,7 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from hoic import geometry
+from hoic.camera import from_pixels
 from hoic.capture import CaptureError, save_npz
 from hoic.object import model as object_model
 from hoic.tracking.reconstruction import CarvedVolume, ObjectVolume, clean_mesh, decimate, largest_component
@@ -175,7 +176,8 @@ def choose_reference(
             log.info("%s: %s -> %s registered, fitness %.2f, rmse %.1f mm", name, c, ref, f, rmse * 1e3)
         others = [f for c, f in fit.items() if c != ref]
         key = (sum(f >= min_fitness for f in others), round(sum(others), 3))
-        log.info("%s: reference %s? %d of %d register at fitness >= %.2f", name, ref, key[0], len(others), min_fitness)
+        log.info("%s: reference %s? %d of %d register at fitness >= %.2f", name, ref, key[0], len(others),
+                 min_fitness)  # fmt: skip
         if best is None or key > best[0]:
             best = (key, ref, T_ref, fit)
     return best[1], best[2], best[3]
@@ -225,8 +227,7 @@ def _keyframe_error(depth: np.ndarray, mask: np.ndarray, K: np.ndarray, camera_f
         return np.inf
     step = max(1, len(v) // n)
     v, u = v[::step], u[::step]
-    z = depth[v, u] * 1e-3
-    pc = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z], 1)
+    pc = from_pixels(u, v, depth[v, u] * 1e-3, K)
     return float(np.median(tree.query(geometry.transform_points(np.linalg.inv(camera_from_canon), pc))[0]))
 
 

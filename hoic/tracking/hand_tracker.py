@@ -30,6 +30,7 @@ import cv2
 import numpy as np
 
 from hoic import geometry
+from hoic.camera import from_pixels, to_pixels
 from hoic.hand import NUM_DOF
 from hoic.tracking.hand_model import CapsuleHand, HandState, mat_to_rotvec, rotvec_to_mat
 
@@ -134,8 +135,7 @@ class HandTracker:
         if len(v) > self.num_points:
             pick = self.rng.choice(len(v), self.num_points, replace=False)
             v, u = v[pick], u[pick]
-        z = depth[v, u].astype(float)
-        pc = np.stack([(u - self.K[0, 2]) / self.K[0, 0] * z, (v - self.K[1, 2]) / self.K[1, 1] * z, z], 1)
+        pc = from_pixels(u, v, depth[v, u].astype(float), self.K)
         pts = geometry.transform_points(self.world_from_camera, pc)
         may = hand if maybe_hand is None else hand | maybe_hand
         src = np.where(may, 0, 255).astype(np.uint8)
@@ -205,10 +205,9 @@ class HandTracker:
         xc = geometry.transform_points(self.cam_from_world, front)
         Z = xc[:, 2]
         h, w = obs.depth.shape
-        fx, fy, cx, cy = self.K[0, 0], self.K[1, 1], self.K[0, 2], self.K[1, 2]
-        u = fx * xc[:, 0] / np.maximum(Z, 1e-6) + cx
-        v = fy * xc[:, 1] / np.maximum(Z, 1e-6) + cy
-        ui, vi = np.round(u).astype(int), np.round(v).astype(int)
+        fx, fy = self.K[0, 0], self.K[1, 1]
+        # NaN (behind the camera) -> pixel -1, outside the image
+        ui, vi = np.round(np.nan_to_num(to_pixels(xc, self.K), nan=-1.0)).astype(int).T
         inside = (Z > 0.05) & (ui >= 1) & (ui < w - 1) & (vi >= 1) & (vi < h - 1)
         if not inside.any():
             return np.zeros(0), np.zeros((0, NUM_DOF))

@@ -36,6 +36,7 @@ import numpy as np
 import open3d as o3d
 
 from hoic import geometry
+from hoic.camera import from_pixels, to_pixels
 from hoic.tracking.reconstruction import ObjectVolume
 
 
@@ -116,8 +117,7 @@ class ObjectTracker:
         if len(v) > self.num_points:
             pick = self.rng.choice(len(v), self.num_points, replace=False)
             v, u = v[pick], u[pick]
-        z = depth[v, u].astype(float)
-        return np.stack([(u - self.K[0, 2]) / self.K[0, 0] * z, (v - self.K[1, 2]) / self.K[1, 1] * z, z], 1)
+        return from_pixels(u, v, depth[v, u].astype(float), self.K)
 
     def _refresh_model(self) -> None:
         pc = self.volume.point_cloud()
@@ -218,8 +218,7 @@ class ObjectTracker:
         P = self.camera_from_world @ world_from_object
         pc = self._model_pts @ P[:3, :3].T + P[:3, 3]
         pc = pc[pc[:, 2] > 1e-3]
-        u = np.round(pc[:, 0] / pc[:, 2] * self.K[0, 0] + self.K[0, 2]).astype(int)
-        v = np.round(pc[:, 1] / pc[:, 2] * self.K[1, 1] + self.K[1, 2]).astype(int)
+        u, v = np.round(to_pixels(pc, self.K)).astype(int).T
         h, w = self._depth.shape
         inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
         d = self._depth[v[inside], u[inside]]

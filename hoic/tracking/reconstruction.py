@@ -17,6 +17,8 @@ import numpy as np
 import open3d as o3d
 import trimesh
 
+from hoic.camera import to_pixels
+
 log = logging.getLogger(__name__)
 
 
@@ -134,9 +136,7 @@ class CarvedVolume:
         z = c[:, 2]
         h, w = depth.shape
         ok = z > 1e-3
-        zz = np.where(ok, z, 1.0)
-        u = np.round(K[0, 0] * c[:, 0] / zz + K[0, 2]).astype(np.int64)
-        v = np.round(K[1, 1] * c[:, 1] / zz + K[1, 2]).astype(np.int64)
+        u, v = np.round(np.nan_to_num(to_pixels(c, K), nan=-1.0)).astype(np.int64).T  # NaN: behind
         ok &= (u >= 0) & (u < w) & (v >= 0) & (v < h)
         idx = np.flatnonzero(ok)
         D = depth[v[idx], u[idx]]

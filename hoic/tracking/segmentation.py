@@ -19,6 +19,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from hoic.camera import from_pixels
+
 
 @dataclass
 class Segmentation:
@@ -35,11 +37,8 @@ class Segmentation:
 def backproject(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
     """(H, W) depth (m) -> (H, W, 3) camera-frame points (OpenCV frame)."""
     h, w = depth.shape
-    u = np.arange(w, dtype=np.float32)
-    v = np.arange(h, dtype=np.float32)
-    x = (u[None, :] - K[0, 2]) / K[0, 0] * depth
-    y = (v[:, None] - K[1, 2]) / K[1, 1] * depth
-    return np.stack([x, y, depth], axis=-1)
+    u, v = np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32)
+    return from_pixels(u[None, :], v[:, None], depth, K)
 
 
 def chroma(rgb: np.ndarray) -> np.ndarray:
