@@ -6,10 +6,11 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 import trimesh
 
 from hoic import config, geometry
-from hoic.capture import load_object_yaml, save_npz
+from hoic.capture import CaptureError, load_object_yaml, save_npz
 from hoic.eval.tracking import chamfer_mm
 from hoic.object.canonical import build_object, principal_frame, register_clouds, write_kinematic
 from hoic.synth.objects import make_mesh
@@ -141,3 +142,19 @@ def test_choose_reference_passes_over_a_capture_whose_surface_slid():
     assert ref != "slid"
     assert fit["slid"] < 0.85
     assert all(fit[c] >= 0.85 for c in "abc"), fit
+
+
+def test_build_object_refuses_key_frames_that_see_through_the_object(tracked_clip, tmp_path):
+    """Key frames that see through the object they fused (here: every mask shifted off the box by
+    a bad segmentation, so the fused surface is a patch of table) leave nothing after carving:
+    one clear error naming the object, no half-written model (a mis-tracked lying cylinder left
+    a 26-face model, then failed in the alignment with "too few points")."""
+    cfg = dict(config.load("config.yaml")["object_model"], max_convex_hull=4, coacd_time_limit_s=5)
+    cap = tracked_clip["capture"]
+    f = dict(np.load(tracked_clip["fusion"]))
+    f["mask"] = np.roll(f["mask"], 30, axis=2)
+    bad = tmp_path / "fusion.npz"
+    save_npz(bad, **f)
+    with pytest.raises(CaptureError, match=r"object: free-space carving left \d+ % .*box"):
+        build_object({cap.name: bad}, load_object_yaml(cap.parent), tmp_path / "object", **cfg)
+    assert not (tmp_path / "object").exists()
