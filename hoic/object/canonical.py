@@ -344,18 +344,16 @@ def build_object(
                      rejected[c], len(f["frames"]))
     n_frames = carved.frames
     try:
-        carved_mesh = carved.mesh()
-        mesh = clean_mesh(carved_mesh, max_faces=max_faces, smooth_iterations=smooth_iterations)
+        mesh = clean_mesh(carved.mesh(), max_faces=max_faces, smooth_iterations=smooth_iterations)
     except (ValueError, RuntimeError):  # no surface left (open3d raises on an empty extraction)
         mesh = trimesh.Trimesh()
-    hull = first.convex_hull.volume
-    if len(mesh.faces) == 0 or not mesh.is_volume or mesh.volume < 0.1 * hull:
-        kept = 0.0 if len(mesh.faces) == 0 or not mesh.is_volume else mesh.volume / hull
+    kept = mesh.volume / first.convex_hull.volume if len(mesh.faces) and mesh.is_volume else 0.0
+    if kept < 0.1:
         raise CaptureError([
             f"{out_dir}: free-space carving left {100 * kept:.0f} % of the fused surface's hull of "
             f"{meta['name']} ({n_frames} key frames of {', '.join(fused)}): the key frames see through "
             f"the object at their tracked poses, i.e. the tracking of these captures is wrong for most "
-            f"of their length (benchmarks/tracking_captures.py measures it against ground truth)"
+            f"of their length"
         ])  # fmt: skip
     recentre = principal_frame(mesh)  # the final mesh defines the canonical frame exactly
     mesh.apply_transform(recentre)
