@@ -16,6 +16,7 @@ Tests check them against scipy.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -24,6 +25,7 @@ __all__ = [
     "mat_to_quat",
     "rotvec_to_mat",
     "mat_to_rotvec",
+    "rotvec_apply",
     "quat_to_rotvec",
     "rotvec_to_quat",
     "quat_mul",
@@ -121,6 +123,15 @@ def rotvec_to_mat(r: np.ndarray) -> np.ndarray:
     return R
 
 
+def rotvec_apply(r: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """R(r) v for (..., 3) rotation vectors r and vectors v, broadcasting (Rodrigues without the
+    matrix: v + a r x v + b r x (r x v)); R(r)^T v is ``rotvec_apply(-r, v)``."""
+    r, v = np.asarray(r, float), np.asarray(v, float)
+    _, a, b, _ = _angle_coeffs(r)
+    rv = cross(r, v)
+    return v + a[..., None] * rv + b[..., None] * cross(r, rv)
+
+
 def mat_to_rotvec(R: np.ndarray) -> np.ndarray:
     return _apply(lambda f: Rotation.from_matrix(f).as_rotvec(), R, 2)
 
@@ -173,15 +184,33 @@ def quat_angle_between(qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
 
 
 def rot_angle_between(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
-    """Rotation angle (rad, [0, pi]) of Ra^T Rb for (..., 3, 3) matrices (the paper's R (-) R~), by
-    atan2 of its sine and cosine: exact to ~1e-16 near 0, where arccos((tr - 1) / 2) loses 8 digits
-    (1e-8 rad for R = R)."""
-    Rr = np.swapaxes(np.asarray(Ra, float), -1, -2) @ np.asarray(Rb, float)
-    c = 0.5 * (Rr[..., 0, 0] + Rr[..., 1, 1] + Rr[..., 2, 2] - 1.0)
-    ax = np.stack(
-        [Rr[..., 2, 1] - Rr[..., 1, 2], Rr[..., 0, 2] - Rr[..., 2, 0], Rr[..., 1, 0] - Rr[..., 0, 1]], -1
-    )
-    return np.arctan2(0.5 * np.linalg.norm(ax, axis=-1), c)
+    """Rotation angle (rad, [0, pi]) of Ra^T Rb for (..., 3, 3) matrices (broadcasting; the
+    paper's R (-) R~), by atan2 of its sine and cosine: exact to ~1e-16 near 0, where
+    arccos((tr - 1) / 2) loses 8 digits (1e-8 rad for R = R)."""
+    Ra, Rb = np.asarray(Ra, float), np.asarray(Rb, float)
+    shape = np.broadcast_shapes(Ra.shape, Rb.shape)
+    flat = lambda R: np.ascontiguousarray(np.broadcast_to(R, shape)).reshape(-1, 3, 3)  # noqa: E731
+    out = np.empty(int(np.prod(shape[:-2], dtype=np.int64)))
+    _rot_angles(flat(Ra), flat(Rb), out)
+    return out.reshape(shape[:-2])
+
+
+# Why compiled: the mimic reward compares 16 bone rotations of every env at every policy step;
+# numpy's batched 3 x 3 products and a dozen strided slices cost several times the arithmetic.
+@numba.njit(cache=True)
+def _rot_angles(Ra, Rb, out):
+    """out[i] = angle of Ra[i]^T Rb[i]: cosine from the trace of Ra^T Rb = sum(Ra * Rb), sine from
+    half the norm of its skew part, whose entries are sums over rows l of Ra[l] x Rb[l]."""
+    for i in range(Ra.shape[0]):
+        tr, x, y, z = 0.0, 0.0, 0.0, 0.0
+        for r in range(3):
+            a0, a1, a2 = Ra[i, r, 0], Ra[i, r, 1], Ra[i, r, 2]
+            b0, b1, b2 = Rb[i, r, 0], Rb[i, r, 1], Rb[i, r, 2]
+            tr += a0 * b0 + a1 * b1 + a2 * b2
+            x += a1 * b2 - a2 * b1
+            y += a2 * b0 - a0 * b2
+            z += a0 * b1 - a1 * b0
+        out[i] = np.arctan2(0.5 * np.sqrt(x * x + y * y + z * z), 0.5 * (tr - 1.0))
 
 
 def pose_to_mat(pose: np.ndarray) -> np.ndarray:

@@ -38,3 +38,26 @@ def test_maps_keep_leading_shapes(shape):
     assert geometry.rotvec_to_quat(r).shape == shape[:-1] + (4,)
     assert geometry.quat_to_rotvec(geometry.rotvec_to_quat(r)).shape == shape
     assert geometry.quat_to_mat(geometry.rotvec_to_quat(r)).shape == shape[:-1] + (3, 3)
+
+
+def test_angles_between_rotations_agree_with_scipy():
+    r = _rotvecs()
+    base = Rotation.random(len(r), random_state=2)
+    Ra, Rb = base.as_matrix(), (base * Rotation.from_rotvec(r)).as_matrix()
+    want = np.linalg.norm(Rotation.from_rotvec(r).as_rotvec(), axis=1)  # angle in [0, pi]
+    np.testing.assert_allclose(geometry.rot_angle_between(Ra, Rb), want, atol=1e-9)
+    assert geometry.rot_angle_between(Ra[:50], Rb[:50]) == pytest.approx(1e-7, rel=1e-6)  # exact near 0
+    qa, qb = base.as_quat()[:, [3, 0, 1, 2]], (base * Rotation.from_rotvec(r)).as_quat()[:, [3, 0, 1, 2]]
+    np.testing.assert_allclose(geometry.quat_angle_between(qa, -qb), want, atol=1e-9)
+    # broadcasting one rotation against a (2, N) stack keeps the leading shape
+    out = geometry.rot_angle_between(Ra[0], np.stack([Ra, Rb]))
+    assert out.shape == (2, len(r))
+    np.testing.assert_allclose(out[1], geometry.rot_angle_between(np.broadcast_to(Ra[0], Rb.shape), Rb))
+
+
+def test_rotvec_apply_is_the_matrix_product():
+    r = _rotvecs()
+    v = np.random.default_rng(3).normal(size=r.shape)
+    R = Rotation.from_rotvec(r).as_matrix()
+    np.testing.assert_allclose(geometry.rotvec_apply(r, v), np.einsum("nij,nj->ni", R, v), atol=1e-12)
+    np.testing.assert_allclose(geometry.rotvec_apply(-r, v), np.einsum("nji,nj->ni", R, v), atol=1e-12)

@@ -46,6 +46,7 @@ from hoic.sim.scene import CONTACT_SLOT_SIZE, SceneIndex
 _BAD = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
 _CONTROL = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
+_MAXVAL = 1e10  # mjMAXVAL: MuJoCo rejects a state with a larger entry (or NaN)
 
 
 @dataclass
@@ -342,26 +343,53 @@ class BatchSim:
     # ------------------------------------------------------------------------------------------
     def set_state(self, env_ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
         """Put envs ``env_ids`` into the given state (rows of qpos (n, 34), qvel (n, 32)), with
-        no applied wrench and cleared warnings, and compute their kinematics and contacts."""
+        no applied wrench and cleared warnings, and compute their kinematics and contacts.
+
+        A state MuJoCo would reject (NaN, beyond mjMAXVAL) becomes the model's qpos0 at rest, as
+        MuJoCo's own check resets it, and stays flagged ``unstable`` until the next set_state."""
         m = self.model
         ids = np.asarray(env_ids, int)
         self._ctrl[ids] = 0.0
         self._fresh[ids] = True
         self._wrench[ids] = 0.0
-        for row, e in enumerate(ids):
-            d = self._datas[e if self.stepper == "threads" else 0]
-            mujoco.mj_resetData(m, d)
-            d.qpos[:] = qpos[row]
-            d.qvel[:] = qvel[row]
-            mujoco.mj_step1(m, d)
-            self._gather(e, d)
-            if self.stepper != "threads":
-                mujoco.mj_getState(m, d, self._state[e], _STATE)
-                # a state MuJoCo rejected (NaN, huge) stays flagged until the next set_state
-                self._rejected[e] = self._raw.unstable[e]
+        if self._rollout is not None:
+            if len(ids):
+                self._set_rows(ids, np.asarray(qpos, float), np.asarray(qvel, float))
+        else:
+            for row, e in enumerate(ids):
+                d = self._datas[e if self.stepper == "threads" else 0]
+                mujoco.mj_resetData(m, d)
+                d.qpos[:] = qpos[row]
+                d.qvel[:] = qvel[row]
+                mujoco.mj_step1(m, d)
+                self._gather(e, d)
+                if self.stepper != "threads":
+                    mujoco.mj_getState(m, d, self._state[e], _STATE)
+                    # a state MuJoCo rejected (NaN, huge) stays flagged until the next set_state
+                    self._rejected[e] = self._raw.unstable[e]
         if self._warp is not None:
             self._warp.set_rows(ids, self._raw.qpos[ids], self._raw.qvel[ids])
         self._assemble(ids)
+
+    def _set_rows(self, ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        """State vectors of envs ``ids`` and their sensors from one read-out step of all of
+        them in MuJoCo's threads (no Python per env; the same sensors as ``mj_step1``)."""
+        m, n, nq = self.model, len(ids), self.model.nq
+        rejected = ~(np.abs(qpos) <= _MAXVAL).all(axis=1) | ~(np.abs(qvel) <= _MAXVAL).all(axis=1)
+        state = np.zeros((n, self._state.shape[1]))  # time 0, qpos, qvel
+        state[:, 1 : 1 + nq] = np.where(rejected[:, None], m.qpos0, qpos)
+        state[:, 1 + nq :] = np.where(rejected[:, None], 0.0, qvel)
+        sensordata = np.zeros((n, 1, m.nsensordata))
+        # the read-out model's discarded step: sensors of the state it starts from (_step_rollout)
+        self._rollout.rollout(self._readout_list[:n], self._readout_datas, state,
+                              np.zeros((n, 1, self._control.shape[2])), control_spec=_CONTROL, nstep=1,
+                              state=np.zeros((n, 1, state.shape[1])), sensordata=sensordata,
+                              skip_checks=True)  # fmt: skip
+        self._state[ids] = state
+        r = self._raw
+        r.qpos[ids], r.qvel[ids] = state[:, 1 : 1 + nq], state[:, 1 + nq :]
+        r.sensordata[ids] = sensordata[:, 0]
+        r.unstable[ids] = self._rejected[ids] = rejected
 
     def step(self, ctrl: np.ndarray, wrench: np.ndarray, wrench_update=None, updates: int = 1) -> SimFrame:
         """One policy step of every env: PD targets ``ctrl`` (E, nu) and the object wrench

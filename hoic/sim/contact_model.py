@@ -326,7 +326,7 @@ def surface_contact_model_batch(
     b = np.concatenate([f_t, tau_t], axis=1)
     sol = qp.solve_many(J, b, q, counts * 4)  # no contacts: the residual is the target
     res, energy, e_rel, lam = sol.residual, sol.energy, sol.e_rel, sol.lambdas
-    forces = (J[:3].reshape(3, -1, 4) * lam.reshape(1, -1, 4)).sum(axis=2).T
+    forces = np.einsum("kpe,pe->pk", J[:3].reshape(3, -1, 4), lam.reshape(-1, 4))  # sum of edge forces
     return BatchContactModelResult(
         f_t,
         tau_t,

@@ -32,6 +32,9 @@ Pure array functions, batched over a leading axis E.
 
 from __future__ import annotations
 
+import functools
+import math
+
 import numpy as np
 
 from hoic import config, geometry
@@ -113,14 +116,21 @@ def base_wrench(
     inertia = rot @ inertia_local @ np.swapaxes(rot, -1, -2)
     t_fb = (inertia @ (kp * e_rot + kd * (ref_ang_vel - ang_vel))[..., None])[..., 0]
     if max_feedback_g is not None:
-        weight = mass * float(np.linalg.norm(g))
-        rho = np.sqrt(np.linalg.eigvalsh(inertia_local).max() / mass)
+        weight = mass * math.sqrt(float(g @ g))
+        rho = _radius_of_gyration(float(mass), tuple(np.asarray(inertia_local, float).ravel()))
         f_fb = _cap(f_fb, max_feedback_g * weight)
         t_fb = _cap(t_fb, max_feedback_g * weight * rho)
     out[:, :3] = s * (f_fb + mass * (ref_com_acc - g[None]))
     Iw = (inertia @ ang_vel[..., None])[..., 0]
     out[:, 3:] = s * (t_fb + (inertia @ ref_ang_acc[..., None])[..., 0] + geometry.cross(ang_vel, Iw))
     return out
+
+
+@functools.lru_cache(maxsize=16)
+def _radius_of_gyration(mass: float, inertia: tuple) -> float:
+    """The largest radius of gyration sqrt(max eig(I) / m) of one object (cached: called at every
+    policy step with the same object)."""
+    return float(np.sqrt(np.linalg.eigvalsh(np.reshape(inertia, (3, 3))).max() / mass))
 
 
 def _cap(v: np.ndarray, limit: float) -> np.ndarray:

@@ -234,7 +234,6 @@ def action_to_control(
     def world(v):  # (E, 3) along the root axes -> world
         return (root_rot @ v[..., None])[..., 0]
 
-    ref_R = geometry.rotvec_to_mat(ref_pose[:, 3:6])
     base = ref_pose
     rot_lead = 0.0
     if lead is not None and ref_vel is not None:
@@ -243,7 +242,7 @@ def action_to_control(
         base[:, 6:] += lead[6:] * ref_vel[:, 6:]
         # the ball joint's servo compares rotation vectors and damps the body-frame angular
         # velocity: it lags by kv / kp x that velocity, added in rotation-vector space
-        rot_lead = lead[3:6] * (np.swapaxes(ref_R, -1, -2) @ ref_vel[:, 3:6, None])[..., 0]
+        rot_lead = lead[3:6] * geometry.rotvec_apply(-ref_pose[:, 3:6], ref_vel[:, 3:6])  # R_ref^T w
     ctrl[:, :3] = base[:, :3] + root_pos_scale * world(a[:, :3])
     # target rotation = exp(delta_world) * R_ref, delta given about the current root axes
     # (composed as quaternions: the same rotation, without a matrix -> rotation vector solve)
