@@ -258,6 +258,7 @@ properties:
           max_rmse_m: {type: number, exclusiveMinimum: 0, default: 0.005, description: "ICP inlier RMSE above which the frame is lost (m)"}
           max_below_table_m: {type: [number, "null"], minimum: 0, default: null, description: "an ICP fit that puts the object's model deeper than this below the table top (world z = 0) is rejected as a wrong minimum; null = off"}
           reacquire_after: {type: integer, minimum: 0, default: 0, description: "after this many consecutive frames without a fit, ICP also starts from the observed points' centroid (an object set down elsewhere while hidden); 0 = off"}
+          degenerate_ratio: {type: number, minimum: 0, maximum: 1, default: 0.0, description: "pose directions whose ICP Gauss-Newton eigenvalue is below this share of the largest (a cylinder sliding along its axis) keep the last pose (degeneracy-aware ICP); 0 = off"}
           max_free_space: {type: number, minimum: 0, maximum: 1, default: 1.0, description: "an ICP fit that puts more than this share of the model's points where the camera sees through them (free space) is rejected; 1 = off"}
           fuse_free_space: {type: number, minimum: 0, maximum: 1, default: 1.0, description: "a fit with more than this share of the model in free space is tracked but not fused into the model; 1 = off"}
           free_space_margin_m: {type: number, exclusiveMinimum: 0, default: 0.01, description: "a model point counts as in free space when the observed surface at its pixel is farther than this behind it"}

@@ -77,6 +77,7 @@ class ObjectTracker:
         fuse_free_space: float = 1.0,
         free_space_margin_m: float = 0.01,
         reacquire_after: int = 0,
+        degenerate_ratio: float = 0.0,
         seed: int = 0,
     ):
         self.K = np.asarray(K, float)
@@ -101,6 +102,9 @@ class ObjectTracker:
         # fit (0: never); after one bad frame the last pose is the better start
         self.reacquire_after = int(reacquire_after)
         self._failures = 0
+        # directions of the pose that the fit's points constrain this much less than the best one
+        # keep the previous pose's motion (``hold_degenerate``); 0: off
+        self.degenerate_ratio = float(degenerate_ratio)
         self.rng = np.random.default_rng(seed)
         self.world_from_object: np.ndarray | None = None
         self._prev: np.ndarray | None = None
@@ -176,6 +180,8 @@ class ObjectTracker:
             return ObjectFit(self.world_from_object.copy(), res.fitness, res.inlier_rmse, n, True)
         self._failures = 0
         T = self._pose(res)
+        if self.degenerate_ratio > 0.0:
+            T = self.hold_degenerate(np.asarray(src.points), res, T)
         self._prev, self.world_from_object = self.world_from_object, T
         # grow the model only from confident fits: a fit that slid off (ICP fitness stays near 1 on
         # a wrong pose that matches the visible side) fused once corrupts every later fit
@@ -195,6 +201,38 @@ class ObjectTracker:
             if (r.fitness, -r.inlier_rmse) > (res.fitness, -res.inlier_rmse):
                 res, wide = r, True
         return res, wide
+
+    def hold_degenerate(self, pts: np.ndarray, res, world_from_object: np.ndarray) -> np.ndarray:
+        """The fitted pose with its change since the last pose removed along the directions the
+        fit does not constrain (Zhang and Singh's degeneracy-aware solution remapping, 2016).
+
+        Point-to-plane ICP's Gauss-Newton matrix H = sum J^T J, J = [p x n, n] per inlier (model
+        frame, a twist of the object about its frame origin, rotations scaled by the model's
+        radius), has near-zero eigenvalues along motions the visible surface does not see: a
+        cylinder's side sliding along or turning about its axis, a single box face sliding in its
+        plane. ICP moves freely along those (a lying cylinder whose end the hand covers slid 76 mm
+        at fitness 1), so there the pose keeps the last one; eigen-directions whose eigenvalue is
+        at least ``degenerate_ratio`` times the largest keep the fit."""
+        corr = np.asarray(res.correspondence_set)
+        if len(corr) < 6 or not self.model.has_normals():
+            return world_from_object
+        A = np.asarray(res.transformation)  # camera -> object frame
+        p = pts[corr[:, 0]] @ A[:3, :3].T + A[:3, 3]
+        n = np.asarray(self.model.normals)[corr[:, 1]]
+        radius = max(float(np.linalg.norm(self._model_pts - self._model_pts.mean(axis=0), axis=1).max()), 1e-3)
+        J = np.concatenate([np.cross(p, n) / radius, n], axis=1)
+        w, V = np.linalg.eigh(J.T @ J)
+        good = V[:, w >= self.degenerate_ratio * w.max()]
+        if good.shape[1] == 6:
+            return world_from_object
+        # the change from the last pose in the model frame: object_from_world_last . world_from_fit
+        D = np.linalg.inv(self.world_from_object) @ world_from_object
+        xi = np.concatenate([geometry.mat_to_rotvec(D[:3, :3]) * radius, D[:3, 3]])
+        xi = good @ (good.T @ xi)
+        D = np.eye(4)
+        D[:3, :3] = geometry.rotvec_to_mat(xi[:3] / radius)
+        D[:3, 3] = xi[3:]
+        return self.world_from_object @ D
 
     def carry(self, world_from_object: np.ndarray) -> None:
         """Take ``world_from_object`` as this frame's pose (the hand carried the object here): the

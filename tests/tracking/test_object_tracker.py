@@ -180,3 +180,62 @@ def test_a_fit_slid_into_the_table_is_lifted_onto_it():
     assert tr._lowest(fit.world_from_object) >= -0.01
     assert abs(fit.world_from_object[2, 3] - true[2, 3]) < 0.012
 
+
+
+def _side_of_a_lying_cylinder(n, x_range, rng, radius=0.03):
+    """Points (n, 3) and outward normals on the curved side of a cylinder along x (no end faces)."""
+    x = rng.uniform(*x_range, n)
+    a = rng.uniform(0.0, np.pi, n)  # the upper half, the side a camera above sees
+    normal = np.stack([np.zeros(n), np.cos(a), np.sin(a)], axis=1)
+    return np.column_stack([x, np.zeros(n), np.zeros(n)]) + radius * normal, normal
+
+
+def test_a_fit_free_to_slide_along_the_cylinder_axis_keeps_the_last_position_there():
+    import open3d as o3d
+
+    rng = np.random.default_rng(0)
+    pts, normals = _side_of_a_lying_cylinder(3000, (-0.05, 0.05), rng)
+    seen, _ = _side_of_a_lying_cylinder(400, (-0.02, 0.02), rng)  # the hand covers both ends
+    src = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(seen))
+    start = np.eye(4)
+    start[:3, 3] = [0.015, 0.0, 0.002]  # slid 15 mm along the axis and 2 mm up since the last frame
+    shifts = {}
+    for ratio in (0.0, 0.05):
+        tr = ObjectTracker(np.eye(3), 1, 1, np.eye(4), degenerate_ratio=ratio)  # camera frame = world
+        tr.model = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+        tr.model.normals = o3d.utility.Vector3dVector(normals)
+        tr._model_pts = pts
+        tr.world_from_object = np.eye(4)  # the last pose: the true one
+        res = tr._icp(src, start, tr.max_dist)
+        T = tr._pose(res)
+        assert abs(T[2, 3]) < 5e-4, T[:3, 3]  # the visible side fixes the height either way
+        if ratio > 0:
+            T = tr.hold_degenerate(seen, res, T)
+            assert abs(T[2, 3]) < 5e-4 and abs(T[1, 3]) < 5e-4, T[:3, 3]
+        shifts[ratio] = T[0, 3]
+    assert shifts[0.0] > 0.01  # plain ICP stays wherever it starts along the axis
+    assert abs(shifts[0.05]) < 1e-3, shifts  # the degenerate direction keeps the last pose
+
+
+def test_a_fit_of_a_box_corner_keeps_every_direction():
+    import open3d as o3d
+
+    rng = np.random.default_rng(1)
+    mesh = make_mesh("box", (39, 61, 106))
+    pts, faces = mesh.sample(4000, return_index=True)
+    normals = mesh.face_normals[faces]
+    pts, normals = np.asarray(pts), np.asarray(normals)
+    view = np.array([1.0, 1.0, 1.0])  # three faces in view
+    front = normals @ view > 0
+    seen = pts[front][rng.choice(front.sum(), 500, replace=False)]
+    src = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(seen))
+    tr = ObjectTracker(np.eye(3), 1, 1, np.eye(4), degenerate_ratio=0.05)
+    tr.model = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+    tr.model.normals = o3d.utility.Vector3dVector(normals)
+    tr._model_pts = pts
+    last = np.eye(4)
+    last[:3, 3] = [0.004, -0.003, 0.002]  # the box moved 5.4 mm since the last frame
+    tr.world_from_object = last
+    res = tr._icp(src, last, tr.max_dist)
+    T = tr.hold_degenerate(seen, res, tr._pose(res))
+    np.testing.assert_allclose(T[:3, 3], 0.0, atol=5e-4)  # all of the move is kept
