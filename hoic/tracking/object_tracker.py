@@ -134,8 +134,10 @@ class ObjectTracker:
         self._model_pts = np.asarray(pc.points)
         self._since_refresh = 0
 
-    def step(self, depth: np.ndarray, mask: np.ndarray) -> ObjectFit:
-        """Track one frame: depth (H, W) m and the object mask (H, W) at processing resolution."""
+    def step(self, depth: np.ndarray, mask: np.ndarray, hold: np.ndarray | None = None) -> ObjectFit:
+        """Track one frame: depth (H, W) m and the object mask (H, W) at processing resolution;
+        ``hold``: the pose (world_from_object) the fit keeps along the directions it does not
+        constrain (``hold_degenerate``; None: the last pose)."""
         pts = self._points(depth, mask)
         n = len(pts)
         self._depth = depth
@@ -181,7 +183,7 @@ class ObjectTracker:
         self._failures = 0
         T = self._pose(res)
         if self.degenerate_ratio > 0.0:
-            T = self.hold_degenerate(np.asarray(src.points), res, T)
+            T = self.hold_degenerate(np.asarray(src.points), res, T, hold)
         self._prev, self.world_from_object = self.world_from_object, T
         # grow the model only from confident fits: a fit that slid off (ICP fitness stays near 1 on
         # a wrong pose that matches the visible side) fused once corrupts every later fit
@@ -202,7 +204,7 @@ class ObjectTracker:
                 res, wide = r, True
         return res, wide
 
-    def hold_degenerate(self, pts: np.ndarray, res, world_from_object: np.ndarray) -> np.ndarray:
+    def hold_degenerate(self, pts: np.ndarray, res, world_from_object: np.ndarray, hold=None) -> np.ndarray:
         """The fitted pose with its change since the last pose removed along the directions the
         fit does not constrain (Zhang and Singh's degeneracy-aware solution remapping, 2016).
 
@@ -226,13 +228,16 @@ class ObjectTracker:
         if good.shape[1] == 6:
             return world_from_object
         # the change from the last pose in the model frame: object_from_world_last . world_from_fit
-        D = np.linalg.inv(self.world_from_object) @ world_from_object
+        # (not the constant-velocity prediction: a motion kept there never decays, and a box
+        # tracked so ran away from a camera that saw one face at a time)
+        base = self.world_from_object if hold is None else np.asarray(hold, float)
+        D = np.linalg.inv(base) @ world_from_object
         xi = np.concatenate([geometry.mat_to_rotvec(D[:3, :3]) * radius, D[:3, 3]])
         xi = good @ (good.T @ xi)
         D = np.eye(4)
         D[:3, :3] = geometry.rotvec_to_mat(xi[:3] / radius)
         D[:3, 3] = xi[3:]
-        return self.world_from_object @ D
+        return base @ D
 
     def carry(self, world_from_object: np.ndarray) -> None:
         """Take ``world_from_object`` as this frame's pose (the hand carried the object here): the

@@ -173,6 +173,7 @@ class FrameTracker:
         self.init_frames = int(init_frames)
         self.frame = 0  # index of the next frame
         self.carry = {"enabled": False, "reach_mm": 120.0, "min_motion_mm": 10.0, **(carry or {})}
+        self._hand_prev: np.ndarray | None = None  # the palm's world_from_hand at the last frame
         self._loss: tuple[np.ndarray, np.ndarray] | None = None  # (world_from_hand, world_from_object) at a loss
 
     @classmethod
@@ -209,7 +210,7 @@ class FrameTracker:
         obj_pts = self.obj.model_points_world(self.obj.predict()) if self.obj.started else None
         obs = self.hand.observe(depth, s.hand, s.object, obj_pts, s.hand_no_depth)
         pose, fr, hand_lost = self.hand.step(obs, allow_protocol=i < self.init_frames)
-        of = self.obj.step(depth, s.object)
+        of = self.obj.step(depth, s.object, self._hand_carried(pose, hand_lost))
         started = self.obj.started
         hidden = False
         if self.carry["enabled"] and started:
@@ -226,6 +227,23 @@ class FrameTracker:
             segmentation=s,
             object_hidden=hidden,
         )
+
+    def _hand_carried(self, hand_pose, hand_lost: bool) -> np.ndarray | None:
+        """The object's last pose moved with the palm since the last frame, when the palm is within
+        ``carry.reach_mm`` of it (what the object tracker keeps along the directions its fit does
+        not constrain: an object in the hand moves with it); None otherwise (the last pose)."""
+        W_hand = None
+        if hand_pose is not None and not hand_lost:
+            W_hand = np.eye(4)
+            W_hand[:3, :3] = geometry.rotvec_to_mat(hand_pose[3:6])
+            W_hand[:3, 3] = hand_pose[:3]
+        prev, self._hand_prev = self._hand_prev, W_hand
+        if W_hand is None or prev is None or not self.obj.started:
+            return None
+        W_obj = self.obj.world_from_object
+        if np.linalg.norm(W_obj[:3, 3] - prev[:3, 3]) > 1e-3 * self.carry["reach_mm"]:
+            return None
+        return W_hand @ np.linalg.inv(prev) @ W_obj
 
     def _carry(self, hand_pose, hand_lost: bool, of) -> bool:
         """Hand-object coupling through occlusion (``object_tracker.hidden_pose``): when the object

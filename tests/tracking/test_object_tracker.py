@@ -215,6 +215,11 @@ def test_a_fit_free_to_slide_along_the_cylinder_axis_keeps_the_last_position_the
         shifts[ratio] = T[0, 3]
     assert shifts[0.0] > 0.01  # plain ICP stays wherever it starts along the axis
     assert abs(shifts[0.05]) < 1e-3, shifts  # the degenerate direction keeps the last pose
+    # ... or the pose it is told to keep there (the last one moved with the hand that holds it)
+    carried = np.eye(4)
+    carried[:3, 3] = [0.008, 0.004, 0.0]
+    T = tr.hold_degenerate(seen, res, tr._pose(res), carried)
+    np.testing.assert_allclose(T[:3, 3], [0.008, 0.0, 0.0], atol=5e-4)  # across the axis: the fit
 
 
 def test_a_fit_of_a_box_corner_keeps_every_direction():
