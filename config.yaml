@@ -148,8 +148,9 @@ tracking:
     free_space_margin_m: 0.01  # a model point this far in front of the observed surface at its pixel is in free space
     reacquire_after: 0    # > 0: after this many frames without a fit, ICP also starts from the observed centroid (0: off;
                           # measured with carry at 1: docs/tracking.md)
-    degenerate_ratio: 0.0 # > 0: pose directions the fit constrains less than this share of the best keep the last pose
-                          # (a cylinder sliding along its axis; 0: off; docs/tracking.md)
+    degenerate_ratio: 0.0 # > 0: pose directions the fit constrains less than this share of the best keep the last pose,
+                          # moved with a palm within carry.reach_mm (a cylinder sliding along its axis; 0: off: it made
+                          # the demo captures worse, docs/tracking.md)
     min_points: 40
     min_fitness: 0.3
     max_rmse_m: 0.005

@@ -46,7 +46,6 @@ from hoic.sim.scene import CONTACT_SLOT_SIZE, SceneIndex
 _BAD = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
 _CONTROL = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
-_MAXVAL = 1e10  # mjMAXVAL: MuJoCo rejects a state with a larger entry (or NaN)
 
 
 @dataclass
@@ -375,7 +374,8 @@ class BatchSim:
         """State vectors of envs ``ids`` and their sensors from one read-out step of all of
         them in MuJoCo's threads (no Python per env; the same sensors as ``mj_step1``)."""
         m, n, nq = self.model, len(ids), self.model.nq
-        rejected = ~(np.abs(qpos) <= _MAXVAL).all(axis=1) | ~(np.abs(qvel) <= _MAXVAL).all(axis=1)
+        big = mujoco.mjMAXVAL  # MuJoCo rejects a state with a larger entry, or NaN
+        rejected = ~(np.abs(qpos) <= big).all(axis=1) | ~(np.abs(qvel) <= big).all(axis=1)
         state = np.zeros((n, self._state.shape[1]))  # time 0, qpos, qvel
         state[:, 1 : 1 + nq] = np.where(rejected[:, None], m.qpos0, qpos)
         state[:, 1 + nq :] = np.where(rejected[:, None], 0.0, qvel)

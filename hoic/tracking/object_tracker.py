@@ -102,14 +102,15 @@ class ObjectTracker:
         # fit (0: never); after one bad frame the last pose is the better start
         self.reacquire_after = int(reacquire_after)
         self._failures = 0
-        # directions of the pose that the fit's points constrain this much less than the best one
-        # keep the previous pose's motion (``hold_degenerate``); 0: off
+        # pose directions the fit's points constrain less than this share of the best one keep a
+        # held pose instead of the fit (``hold_degenerate``); 0: off
         self.degenerate_ratio = float(degenerate_ratio)
         self.rng = np.random.default_rng(seed)
         self.world_from_object: np.ndarray | None = None
         self._prev: np.ndarray | None = None
         self.model: o3d.geometry.PointCloud | None = None
         self._model_pts = np.zeros((0, 3))
+        self._model_radius = 0.0  # m, largest distance of a model point from the model's centroid
         self._since_refresh = 0
 
     @property
@@ -130,9 +131,14 @@ class ObjectTracker:
         pc = pc.voxel_down_sample(self.model_voxel)
         if not pc.has_normals():
             pc.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=3 * self.model_voxel, max_nn=20))
+        self.use_model(pc)
+        self._since_refresh = 0
+
+    def use_model(self, pc: o3d.geometry.PointCloud) -> None:
+        """Take ``pc`` (object frame, with normals) as the model ICP fits to."""
         self.model = pc
         self._model_pts = np.asarray(pc.points)
-        self._since_refresh = 0
+        self._model_radius = float(np.linalg.norm(self._model_pts - self._model_pts.mean(axis=0), axis=1).max())
 
     def step(self, depth: np.ndarray, mask: np.ndarray, hold: np.ndarray | None = None) -> ObjectFit:
         """Track one frame: depth (H, W) m and the object mask (H, W) at processing resolution;
@@ -213,15 +219,16 @@ class ObjectTracker:
         radius), has near-zero eigenvalues along motions the visible surface does not see: a
         cylinder's side sliding along or turning about its axis, a single box face sliding in its
         plane. ICP moves freely along those (a lying cylinder whose end the hand covers slid 76 mm
-        at fitness 1), so there the pose keeps the last one; eigen-directions whose eigenvalue is
-        at least ``degenerate_ratio`` times the largest keep the fit."""
+        at fitness 1), so there the pose keeps ``hold`` (world_from_object; None: the last pose);
+        eigen-directions whose eigenvalue is at least ``degenerate_ratio`` times the largest keep
+        the fit."""
         corr = np.asarray(res.correspondence_set)
         if len(corr) < 6 or not self.model.has_normals():
             return world_from_object
         A = np.asarray(res.transformation)  # camera -> object frame
         p = pts[corr[:, 0]] @ A[:3, :3].T + A[:3, 3]
         n = np.asarray(self.model.normals)[corr[:, 1]]
-        radius = max(float(np.linalg.norm(self._model_pts - self._model_pts.mean(axis=0), axis=1).max()), 1e-3)
+        radius = max(self._model_radius, 1e-3)
         J = np.concatenate([np.cross(p, n) / radius, n], axis=1)
         w, V = np.linalg.eigh(J.T @ J)
         good = V[:, w >= self.degenerate_ratio * w.max()]

@@ -233,11 +233,7 @@ class FrameTracker:
         """The object's last pose moved with the palm since the last frame, when the palm is within
         ``carry.reach_mm`` of it (what the object tracker keeps along the directions its fit does
         not constrain: an object in the hand moves with it); None otherwise (the last pose)."""
-        W_hand = None
-        if hand_pose is not None and not hand_lost:
-            W_hand = np.eye(4)
-            W_hand[:3, :3] = geometry.rotvec_to_mat(hand_pose[3:6])
-            W_hand[:3, 3] = hand_pose[:3]
+        W_hand = None if hand_pose is None or hand_lost else _world_from_palm(hand_pose)
         prev, self._hand_prev = self._hand_prev, W_hand
         if W_hand is None or prev is None or not self.obj.started:
             return None
@@ -256,9 +252,7 @@ class FrameTracker:
         if hand_pose is None or hand_lost:  # nothing to carry it with: the object keeps its pose
             self._loss = None
             return False
-        W_hand = np.eye(4)
-        W_hand[:3, :3] = geometry.rotvec_to_mat(hand_pose[3:6])
-        W_hand[:3, 3] = hand_pose[:3]
+        W_hand = _world_from_palm(hand_pose)
         if self._loss is None:
             self._loss = (W_hand, of.world_from_object.copy())
         W = hidden_pose(*self._loss, W_hand, 1e-3 * self.carry["min_motion_mm"], 1e-3 * self.carry["reach_mm"])
@@ -270,6 +264,14 @@ class FrameTracker:
         self.obj.carry(W)
         of.world_from_object, of.lost = W.copy(), False
         return True
+
+
+def _world_from_palm(hand_pose: np.ndarray) -> np.ndarray:
+    """world_from_palm (4, 4) of a hand pose vector (root position, root rotation vector, ...)."""
+    W = np.eye(4)
+    W[:3, :3] = geometry.rotvec_to_mat(hand_pose[3:6])
+    W[:3, 3] = hand_pose[:3]
+    return W
 
 
 def track_capture(

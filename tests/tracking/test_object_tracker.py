@@ -182,6 +182,14 @@ def test_a_fit_slid_into_the_table_is_lifted_onto_it():
 
 
 
+def _cloud(points, normals):
+    import open3d as o3d
+
+    pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    pc.normals = o3d.utility.Vector3dVector(normals)
+    return pc
+
+
 def _side_of_a_lying_cylinder(n, x_range, rng, radius=0.03):
     """Points (n, 3) and outward normals on the curved side of a cylinder along x (no end faces)."""
     x = rng.uniform(*x_range, n)
@@ -202,9 +210,7 @@ def test_a_fit_free_to_slide_along_the_cylinder_axis_keeps_the_last_position_the
     shifts = {}
     for ratio in (0.0, 0.05):
         tr = ObjectTracker(np.eye(3), 1, 1, np.eye(4), degenerate_ratio=ratio)  # camera frame = world
-        tr.model = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
-        tr.model.normals = o3d.utility.Vector3dVector(normals)
-        tr._model_pts = pts
+        tr.use_model(_cloud(pts, normals))
         tr.world_from_object = np.eye(4)  # the last pose: the true one
         res = tr._icp(src, start, tr.max_dist)
         T = tr._pose(res)
@@ -235,9 +241,7 @@ def test_a_fit_of_a_box_corner_keeps_every_direction():
     seen = pts[front][rng.choice(front.sum(), 500, replace=False)]
     src = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(seen))
     tr = ObjectTracker(np.eye(3), 1, 1, np.eye(4), degenerate_ratio=0.05)
-    tr.model = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
-    tr.model.normals = o3d.utility.Vector3dVector(normals)
-    tr._model_pts = pts
+    tr.use_model(_cloud(pts, normals))
     last = np.eye(4)
     last[:3, 3] = [0.004, -0.003, 0.002]  # the box moved 5.4 mm since the last frame
     tr.world_from_object = last
