@@ -138,7 +138,8 @@ class ObjectTracker:
         """Take ``pc`` (object frame, with normals) as the model ICP fits to."""
         self.model = pc
         self._model_pts = np.asarray(pc.points)
-        self._model_radius = float(np.linalg.norm(self._model_pts - self._model_pts.mean(axis=0), axis=1).max())
+        centred = self._model_pts - self._model_pts.mean(axis=0)
+        self._model_radius = float(np.linalg.norm(centred, axis=1).max())
 
     def step(self, depth: np.ndarray, mask: np.ndarray, hold: np.ndarray | None = None) -> ObjectFit:
         """Track one frame: depth (H, W) m and the object mask (H, W) at processing resolution;
@@ -210,7 +211,9 @@ class ObjectTracker:
                 res, wide = r, True
         return res, wide
 
-    def hold_degenerate(self, pts: np.ndarray, res, world_from_object: np.ndarray, hold=None) -> np.ndarray:
+    def hold_degenerate(
+        self, pts: np.ndarray, res, world_from_object: np.ndarray, hold: np.ndarray | None = None
+    ) -> np.ndarray:
         """The fitted pose with its change since the last pose removed along the directions the
         fit does not constrain (Zhang and Singh's degeneracy-aware solution remapping, 2016).
 
