@@ -78,6 +78,7 @@ class ObjectTracker:
         free_space_margin_m: float = 0.01,
         reacquire_after: int = 0,
         degenerate_ratio: float = 0.0,
+        still_tol_m: float = 0.0,
         seed: int = 0,
     ):
         self.K = np.asarray(K, float)
@@ -105,6 +106,7 @@ class ObjectTracker:
         # pose directions the fit's points constrain less than this share of the best one keep a
         # held pose instead of the fit (``hold_degenerate``); 0: off
         self.degenerate_ratio = float(degenerate_ratio)
+        self.still_tol = float(still_tol_m)
         self.rng = np.random.default_rng(seed)
         self.world_from_object: np.ndarray | None = None
         self._prev: np.ndarray | None = None
@@ -143,8 +145,9 @@ class ObjectTracker:
 
     def step(self, depth: np.ndarray, mask: np.ndarray, hold: np.ndarray | None = None) -> ObjectFit:
         """Track one frame: depth (H, W) m and the object mask (H, W) at processing resolution;
-        ``hold``: the pose (world_from_object) the fit keeps along the directions it does not
-        constrain (``hold_degenerate``; None: the last pose)."""
+        ``hold``: the last pose moved with the palm, when a palm is near (None otherwise): the pose
+        the fit keeps along the directions it does not constrain (``hold_degenerate``; None: the
+        last pose) and the hand's motion of ``explained_pose``."""
         pts = self._points(depth, mask)
         n = len(pts)
         self._depth = depth
@@ -191,6 +194,8 @@ class ObjectTracker:
         T = self._pose(res)
         if self.degenerate_ratio > 0.0:
             T = self.hold_degenerate(np.asarray(src.points), res, T, hold)
+        if self.still_tol > 0.0:
+            T = self.explained_pose(src, res, T, hold)
         self._prev, self.world_from_object = self.world_from_object, T
         # grow the model only from confident fits: a fit that slid off (ICP fitness stays near 1 on
         # a wrong pose that matches the visible side) fused once corrupts every later fit
@@ -200,6 +205,29 @@ class ObjectTracker:
             if self._since_refresh >= self.model_refresh:
                 self._refresh_model()
         return ObjectFit(T.copy(), res.fitness, res.inlier_rmse, n, False)
+
+    def explained_pose(self, src, res, fit: np.ndarray, carried: np.ndarray | None) -> np.ndarray:
+        """The simplest motion that explains the observed points about as well as the fit: none
+        (the last pose), else the hand's (``carried``: the last pose moved with the palm; None when
+        no palm is near), else the fit. "About as well": the truncated rms distance of the points to
+        the model within ``still_tol_m`` of the fit's.
+
+        A patch of the object that the hand leaves in view (one end of a bar, a cylinder's side)
+        fixes the pose only partly: ICP slides along what it does not fix, by the bias of a few
+        edge pixels, and a fit that slid at fitness 1 is fused into the model and misleads every
+        later frame. A motion the points do not ask for is not taken."""
+        cost = self._rms(src, fit)
+        for pose in (self.world_from_object, carried):
+            if pose is not None and self._rms(src, pose) <= cost + self.still_tol:
+                return np.asarray(pose, float).copy()
+        return fit
+
+    def _rms(self, src, world_from_object: np.ndarray) -> float:
+        """Truncated rms distance (m) of the observed points to the model at a pose: an inlier
+        (within the correspondence distance) counts its distance, any other point that distance."""
+        init = np.linalg.inv(world_from_object) @ self.world_from_camera
+        r = o3d.pipelines.registration.evaluate_registration(src, self.model, self.max_dist, init)
+        return float(np.sqrt(r.fitness * r.inlier_rmse**2 + (1.0 - r.fitness) * self.max_dist**2))
 
     def _wider(self, src, starts, res, wide):
         """(res, wide): the best of ``res`` and, from each start pose, a 3x wider ICP pass then the

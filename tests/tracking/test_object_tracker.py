@@ -248,3 +248,44 @@ def test_a_fit_of_a_box_corner_keeps_every_direction():
     res = tr._icp(src, last, tr.max_dist)
     T = tr.hold_degenerate(seen, res, tr._pose(res))
     np.testing.assert_allclose(T[:3, 3], 0.0, atol=5e-4)  # all of the move is kept
+
+
+def _slid_cylinder_fit(moved):
+    """A tracker whose last pose is the identity and an ICP fit of the side of a lying cylinder
+    (ends hidden) that is at ``moved`` (world_from_object), started 15 mm along the axis from it."""
+    import open3d as o3d
+
+    rng = np.random.default_rng(2)
+    pts, normals = _side_of_a_lying_cylinder(3000, (-0.05, 0.05), rng)
+    seen, _ = _side_of_a_lying_cylinder(400, (-0.02, 0.02), rng)
+    seen = seen @ moved[:3, :3].T + moved[:3, 3] + rng.normal(0.0, 3e-4, seen.shape)
+    src = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(seen))
+    tr = ObjectTracker(np.eye(3), 1, 1, np.eye(4), still_tol_m=3e-4)  # camera frame = world
+    tr.use_model(_cloud(pts, normals))
+    tr.world_from_object = np.eye(4)
+    start = moved.copy()
+    start[0, 3] += 0.015
+    res = tr._icp(src, start, tr.max_dist)
+    return tr, src, res
+
+
+def test_a_fit_that_slid_where_the_points_do_not_ask_for_it_keeps_the_last_pose():
+    tr, src, res = _slid_cylinder_fit(np.eye(4))
+    fit = tr._pose(res)
+    assert fit[0, 3] > 0.01  # ICP stays where it started along the axis
+    np.testing.assert_allclose(tr.explained_pose(src, res, fit, None), np.eye(4))
+
+
+def test_a_move_the_points_ask_for_is_taken_or_explained_by_the_hand():
+    moved = np.eye(4)
+    moved[:3, 3] = [0.0, 0.006, 0.004]  # across the axis: the visible side shows it
+    tr, src, res = _slid_cylinder_fit(moved)
+    fit = tr._pose(res)
+    np.testing.assert_allclose(fit[1:3, 3], moved[1:3, 3], atol=5e-4)
+    assert fit[0, 3] > 0.01
+    np.testing.assert_allclose(tr.explained_pose(src, res, fit, None), fit)  # the last pose does not explain it
+    # the hand's motion does, and keeps the axis where the hand took it
+    np.testing.assert_allclose(tr.explained_pose(src, res, fit, moved), moved)
+    wrong = moved.copy()
+    wrong[1, 3] -= 0.006
+    np.testing.assert_allclose(tr.explained_pose(src, res, fit, wrong), fit)  # a hand that moved elsewhere does not
