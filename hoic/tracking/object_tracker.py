@@ -23,9 +23,14 @@ the model). Re-acquisition (``reacquire_after`` > 0): a lost object in view agai
 was last (set down elsewhere while hidden) is also searched for from its observed centroid. Both
 are opt-in (config ``tracking``).
 
+A fit that moves the object where the observed points do not ask for it (a patch the hand leaves
+in view fixes the pose only partly, and ICP slides along the rest) keeps the last pose, or the last
+pose moved with the hand (``explained_pose``, ``still_tol_m``).
+
 Known limit (measured on the synthetic captures): when the hand leaves only one flat face of a box
-in view, that plane does not fix the pose along itself; ICP can then slide or flip to a wrong pose
-with a good fit, which is reported as tracked (an honest artifact of a geometry-only tracker).
+in view, that plane does not fix the pose along itself; while the object really moves along it, the
+kept pose lags, and a slide that does explain the points better is taken. Either is reported as
+tracked (an honest artifact of a geometry-only tracker).
 """
 
 from __future__ import annotations
