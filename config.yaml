@@ -151,7 +151,7 @@ tracking:
     degenerate_ratio: 0.0 # > 0: pose directions the fit constrains less than this share of the best keep the last pose,
                           # moved with a palm within carry.reach_mm (a cylinder sliding along its axis; 0: off: it made
                           # the demo captures worse, docs/tracking.md)
-    still_tol_m: 0.0003  # > 0: a fit whose truncated rms distance to the points is not this much better than the last
+    still_tol_m: 0.0001  # > 0: a fit whose truncated rms distance to the points is not this much better than the last
                           # pose's (or than the last pose moved with a near palm) keeps that pose: a motion the points do
                           # not ask for is not taken (docs/tracking.md, "Motion the points do not ask for"; 0: off)
                           # measured: 0.1, 0.2 and 0.5 mm each lost one of the L-block and the lying cylinder

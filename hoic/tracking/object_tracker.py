@@ -117,6 +117,7 @@ class ObjectTracker:
         self._prev: np.ndarray | None = None
         self.model: o3d.geometry.PointCloud | None = None
         self._model_pts = np.zeros((0, 3))
+        self._model_tree = None
         self._model_radius = 0.0  # m, largest distance of a model point from the model's centroid
         self._since_refresh = 0
 
@@ -145,6 +146,7 @@ class ObjectTracker:
         """Take ``pc`` (object frame, with normals) as the model ICP fits to."""
         self.model = pc
         self._model_pts = np.asarray(pc.points)
+        self._model_tree = None  # built when first needed (``_rms``)
         centred = self._model_pts - self._model_pts.mean(axis=0)
         self._model_radius = float(np.linalg.norm(centred, axis=1).max())
 
@@ -221,6 +223,8 @@ class ObjectTracker:
         fixes the pose only partly: ICP slides along what it does not fix, by the bias of a few
         edge pixels, and a fit that slid at fitness 1 is fused into the model and misleads every
         later frame. A motion the points do not ask for is not taken."""
+        if not self.model.has_normals():
+            return fit
         cost = self._rms(src, fit)
         for pose in (self.world_from_object, carried):
             if pose is not None and self._rms(src, pose) <= cost + self.still_tol:
@@ -228,11 +232,23 @@ class ObjectTracker:
         return fit
 
     def _rms(self, src, world_from_object: np.ndarray) -> float:
-        """Truncated rms distance (m) of the observed points to the model at a pose: an inlier
-        (within the correspondence distance) counts its distance, any other point that distance."""
-        init = np.linalg.inv(world_from_object) @ self.world_from_camera
-        r = o3d.pipelines.registration.evaluate_registration(src, self.model, self.max_dist, init)
-        return float(np.sqrt(r.fitness * r.inlier_rmse**2 + (1.0 - r.fitness) * self.max_dist**2))
+        """Truncated rms point-to-plane distance (m) of the observed points to the model at a pose,
+        the residual ICP minimises: a point with a model point within the correspondence distance
+        counts its distance to that point's tangent plane, any other point that distance. (Not the
+        point-to-point distance: a slide along a face moves each point less than the model's point
+        spacing from its nearest model point, and would pass for no motion.)"""
+        if self._model_tree is None:
+            from scipy.spatial import cKDTree
+
+            self._model_tree = cKDTree(self._model_pts)
+        A = np.linalg.inv(world_from_object) @ self.world_from_camera  # camera -> object frame
+        p = np.asarray(src.points) @ A[:3, :3].T + A[:3, 3]
+        d, j = self._model_tree.query(p, distance_upper_bound=self.max_dist)
+        near = np.isfinite(d)
+        r = np.full(len(p), self.max_dist)
+        n = np.asarray(self.model.normals)[j[near]]
+        r[near] = np.abs(np.einsum("ij,ij->i", p[near] - self._model_pts[j[near]], n))
+        return float(np.sqrt(np.mean(r**2)))
 
     def _wider(self, src, starts, res, wide):
         """(res, wide): the best of ``res`` and, from each start pose, a 3x wider ICP pass then the

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from clips import BOX_RGB, camera
 
 from hoic import geometry
@@ -12,12 +13,13 @@ from hoic.tracking.object_tracker import ObjectTracker
 from hoic.tracking.segmentation import backproject
 
 
-def test_icp_recovers_known_rigid_motion():
+@pytest.mark.parametrize("still_tol_m", [0.0, 1e-4])  # a motion the points show is taken with the rule on
+def test_icp_recovers_known_rigid_motion(still_tol_m):
     intr = camera()
     r = SceneRenderer(intr, make_mesh("box", (39, 61, 106)), object_rgb=BOX_RGB)
     K = intr.K.copy()
     K[:2] /= 2
-    tr = ObjectTracker(K, 320, 240, intr.world_from_camera)
+    tr = ObjectTracker(K, 320, 240, intr.world_from_camera, still_tol_m=still_tol_m)
     rng = np.random.default_rng(0)
     n = 16
     gt, est = [], []
@@ -260,7 +262,7 @@ def _slid_cylinder_fit(moved):
     seen, _ = _side_of_a_lying_cylinder(400, (-0.02, 0.02), rng)
     seen = seen @ moved[:3, :3].T + moved[:3, 3] + rng.normal(0.0, 3e-4, seen.shape)
     src = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(seen))
-    tr = ObjectTracker(np.eye(3), 1, 1, np.eye(4), still_tol_m=3e-4)  # camera frame = world
+    tr = ObjectTracker(np.eye(3), 1, 1, np.eye(4), still_tol_m=1e-4)  # camera frame = world
     tr.use_model(_cloud(pts, normals))
     tr.world_from_object = np.eye(4)
     start = moved.copy()
