@@ -154,7 +154,7 @@ tracking:
     still_tol_m: 0.0001  # > 0: a fit whose truncated rms distance to the points is not this much better than the last
                           # pose's (or than the last pose moved with a near palm) keeps that pose: a motion the points do
                           # not ask for is not taken (docs/tracking.md, "Motion the points do not ask for"; 0: off)
-                          # measured: 0.1, 0.2 and 0.5 mm each lost one of the L-block and the lying cylinder
+                          # (point-to-plane rms; at 0.05 mm the demo box's train_003 slid as without it)
     min_points: 40
     min_fitness: 0.3
     max_rmse_m: 0.005
