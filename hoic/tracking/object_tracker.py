@@ -201,7 +201,9 @@ class ObjectTracker:
         T = self._pose(res)
         if self.degenerate_ratio > 0.0:
             T = self.hold_degenerate(np.asarray(src.points), res, T, hold)
-        if self.still_tol > 0.0:
+        if self.still_tol > 0.0 and res.fitness >= self.fuse_fitness:
+            # only a confident fit: against one that failed to follow a fast turn, the last pose
+            # explains the points as badly, and keeping it loses the turn
             T = self.explained_pose(src, res, T, hold)
         self._prev, self.world_from_object = self.world_from_object, T
         # grow the model only from confident fits: a fit that slid off (ICP fitness stays near 1 on
