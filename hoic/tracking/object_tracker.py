@@ -218,8 +218,9 @@ class ObjectTracker:
     def explained_pose(self, src, res, fit: np.ndarray, carried: np.ndarray | None) -> np.ndarray:
         """The simplest motion that explains the observed points about as well as the fit: none
         (the last pose), else the hand's (``carried``: the last pose moved with the palm; None when
-        no palm is near), else the fit. "About as well": the truncated rms distance of the points to
-        the model within ``still_tol_m`` of the fit's.
+        no palm is near), else the fit. "About as well": the truncated rms point-to-plane distance of
+        the points to the model (``_rms``) within ``still_tol_m`` of the fit's. ``step`` asks only
+        for a confident fit.
 
         A patch of the object that the hand leaves in view (one end of a bar, a cylinder's side)
         fixes the pose only partly: ICP slides along what it does not fix, by the bias of a few
