@@ -210,7 +210,8 @@ class FrameTracker:
         obj_pts = self.obj.model_points_world(self.obj.predict()) if self.obj.started else None
         obs = self.hand.observe(depth, s.hand, s.object, obj_pts, s.hand_no_depth)
         pose, fr, hand_lost = self.hand.step(obs, allow_protocol=i < self.init_frames)
-        hold = self._hand_carried(pose, hand_lost) if self.obj.degenerate_ratio > 0.0 or self.obj.still_tol > 0.0 else None
+        uses_hand = self.obj.degenerate_ratio > 0.0 or self.obj.still_tol > 0.0
+        hold = self._hand_carried(pose, hand_lost) if uses_hand else None
         of = self.obj.step(depth, s.object, hold)
         started = self.obj.started
         hidden = False

@@ -285,9 +285,11 @@ def test_a_move_the_points_ask_for_is_taken_or_explained_by_the_hand():
     fit = tr._pose(res)
     np.testing.assert_allclose(fit[1:3, 3], moved[1:3, 3], atol=5e-4)
     assert fit[0, 3] > 0.01
-    np.testing.assert_allclose(tr.explained_pose(src, res, fit, None), fit)  # the last pose does not explain it
+    # the last pose does not explain it
+    np.testing.assert_allclose(tr.explained_pose(src, res, fit, None), fit)
     # the hand's motion does, and keeps the axis where the hand took it
     np.testing.assert_allclose(tr.explained_pose(src, res, fit, moved), moved)
     wrong = moved.copy()
     wrong[1, 3] -= 0.006
-    np.testing.assert_allclose(tr.explained_pose(src, res, fit, wrong), fit)  # a hand that moved elsewhere does not
+    # a hand that moved elsewhere does not
+    np.testing.assert_allclose(tr.explained_pose(src, res, fit, wrong), fit)
