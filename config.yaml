@@ -151,10 +151,10 @@ tracking:
     degenerate_ratio: 0.0 # > 0: pose directions the fit constrains less than this share of the best keep the last pose,
                           # moved with a palm within carry.reach_mm (a cylinder sliding along its axis; 0: off: it made
                           # the demo captures worse, docs/tracking.md)
-    still_tol_m: 0.0001  # > 0: a fit whose truncated rms distance to the points is not this much better than the last
-                          # pose's (or than the last pose moved with a near palm) keeps that pose: a motion the points do
-                          # not ask for is not taken (docs/tracking.md, "Motion the points do not ask for"; 0: off)
-                          # (point-to-plane rms; at 0.05 mm the demo box's train_003 slid as without it)
+    still_tol_m: 0.0001  # > 0: a confident fit whose truncated rms point-to-plane residual is not this much better than
+                          # the last pose's (or the last pose moved with a near palm) keeps that pose: a motion the points
+                          # do not ask for is not taken (docs/tracking.md, "Motion the points do not ask for"; 0: off;
+                          # at 0.05 mm the demo box's train_003 slid as without it)
     min_points: 40
     min_fitness: 0.3
     max_rmse_m: 0.005

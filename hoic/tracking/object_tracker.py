@@ -201,9 +201,7 @@ class ObjectTracker:
         T = self._pose(res)
         if self.degenerate_ratio > 0.0:
             T = self.hold_degenerate(np.asarray(src.points), res, T, hold)
-        if self.still_tol > 0.0 and res.fitness >= self.fuse_fitness:
-            # only a confident fit: against one that failed to follow a fast turn, the last pose
-            # explains the points as badly, and keeping it loses the turn
+        if self.still_tol > 0.0:
             T = self.explained_pose(src, res, T, hold)
         self._prev, self.world_from_object = self.world_from_object, T
         # grow the model only from confident fits: a fit that slid off (ICP fitness stays near 1 on
@@ -219,14 +217,15 @@ class ObjectTracker:
         """The simplest motion that explains the observed points about as well as the fit: none
         (the last pose), else the hand's (``carried``: the last pose moved with the palm; None when
         no palm is near), else the fit. "About as well": the truncated rms point-to-plane distance of
-        the points to the model (``_rms``) within ``still_tol_m`` of the fit's. ``step`` asks only
-        for a confident fit.
+        the points to the model (``_rms``) within ``still_tol_m`` of the fit's. Only a confident
+        fit ``res`` (fitness >= ``fuse_fitness``) is so compared: against one that failed to follow
+        a fast turn, the last pose explains the points as badly, and keeping it loses the turn.
 
         A patch of the object that the hand leaves in view (one end of a bar, a cylinder's side)
         fixes the pose only partly: ICP slides along what it does not fix, by the bias of a few
         edge pixels, and a fit that slid at fitness 1 is fused into the model and misleads every
         later frame. A motion the points do not ask for is not taken."""
-        if not self.model.has_normals():
+        if res.fitness < self.fuse_fitness or not self.model.has_normals():
             return fit
         cost = self._rms(src, fit)
         for pose in (self.world_from_object, carried):

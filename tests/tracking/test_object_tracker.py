@@ -293,3 +293,21 @@ def test_a_move_the_points_ask_for_is_taken_or_explained_by_the_hand():
     wrong[1, 3] -= 0.006
     # a hand that moved elsewhere does not
     np.testing.assert_allclose(tr.explained_pose(src, res, fit, wrong), fit)
+
+
+def test_a_fit_that_failed_to_follow_is_not_compared_with_the_last_pose():
+    # a third of the points far off the model (a fast turn ICP did not follow): the fit is poor,
+    # the last pose explains the points as badly, and keeping it would lose the turn
+    import open3d as o3d
+
+    tr, src, _ = _slid_cylinder_fit(np.eye(4))
+    seen = np.asarray(src.points)
+    far = seen[: len(seen) // 2] + [0.0, 0.0, 0.05]
+    src = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.concatenate([seen, far])))
+    start = np.eye(4)
+    start[0, 3] = 0.015
+    res = tr._icp(src, start, tr.max_dist)
+    assert res.fitness < tr.fuse_fitness
+    fit = tr._pose(res)
+    assert fit[0, 3] > 0.01
+    np.testing.assert_allclose(tr.explained_pose(src, res, fit, None), fit)
