@@ -184,6 +184,8 @@ object_model:
                                   # references (0.5 fused the banana's two mis-tracked captures: docs/tracking.md)
   reference_candidates: 4         # the largest capture surfaces tried as the reference (each: one registration per capture)
   keyframe_max_err_m: 0.004       # key frames farther (median) from the first fused surface are left out
+  support_gap_m: 0.015            # a key frame whose lowest fused surface point is this close to the table rests on it:
+                                  # the never-seen underside closes down to that plane (0 = off: closes at the hull)
 
 # Surface contact model (Sec. 3.2) behind the physics reward; mu is the simulator's (one mu
 # everywhere), so it is not set here.

@@ -185,6 +185,7 @@ properties:
       min_registration_fitness: {type: number, minimum: 0, maximum: 1, default: 0.85, description: "captures registering worse to the reference are left out of the fusion"}
       reference_candidates: {type: integer, minimum: 1, default: 4, description: "the largest capture surfaces tried as the reference; the one most captures register to wins"}
       keyframe_max_err_m: {type: number, exclusiveMinimum: 0, default: 0.004, description: "key frames whose object points lie farther (median, m) from the first fused surface are left out of the carved fusion"}
+      support_gap_m: {type: number, minimum: 0, default: 0.0, description: "a key frame whose lowest fused surface point lies within this distance (m) of the table plane rests on it; the carved fusion closes the never-seen underside down to each such plane (the observed surface's convex hull extruded onto it) instead of at the hull (0 = off)"}
   tracking:
     type: object
     description: kinematic estimator (rule track, hoic/tracking/track.py)

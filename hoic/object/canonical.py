@@ -38,7 +38,15 @@ from hoic import geometry
 from hoic.camera import from_pixels
 from hoic.capture import CaptureError, save_npz
 from hoic.object import model as object_model
-from hoic.tracking.reconstruction import CarvedVolume, ObjectVolume, clean_mesh, decimate, largest_component
+from hoic.tracking.reconstruction import (
+    CarvedVolume,
+    ObjectVolume,
+    clean_mesh,
+    decimate,
+    largest_component,
+    plane_in_object,
+    support_planes,
+)
 
 log = logging.getLogger(__name__)
 
@@ -276,6 +284,8 @@ def build_object(
     shrink_mm: float = 1.5,
     convex_volume_ratio: float = 0.95,
     protrusion_quantile: float = 0.95,
+    support_gap_m: float = 0.0,
+    carve_object_pixels: bool = False,
 ) -> dict:
     """Canonical mesh + collision model + MJCF of one object (module docstring) into ``out_dir``.
 
@@ -323,11 +333,9 @@ def build_object(
     # 2) all pixels around the object again, in the canonical frame, carving free space (closed mesh);
     #    key frames whose object pixels disagree with the first surface (a mis-tracked stretch of a
     #    capture) are left out, or they would carve through the object
-    carved = CarvedVolume(first.bounds[0] - 0.01, first.bounds[1] + 0.01, voxel_m=voxel_m,
-                          sdf_trunc_m=sdf_trunc_m)
     ref_from_canon = np.linalg.inv(canon_from_ref)
     tree = cKDTree(first.sample(20000, seed=seed))
-    rejected = {}
+    rejected, keyframes = {}, []
     for c in fused:
         f = usable[c]
         local_from_canon = np.linalg.inv(ref_from_local[c]) @ ref_from_canon
@@ -338,10 +346,23 @@ def build_object(
             if _keyframe_error(d, m, K, cam_from_canon, tree) > keyframe_max_err_m:
                 rejected[c] += 1
                 continue
-            carved.integrate(d.astype(np.float64) * 1e-3, m, K, cam_from_canon, table)
+            keyframes.append((d, m, cam_from_canon, table))
         if rejected[c]:
             log.info("%s: %s: %d of %d key frames disagree with the fused surface, left out", meta["name"], c,
                      rejected[c], len(f["frames"]))
+    # the table planes the object rested on (canonical frame): the never-seen underside reaches them
+    tables = [plane_in_object(t, T) for _, _, T, t in keyframes if t is not None]
+    support = support_planes(np.asarray(first.vertices), np.asarray(tables).reshape(-1, 4), support_gap_m)
+    lo, hi = first.bounds[0] - 0.01, first.bounds[1] + 0.01
+    for pl in support:
+        foot = np.asarray(first.vertices) - np.outer(first.vertices @ pl[:3] + pl[3], pl[:3])
+        lo, hi = np.minimum(lo, foot.min(axis=0) - 0.01), np.maximum(hi, foot.max(axis=0) + 0.01)
+    if len(support):
+        log.info("%s: rested on %d table plane(s) in the canonical frame", meta["name"], len(support))
+    carved = CarvedVolume(lo, hi, voxel_m=voxel_m, sdf_trunc_m=sdf_trunc_m,
+                          carve_object_pixels=carve_object_pixels, support=support)
+    for d, m, cam_from_canon, table in keyframes:
+        carved.integrate(d.astype(np.float64) * 1e-3, m, K, cam_from_canon, table)
     n_frames = carved.frames
     try:
         mesh = clean_mesh(carved.mesh(), max_faces=max_faces, smooth_iterations=smooth_iterations)

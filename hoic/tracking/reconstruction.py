@@ -66,6 +66,49 @@ class ObjectVolume:
         return trimesh.Trimesh(np.asarray(m.vertices), np.asarray(m.triangles), process=True)
 
 
+def plane_in_object(plane_in_camera: np.ndarray, camera_from_object: np.ndarray) -> np.ndarray:
+    """A plane n . x + d = 0 of the camera frame in the object frame, (4,)."""
+    n, d = np.asarray(plane_in_camera[:3], float), float(plane_in_camera[3])
+    R, t = np.asarray(camera_from_object)[:3, :3], np.asarray(camera_from_object)[:3, 3]
+    return np.append(R.T @ n, n @ t + d)
+
+
+def support_planes(points: np.ndarray, planes: np.ndarray, rest_gap_m: float, *, max_angle_deg: float = 10.0,
+                   min_share: float = 0.05) -> np.ndarray:
+    """The table planes an object rested on, in its own frame: (k, 4) n . x + d = 0, n up, unit.
+
+    ``planes`` (F, 4) is the table plane of each key frame in the object frame and ``points`` (N, 3)
+    the object's observed surface. A frame rests on the table when the lowest surface point lies
+    within ``rest_gap_m`` of its plane; resting frames are grouped by normal (within
+    ``max_angle_deg``) and a group of at least ``min_share`` of the frames gives one plane (mean
+    normal, median offset)."""
+    planes = np.asarray(planes, float).reshape(-1, 4)
+    if len(planes) == 0 or len(points) == 0 or rest_gap_m <= 0:
+        return np.zeros((0, 4))
+    low = (points @ planes[:, :3].T + planes[:, 3]).min(axis=0)
+    rest = planes[np.abs(low) < rest_gap_m]
+    cos = np.cos(np.radians(max_angle_deg))
+    groups: list[list[np.ndarray]] = []
+    for pl in rest:
+        for g in groups:
+            if g[0][:3] @ pl[:3] > cos:
+                g.append(pl)
+                break
+        else:
+            groups.append([pl])
+    out = []
+    for g in groups:
+        if len(g) < max(2, min_share * len(planes)):
+            continue
+        g = np.asarray(g)
+        n = g[:, :3].mean(axis=0)
+        n /= np.linalg.norm(n)
+        # the offset of each frame's plane along the mean normal, measured at the surface's centre
+        c = points.mean(axis=0)
+        out.append(np.append(n, np.median(g[:, :3] @ c + g[:, 3]) - n @ c))
+    return np.asarray(out).reshape(-1, 4)
+
+
 class CarvedVolume:
     """Dense TSDF with free-space carving over a box of the object frame (the object stage's fusion).
 
@@ -97,11 +140,14 @@ class CarvedVolume:
     """
 
     def __init__(self, lo: np.ndarray, hi: np.ndarray, *, voxel_m: float = 0.002, sdf_trunc_m: float = 0.005,
-                 carve_margin_m: float = 0.008, table_margin_m: float = 0.001):
+                 carve_margin_m: float = 0.008, table_margin_m: float = 0.001, carve_object_pixels: bool = False,
+                 support: np.ndarray | None = None):
         import open3d.core as o3c
 
         self.voxel, self.trunc, self.margin = float(voxel_m), float(sdf_trunc_m), float(carve_margin_m)
         self.table_margin = float(table_margin_m)
+        self.carve_object_pixels = bool(carve_object_pixels)
+        self.support = np.zeros((0, 4)) if support is None else np.asarray(support, float).reshape(-1, 4)
         block = 8 * self.voxel
         bmin = np.floor(np.asarray(lo) / block).astype(int)
         bmax = np.ceil(np.asarray(hi) / block).astype(int)
@@ -148,7 +194,8 @@ class CarvedVolume:
         wgt = self.weight[i]
         self.tsdf[i] = (self.tsdf[i] * wgt + sdf[surf] / self.trunc) / (wgt + 1.0)
         self.weight[i] = wgt + 1.0
-        self.seen_through[idx[~M & valid & (sdf > self.margin)]] += 1.0
+        through = valid & (sdf > self.margin)
+        self.seen_through[idx[through if self.carve_object_pixels else through & ~M]] += 1.0
         self.hidden[idx[M & valid & (sdf < -self.trunc)]] += 1.0
         self.frames += 1
 
@@ -161,6 +208,9 @@ class CarvedVolume:
         pts = self._largest_cluster(self.points[surf & (np.abs(self.tsdf) < 0.5)])
         if len(pts) < 10:
             raise ValueError("too few observed surface voxels to build a mesh")
+        if len(self.support):  # the observed surface extruded onto the planes it rested on
+            n, d = self.support[:, :3], self.support[:, 3]
+            pts = np.vstack([pts] + [pts - np.outer(pts @ ni + di, ni) for ni, di in zip(n, d, strict=True)])
         eq = ConvexHull(pts).equations
         inside_hull = np.all(self.points @ eq[:, :3].T + eq[:, 3] <= 0.5 * self.voxel, axis=1)
         free = (self.seen_through >= min_seen_through) & (self.seen_through >= hidden_ratio * self.hidden)

@@ -172,3 +172,72 @@ def test_carved_volume_keeps_the_object_above_the_table():
     low = {k: clean_mesh(v.mesh(), max_faces=3000, smooth_iterations=10).bounds[0, 2] + 0.053
            for k, v in vols.items()}  # lowest point in the world frame (object frame is at z = 53 mm)
     assert -0.002 < low["table"] < 0.008 and low["table"] >= low["plain"] - 1e-9, low
+
+
+def test_support_planes_groups_the_resting_frames_and_skips_lifted_ones():
+    """A 4 cm cube that rested on two of its faces and was lifted 5 cm in between: one plane per
+    resting face, at the face, none for the lifted frames or a single stray frame."""
+    from hoic.tracking.reconstruction import support_planes
+
+    rng = np.random.default_rng(0)
+    pts = trimesh.creation.box((0.04, 0.04, 0.04)).sample(3000, seed=0)
+
+    def frames(n, normal, d):
+        tilt = geometry.rotvec_to_mat(rng.normal(0, np.radians(1.5), 3))
+        nn = np.array([tilt @ np.asarray(normal, float) for _ in range(n)])
+        return np.column_stack([nn, d + rng.normal(0, 0.0005, n)])
+
+    planes = np.vstack([
+        frames(12, (0, 0, 1), 0.02),  # resting on its -z face
+        frames(10, (0, 0, 1), 0.07),  # lifted 5 cm
+        frames(12, (1, 0, 0), 0.02),  # resting on its -x face
+        frames(1, (0, 1, 0), 0.02),  # one stray frame
+    ])
+    got = support_planes(pts, planes, rest_gap_m=0.015)
+    assert len(got) == 2, got
+    got = got[np.argsort(-got[:, 2])]
+    for pl, n in zip(got, ((0, 0, 1), (1, 0, 0)), strict=True):
+        assert np.degrees(np.arccos(np.clip(pl[:3] @ n, -1, 1))) < 2.0, pl
+        assert abs(pl[3] - 0.02) < 0.001, pl
+    assert len(support_planes(pts, planes[12:22], rest_gap_m=0.015)) == 0  # lifted only
+
+
+def test_carved_volume_support_plane_closes_a_lying_cylinder_down_to_the_table():
+    """A cylinder lying on its side, turning on the table, seen from above: the camera never sees
+    its lower half. The convex hull of what it saw closes it flat well above the table; extruded
+    onto the plane it rested on, the carved fusion recovers the volume and the surface."""
+    from hoic.tracking.reconstruction import CarvedVolume
+
+    r_m = 0.03
+    true = trimesh.creation.cylinder(radius=r_m, height=0.1, sections=64,
+                                     transform=trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))
+    intr = camera()
+    ren = SceneRenderer(intr, true, object_rgb=BOX_RGB)
+    K = intr.K.copy()
+    K[:2] /= 2
+    cam_from_world = np.linalg.inv(intr.world_from_camera)
+    W = intr.world_from_camera
+    table = np.append(W[2, :3], W[2, 3])
+    lo, hi = true.bounds[0] - 0.02, true.bounds[1] + 0.02
+    resting = np.array([[0.0, 0.0, 1.0, r_m]])  # the table in the object frame: z = -r
+    vols = {"hull": CarvedVolume(lo, hi), "support": CarvedVolume(lo, hi, support=resting)}
+    rng = np.random.default_rng(0)
+    for i in range(16):
+        T = np.eye(4)
+        T[:3, :3] = geometry.rotvec_to_mat(np.array([0.0, 0.0, np.radians(11.25 * i)]))
+        T[:3, 3] = [0.0, 0.0, r_m]
+        f = ren.render(None, geometry.mat_to_pose(T))
+        d = add_sensor_noise(f.depth, rng)[::2, ::2]
+        v, u = np.mgrid[: d.shape[0], : d.shape[1]]
+        pts = np.stack([(u - K[0, 2]) / K[0, 0] * d, (v - K[1, 2]) / K[1, 1] * d, d], -1)
+        mask = f.object[::2, ::2] & (pts @ table[:3] + table[3] > 0.008)
+        for vol in vols.values():
+            vol.integrate(d, mask, K, cam_from_world @ T, table)
+    ren.close()
+    meshes = {k: clean_mesh(v.mesh(), max_faces=3000, smooth_iterations=10) for k, v in vols.items()}
+    ratio = {k: m.volume / true.volume for k, m in meshes.items()}
+    back = {k: np.percentile(np.abs(signed_distance(m, true.sample(5000, seed=1))), 95) for k, m in meshes.items()}
+    low = {k: m.bounds[0, 2] + r_m for k, m in meshes.items()}  # lowest point above the table
+    assert low["hull"] > 0.003 and back["hull"] > 0.005, (ratio, back, low)  # the gap the plane closes
+    assert -0.0025 < low["support"] < 0.002 and back["support"] < 0.004, (ratio, back, low)
+    assert abs(ratio["support"] - 1) < 0.15, ratio  # the wedges by the table the camera never sees fill
