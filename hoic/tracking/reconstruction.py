@@ -137,16 +137,17 @@ class CarvedVolume:
         carve_margin_m: how far in front of a non-object surface a voxel must be to count as seen
             through (beyond pose and depth noise).
         table_margin_m: how far below the table plane a voxel must be to count as below it.
+        support: (k, 4) planes n . x + d = 0 of the object frame that the object rested on
+            (``support_planes``): the observed surface projected onto each joins its convex hull, so
+            an underside never seen closes down to the table it stood on, not at the hull's chord.
     """
 
     def __init__(self, lo: np.ndarray, hi: np.ndarray, *, voxel_m: float = 0.002, sdf_trunc_m: float = 0.005,
-                 carve_margin_m: float = 0.008, table_margin_m: float = 0.001, carve_object_pixels: bool = False,
-                 support: np.ndarray | None = None):
+                 carve_margin_m: float = 0.008, table_margin_m: float = 0.001, support: np.ndarray | None = None):
         import open3d.core as o3c
 
         self.voxel, self.trunc, self.margin = float(voxel_m), float(sdf_trunc_m), float(carve_margin_m)
         self.table_margin = float(table_margin_m)
-        self.carve_object_pixels = bool(carve_object_pixels)
         self.support = np.zeros((0, 4)) if support is None else np.asarray(support, float).reshape(-1, 4)
         block = 8 * self.voxel
         bmin = np.floor(np.asarray(lo) / block).astype(int)
@@ -194,8 +195,7 @@ class CarvedVolume:
         wgt = self.weight[i]
         self.tsdf[i] = (self.tsdf[i] * wgt + sdf[surf] / self.trunc) / (wgt + 1.0)
         self.weight[i] = wgt + 1.0
-        through = valid & (sdf > self.margin)
-        self.seen_through[idx[through if self.carve_object_pixels else through & ~M]] += 1.0
+        self.seen_through[idx[~M & valid & (sdf > self.margin)]] += 1.0
         self.hidden[idx[M & valid & (sdf < -self.trunc)]] += 1.0
         self.frames += 1
 
