@@ -234,6 +234,13 @@ def transform_points(T: np.ndarray, p: np.ndarray) -> np.ndarray:
     return np.asarray(p, float) @ T[:3, :3].T + T[:3, 3]
 
 
+def plane_in_frame(plane: np.ndarray, a_from_b: np.ndarray) -> np.ndarray:
+    """A plane n . x + d = 0 of frame a, (4,), expressed in frame b (``a_from_b`` (4, 4))."""
+    n, d = np.asarray(plane[:3], float), float(plane[3])
+    R, t = np.asarray(a_from_b)[:3, :3], np.asarray(a_from_b)[:3, 3]
+    return np.append(R.T @ n, n @ t + d)
+
+
 def skew(v: np.ndarray) -> np.ndarray:
     """(..., 3) -> (..., 3, 3) cross-product matrix [v]x."""
     v = np.asarray(v, float)

@@ -61,3 +61,22 @@ def test_rotvec_apply_is_the_matrix_product():
     R = Rotation.from_rotvec(r).as_matrix()
     np.testing.assert_allclose(geometry.rotvec_apply(r, v), np.einsum("nij,nj->ni", R, v), atol=1e-12)
     np.testing.assert_allclose(geometry.rotvec_apply(-r, v), np.einsum("nji,nj->ni", R, v), atol=1e-12)
+
+
+def test_plane_in_frame_keeps_the_points_on_the_plane():
+    """Points on a plane of frame a lie on the plane expressed in frame b, and the normal stays unit."""
+    rng = np.random.default_rng(3)
+    T = np.eye(4)
+    T[:3, :3] = geometry.rotvec_to_mat(rng.normal(size=3))
+    T[:3, 3] = rng.normal(size=3)
+    n = rng.normal(size=3)
+    n /= np.linalg.norm(n)
+    plane = np.append(n, 0.4)
+    on_a = rng.normal(size=(20, 3))
+    on_a -= np.outer(on_a @ n + 0.4, n)  # projected onto the plane
+    on_b = geometry.transform_points(np.linalg.inv(T), on_a)
+    pb = geometry.plane_in_frame(plane, T)
+    np.testing.assert_allclose(on_b @ pb[:3] + pb[3], 0.0, atol=1e-12)
+    assert abs(np.linalg.norm(pb[:3]) - 1) < 1e-12
+    off = on_a[0] + 0.1 * n  # 0.1 above the plane stays 0.1 above it
+    assert abs(geometry.transform_points(np.linalg.inv(T), off[None])[0] @ pb[:3] + pb[3] - 0.1) < 1e-12

@@ -44,7 +44,6 @@ from hoic.tracking.reconstruction import (
     clean_mesh,
     decimate,
     largest_component,
-    plane_in_object,
     support_planes,
 )
 
@@ -350,7 +349,7 @@ def build_object(
             log.info("%s: %s: %d of %d key frames disagree with the fused surface, left out", meta["name"], c,
                      rejected[c], len(f["frames"]))
     # the table planes the object rested on (canonical frame): the never-seen underside reaches them
-    tables = [plane_in_object(t, T) for _, _, T, t in keyframes if t is not None]
+    tables = [geometry.plane_in_frame(t, T) for _, _, T, t in keyframes if t is not None]
     support = support_planes(np.asarray(first.vertices), np.asarray(tables).reshape(-1, 4), support_gap_m)
     lo, hi = first.bounds[0] - 0.01, first.bounds[1] + 0.01
     for pl in support:

@@ -66,13 +66,6 @@ class ObjectVolume:
         return trimesh.Trimesh(np.asarray(m.vertices), np.asarray(m.triangles), process=True)
 
 
-def plane_in_object(plane_in_camera: np.ndarray, camera_from_object: np.ndarray) -> np.ndarray:
-    """A plane n . x + d = 0 of the camera frame in the object frame, (4,)."""
-    n, d = np.asarray(plane_in_camera[:3], float), float(plane_in_camera[3])
-    R, t = np.asarray(camera_from_object)[:3, :3], np.asarray(camera_from_object)[:3, 3]
-    return np.append(R.T @ n, n @ t + d)
-
-
 def support_planes(points: np.ndarray, planes: np.ndarray, rest_gap_m: float, *, max_angle_deg: float = 10.0,
                    min_share: float = 0.05) -> np.ndarray:
     """The table planes an object rested on, in its own frame: (k, 4) n . x + d = 0, n up, unit.
