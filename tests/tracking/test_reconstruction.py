@@ -140,13 +140,10 @@ def test_carved_volume_table_rule_frees_the_never_seen_slab_under_the_table():
     assert np.all(f2[band] == field[band])  # the measured cube is untouched
 
 
-def test_carved_volume_keeps_the_object_above_the_table():
-    """A box turning on the table: its underside is never seen and, as the tracker segments, its
-    lowest 8 mm count as table. With the table plane the mesh stays above the table top and ends
-    within the segmentation's margin of it."""
-    from hoic.tracking.reconstruction import CarvedVolume
-
-    true = make_mesh("box", (39, 61, 106))
+def _turn_on_table(true, height_m: float, frames: int, step_deg: float, integrate) -> None:
+    """Render ``true`` turning about the vertical at ``height_m`` above the table; its object pixels
+    less than 8 mm above the table count as table (segmentation's table_margin_m). Each frame goes
+    to ``integrate(depth, mask, K, camera_from_object, table)`` at half resolution."""
     intr = camera()
     r = SceneRenderer(intr, true, object_rgb=BOX_RGB)
     K = intr.K.copy()
@@ -154,21 +151,34 @@ def test_carved_volume_keeps_the_object_above_the_table():
     cam_from_world = np.linalg.inv(intr.world_from_camera)
     W = intr.world_from_camera
     table = np.append(W[2, :3], W[2, 3])  # world z = 0 in the camera frame
-    vols = {k: CarvedVolume(true.bounds[0] - 0.02, true.bounds[1] + 0.02) for k in ("plain", "table")}
     rng = np.random.default_rng(0)
-    for i in range(24):
+    for i in range(frames):
         T = np.eye(4)
-        T[:3, :3] = geometry.rotvec_to_mat(np.array([0.0, 0.0, np.radians(15 * i)]))
-        T[:3, 3] = [0.0, 0.0, 0.053]
+        T[:3, :3] = geometry.rotvec_to_mat(np.array([0.0, 0.0, np.radians(step_deg * i)]))
+        T[:3, 3] = [0.0, 0.0, height_m]
         f = r.render(None, geometry.mat_to_pose(T))
         d = add_sensor_noise(f.depth, rng)[::2, ::2]
-        # object pixels less than 8 mm above the table are table (segmentation's table_margin_m)
         v, u = np.mgrid[: d.shape[0], : d.shape[1]]
         pts = np.stack([(u - K[0, 2]) / K[0, 0] * d, (v - K[1, 2]) / K[1, 1] * d, d], -1)
         mask = f.object[::2, ::2] & (pts @ table[:3] + table[3] > 0.008)
-        vols["plain"].integrate(d, mask, K, cam_from_world @ T)
-        vols["table"].integrate(d, mask, K, cam_from_world @ T, table)
+        integrate(d, mask, K, cam_from_world @ T, table)
     r.close()
+
+
+def test_carved_volume_keeps_the_object_above_the_table():
+    """A box turning on the table: its underside is never seen and, as the tracker segments, its
+    lowest 8 mm count as table. With the table plane the mesh stays above the table top and ends
+    within the segmentation's margin of it."""
+    from hoic.tracking.reconstruction import CarvedVolume
+
+    true = make_mesh("box", (39, 61, 106))
+    vols = {k: CarvedVolume(true.bounds[0] - 0.02, true.bounds[1] + 0.02) for k in ("plain", "table")}
+
+    def integrate(d, mask, K, cam_from_obj, table):
+        vols["plain"].integrate(d, mask, K, cam_from_obj)
+        vols["table"].integrate(d, mask, K, cam_from_obj, table)
+
+    _turn_on_table(true, 0.053, 24, 15.0, integrate)
     low = {k: clean_mesh(v.mesh(), max_faces=3000, smooth_iterations=10).bounds[0, 2] + 0.053
            for k, v in vols.items()}  # lowest point in the world frame (object frame is at z = 53 mm)
     assert -0.002 < low["table"] < 0.008 and low["table"] >= low["plain"] - 1e-9, low
@@ -183,8 +193,8 @@ def test_support_planes_groups_the_resting_frames_and_skips_lifted_ones():
     pts = trimesh.creation.box((0.04, 0.04, 0.04)).sample(3000, seed=0)
 
     def frames(n, normal, d):
-        tilt = geometry.rotvec_to_mat(rng.normal(0, np.radians(1.5), 3))
-        nn = np.array([tilt @ np.asarray(normal, float) for _ in range(n)])
+        nn = np.array([geometry.rotvec_to_mat(rng.normal(0, np.radians(1.5), 3)) @ np.asarray(normal, float)
+                       for _ in range(n)])
         return np.column_stack([nn, d + rng.normal(0, 0.0005, n)])
 
     planes = np.vstack([
@@ -211,29 +221,15 @@ def test_carved_volume_support_plane_closes_a_lying_cylinder_down_to_the_table()
     r_m = 0.03
     true = trimesh.creation.cylinder(radius=r_m, height=0.1, sections=64,
                                      transform=trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))
-    intr = camera()
-    ren = SceneRenderer(intr, true, object_rgb=BOX_RGB)
-    K = intr.K.copy()
-    K[:2] /= 2
-    cam_from_world = np.linalg.inv(intr.world_from_camera)
-    W = intr.world_from_camera
-    table = np.append(W[2, :3], W[2, 3])
     lo, hi = true.bounds[0] - 0.02, true.bounds[1] + 0.02
     resting = np.array([[0.0, 0.0, 1.0, r_m]])  # the table in the object frame: z = -r
     vols = {"hull": CarvedVolume(lo, hi), "support": CarvedVolume(lo, hi, support=resting)}
-    rng = np.random.default_rng(0)
-    for i in range(16):
-        T = np.eye(4)
-        T[:3, :3] = geometry.rotvec_to_mat(np.array([0.0, 0.0, np.radians(11.25 * i)]))
-        T[:3, 3] = [0.0, 0.0, r_m]
-        f = ren.render(None, geometry.mat_to_pose(T))
-        d = add_sensor_noise(f.depth, rng)[::2, ::2]
-        v, u = np.mgrid[: d.shape[0], : d.shape[1]]
-        pts = np.stack([(u - K[0, 2]) / K[0, 0] * d, (v - K[1, 2]) / K[1, 1] * d, d], -1)
-        mask = f.object[::2, ::2] & (pts @ table[:3] + table[3] > 0.008)
+
+    def integrate(*frame):
         for vol in vols.values():
-            vol.integrate(d, mask, K, cam_from_world @ T, table)
-    ren.close()
+            vol.integrate(*frame)
+
+    _turn_on_table(true, r_m, 16, 11.25, integrate)
     meshes = {k: clean_mesh(v.mesh(), max_faces=3000, smooth_iterations=10) for k, v in vols.items()}
     ratio = {k: m.volume / true.volume for k, m in meshes.items()}
     back = {k: np.percentile(np.abs(signed_distance(m, true.sample(5000, seed=1))), 95) for k, m in meshes.items()}
