@@ -136,7 +136,8 @@ class CarvedVolume:
     """
 
     def __init__(self, lo: np.ndarray, hi: np.ndarray, *, voxel_m: float = 0.002, sdf_trunc_m: float = 0.005,
-                 carve_margin_m: float = 0.008, table_margin_m: float = 0.001, support: np.ndarray | None = None):
+                 carve_margin_m: float = 0.008, table_margin_m: float = 0.001,
+                 support: np.ndarray | None = None):
         import open3d.core as o3c
 
         self.voxel, self.trunc, self.margin = float(voxel_m), float(sdf_trunc_m), float(carve_margin_m)

@@ -232,7 +232,8 @@ def test_carved_volume_support_plane_closes_a_lying_cylinder_down_to_the_table()
     _turn_on_table(true, r_m, 16, 11.25, integrate)
     meshes = {k: clean_mesh(v.mesh(), max_faces=3000, smooth_iterations=10) for k, v in vols.items()}
     ratio = {k: m.volume / true.volume for k, m in meshes.items()}
-    back = {k: np.percentile(np.abs(signed_distance(m, true.sample(5000, seed=1))), 95) for k, m in meshes.items()}
+    surface = true.sample(5000, seed=1)
+    back = {k: np.percentile(np.abs(signed_distance(m, surface)), 95) for k, m in meshes.items()}
     low = {k: m.bounds[0, 2] + r_m for k, m in meshes.items()}  # lowest point above the table
     assert low["hull"] > 0.003 and back["hull"] > 0.005, (ratio, back, low)  # the gap the plane closes
     assert -0.0025 < low["support"] < 0.002 and back["support"] < 0.004, (ratio, back, low)
