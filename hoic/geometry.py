@@ -241,6 +241,13 @@ def plane_in_frame(plane: np.ndarray, a_from_b: np.ndarray) -> np.ndarray:
     return np.append(R.T @ n, n @ t + d)
 
 
+def project_to_plane(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
+    """Points (N, 3) moved along the unit normal onto the plane n . x + d = 0, (4,)."""
+    n = np.asarray(plane[:3], float)
+    p = np.asarray(points, float)
+    return p - np.outer(p @ n + float(plane[3]), n)
+
+
 def skew(v: np.ndarray) -> np.ndarray:
     """(..., 3) -> (..., 3, 3) cross-product matrix [v]x."""
     v = np.asarray(v, float)

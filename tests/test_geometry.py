@@ -72,8 +72,10 @@ def test_plane_in_frame_keeps_the_points_on_the_plane():
     n = rng.normal(size=3)
     n /= np.linalg.norm(n)
     plane = np.append(n, 0.4)
-    on_a = rng.normal(size=(20, 3))
-    on_a -= np.outer(on_a @ n + 0.4, n)  # projected onto the plane
+    free = rng.normal(size=(20, 3))
+    on_a = geometry.project_to_plane(free, plane)
+    np.testing.assert_allclose(on_a @ n + 0.4, 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.cross(free - on_a, n), 0.0, atol=1e-12)  # moved along the normal
     on_b = geometry.transform_points(np.linalg.inv(T), on_a)
     pb = geometry.plane_in_frame(plane, T)
     np.testing.assert_allclose(on_b @ pb[:3] + pb[3], 0.0, atol=1e-12)

@@ -46,6 +46,7 @@ from hoic.tracking.reconstruction import (
     largest_component,
     support_planes,
 )
+from hoic.tracking.segmentation import table_plane_from_world
 
 log = logging.getLogger(__name__)
 
@@ -243,8 +244,7 @@ def _table_in_camera(fusion: dict) -> np.ndarray | None:
     fusion files without world_from_camera."""
     if "world_from_camera" not in fusion:
         return None
-    W = np.asarray(fusion["world_from_camera"], float)
-    return np.append(W[2, :3], W[2, 3])  # world z of camera point x: W[2, :3] . x + W[2, 3]
+    return table_plane_from_world(fusion["world_from_camera"])
 
 
 def _load_fusion(path: Path) -> dict:
@@ -353,7 +353,7 @@ def build_object(
     support = support_planes(np.asarray(first.vertices), np.asarray(tables).reshape(-1, 4), support_gap_m)
     lo, hi = first.bounds[0] - 0.01, first.bounds[1] + 0.01
     for pl in support:
-        foot = np.asarray(first.vertices) - np.outer(first.vertices @ pl[:3] + pl[3], pl[:3])
+        foot = geometry.project_to_plane(first.vertices, pl)
         lo, hi = np.minimum(lo, foot.min(axis=0) - 0.01), np.maximum(hi, foot.max(axis=0) + 0.01)
     if len(support):
         log.info("%s: rested on %d table plane(s) in the canonical frame", meta["name"], len(support))

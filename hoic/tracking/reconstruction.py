@@ -17,6 +17,7 @@ import numpy as np
 import open3d as o3d
 import trimesh
 
+from hoic import geometry
 from hoic.camera import to_pixels
 
 log = logging.getLogger(__name__)
@@ -90,14 +91,13 @@ def support_planes(points: np.ndarray, planes: np.ndarray, rest_gap_m: float, *,
         else:
             groups.append([pl])
     out = []
+    c = points.mean(axis=0)  # each frame's plane offset along the mean normal is taken at the centre
     for g in groups:
         if len(g) < max(2, min_share * len(planes)):
             continue
         g = np.asarray(g)
         n = g[:, :3].mean(axis=0)
         n /= np.linalg.norm(n)
-        # the offset of each frame's plane along the mean normal, measured at the surface's centre
-        c = points.mean(axis=0)
         out.append(np.append(n, np.median(g[:, :3] @ c + g[:, 3]) - n @ c))
     return np.asarray(out).reshape(-1, 4)
 
@@ -203,8 +203,7 @@ class CarvedVolume:
         if len(pts) < 10:
             raise ValueError("too few observed surface voxels to build a mesh")
         if len(self.support):  # the observed surface extruded onto the planes it rested on
-            n, d = self.support[:, :3], self.support[:, 3]
-            pts = np.vstack([pts] + [pts - np.outer(pts @ ni + di, ni) for ni, di in zip(n, d, strict=True)])
+            pts = np.vstack([pts] + [geometry.project_to_plane(pts, pl) for pl in self.support])
         eq = ConvexHull(pts).equations
         inside_hull = np.all(self.points @ eq[:, :3].T + eq[:, 3] <= 0.5 * self.voxel, axis=1)
         free = (self.seen_through >= min_seen_through) & (self.seen_through >= hidden_ratio * self.hidden)
