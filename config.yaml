@@ -265,6 +265,7 @@ heuristic:
   pad_depth_mm: 0.2           # ... until they reach this far into its collision model (a contact)
   squeeze_mm: 0.5             # the simulation's PD reference presses this much deeper (grip; 2 mm turned the held object in the grasp)
   surface_depth_mm: 0.0       # the heuristic method's own hand: pads stop this deep in the visual mesh (null: pad_depth_mm in the collision model)
+  open_slack_mm: 1.5          # fingers open only where this much deeper than their target (a grasp presses a little in)
   max_curl_rad: 0.6           # flexion added / removed per joint at most
   curl_steps: 25
   curl_sigma_frames: 2.0      # fingers close and open over a few frames

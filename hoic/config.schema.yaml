@@ -414,6 +414,7 @@ properties:
       pad_depth_mm: {type: number, minimum: 0, default: 0.2, description: "a closed finger reaches this far into the collision model (the heuristic method's output)"}
       squeeze_mm: {type: number, minimum: 0, default: 0.5, description: "the simulation's PD reference presses the closed fingers this much deeper (grip force)"}
       surface_depth_mm: {type: [number, "null"], default: 0.0, description: "the method's own output: closed pads stop this deep in the visual mesh (the penetration metric's surface), within contact_margin_mm of the collision model; null = pad_depth_mm into the collision model. The simulation's reference is unchanged (pad_depth_mm + squeeze_mm)"}
+      open_slack_mm: {type: number, minimum: 0, default: 0.0, description: "a finger opens (lifts) only where it reaches this much deeper than its target, and then to that depth: real and simulated grasps press a millimetre or two into the surface, so opening to the surface moves a tracked finger away from where it was"}
       max_curl_rad: {type: number, exclusiveMinimum: 0, default: 0.6, description: "largest flexion added or removed per joint"}
       curl_steps: {type: integer, minimum: 3, default: 25, description: "grid of curl values searched per finger and frame"}
       curl_sigma_frames: {type: number, minimum: 0, default: 2.0, description: "temporal smoothing of the curl (fingers close over a few frames)"}

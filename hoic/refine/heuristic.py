@@ -278,6 +278,34 @@ def hold_rest(
     return o, rest
 
 
+def fade_out(before: np.ndarray, after: np.ndarray, fixed: np.ndarray, ok: np.ndarray, frames: int) -> np.ndarray:
+    """Poses (T, 7) that are ``after`` on the ``fixed`` frames and ``before`` elsewhere, with each
+    fixed run's correction (after against before: a translation and a rotation) fading out
+    linearly over ``frames`` frames on either side, inside runs of ``ok`` frames: no step where a
+    held rest pose meets the tracked motion, and the motion itself untouched farther out (a
+    second low-pass over the whole motion, as before, cost its accuracy)."""
+    out = np.array(before, float)
+    fixed = np.asarray(fixed, bool)
+    out[fixed] = after[fixed]
+    if frames < 1 or not fixed.any():
+        return out
+    d_pos = after[:, :3] - before[:, :3]
+    d_rot = geometry.quat_to_rotvec(geometry.quat_mul(after[:, 3:], geometry.quat_conj(before[:, 3:])))
+    for a, b in runs(ok):
+        idx = np.flatnonzero(fixed[a:b]) + a
+        if idx.size == 0:
+            continue
+        t = np.arange(a, b)
+        nearest = idx[np.abs(t[:, None] - idx[None]).argmin(axis=1)]
+        w = np.clip(1.0 - np.abs(t - nearest) / (frames + 1.0), 0.0, 1.0)
+        free = ~fixed[a:b] & (w > 0)
+        tf, nf = t[free], nearest[free]
+        out[tf, :3] = before[tf, :3] + w[free, None] * d_pos[nf]
+        dq = geometry.rotvec_to_quat(w[free, None] * d_rot[nf])
+        out[tf, 3:] = geometry.quat_mul(dq, before[tf, 3:])
+    return out
+
+
 def finger_depth(
     probe: ContactProbe, hand_pose: np.ndarray, object_pose: np.ndarray, sdf: MeshSDF | None = None
 ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
@@ -302,12 +330,20 @@ def finger_depth(
 
 
 def curl(hand_pose: np.ndarray, amount: np.ndarray) -> np.ndarray:
-    """Add ``amount`` (T, 5) rad to the three flexion joints (MCP flexion, PIP, DIP) of each
-    finger, clipped to the joint ranges."""
+    """Per finger, ``amount`` (T, 5) rad > 0 closes: added to its three flexion joints (MCP
+    flexion, PIP, DIP); < 0 lifts: the MCP flexion opens by it and the PIP closes by as much, so
+    the two distal phalanges keep their direction and move out with the PIP joint. Opening all
+    three joints instead swings the fingertip by the whole finger's length for a contact near its
+    base (a proximal phalanx in the surface), far from where the tracker saw it. Clipped to the
+    joint ranges."""
     h = np.array(hand_pose, float)
+    a = np.asarray(amount, float)
+    close, lift = np.maximum(a, 0.0), np.minimum(a, 0.0)
     for f in range(5):
-        cols = 6 + 4 * f + np.arange(1, 4)
-        h[:, cols] += amount[:, f, None]
+        mcp, pip, dip = 6 + 4 * f + np.arange(1, 4)
+        h[:, [mcp, pip, dip]] += close[:, f, None]
+        h[:, mcp] += lift[:, f]
+        h[:, pip] -= lift[:, f]
     return hand.clip_to_ranges(h)
 
 
@@ -327,13 +363,15 @@ def _first_crossing(depth_grid, grid, order, target, mask, out) -> np.ndarray:
     return has
 
 
-def solve_curl(depth_grid: np.ndarray, grid: np.ndarray, target, close: np.ndarray) -> np.ndarray:
+def solve_curl(
+    depth_grid: np.ndarray, grid: np.ndarray, target, close: np.ndarray, slack: float = 0.0
+) -> np.ndarray:
     """Per (frame, finger) the curl of ``grid`` (G,) nearest to 0 that brings the finger's depth
     (``depth_grid`` (G, T, 5), at each curl) to ``target`` (m, scalar or (T, 5)): closing (curl
-    > 0) where ``close`` (T, 5) and the finger is short of the target, opening (curl < 0)
-    wherever it is deeper, or as far out as opening gets where it never gets there (a proximal
-    phalanx resting in the surface); linear interpolation between grid points, 0 where closing
-    cannot reach it."""
+    > 0) where ``close`` (T, 5) and the finger is short of the target; opening (curl < 0)
+    wherever it is deeper than ``target + slack`` (m), to that depth, or as far out as opening
+    gets where it never gets there (a proximal phalanx resting in the surface); linear
+    interpolation between grid points, 0 where closing cannot reach it."""
     G, T, F = depth_grid.shape
     zero = int(np.argmin(np.abs(grid)))
     d0 = depth_grid[zero]
@@ -341,9 +379,10 @@ def solve_curl(depth_grid: np.ndarray, grid: np.ndarray, target, close: np.ndarr
     out = np.zeros((T, F))
     _first_crossing(depth_grid, grid, np.arange(zero, G), target, close & (d0 < target), out)
     # opening: the same search on the negated depths, towards negative curls
+    deep = target + slack
     neg = np.arange(zero, -1, -1)
-    found = _first_crossing(-depth_grid, grid, neg, -target, d0 > target, out)
-    short = ~found & (d0 > target)
+    found = _first_crossing(-depth_grid, grid, neg, -deep, d0 > deep, out)
+    short = ~found & (d0 > deep)
     if short.any():
         # the least deep grid point (the one nearest zero among equals: argmin takes the first)
         best = neg[np.argmin(depth_grid[neg] + 1e-9 * np.arange(len(neg))[:, None, None], axis=0)]
@@ -405,10 +444,10 @@ def correct_motion(
         if b - a < max(3, int(4 * c["smooth_sigma_frames"])):
             rest[a:b] = False
     support = ContactProbe(object_xml, table_height, 1e-3 * c["rest_support_mm"]) if table_height is not None else None
-    o, rest = hold_rest(o, rest, verts, probe.com_local, table_height, c,
-                        carried=None if support is None else lambda p: table_carries(support, p))  # fmt: skip
-    # the transitions between rest and motion are smoothed again (no step in the object's path)
-    _, o = smooth_motion(h, o, ok & ~rest, c["smooth_sigma_frames"])
+    held_still, rest = hold_rest(o, rest, verts, probe.com_local, table_height, c,
+                                 carried=None if support is None else lambda p: table_carries(support, p))  # fmt: skip
+    # the step between a rest pose and the motion fades out over the smoothing's width
+    o = fade_out(o, held_still, rest, ok, int(np.ceil(3 * c["smooth_sigma_frames"])))
 
     grid = np.linspace(-c["max_curl_rad"], c["max_curl_rad"], int(c["curl_steps"]))
     grid = np.sort(np.r_[grid, 0.0])
@@ -422,7 +461,9 @@ def correct_motion(
     close = held[:, None] & (depth_grid[zero] > -1e-3 * c["close_mm"])
 
     def solve(target) -> np.ndarray:  # mm scalar, or m per (frame, finger)
-        amount = solve_curl(depth_grid, grid, 1e-3 * target if np.isscalar(target) else target, close)
+        amount = solve_curl(
+            depth_grid, grid, 1e-3 * target if np.isscalar(target) else target, close, 1e-3 * c["open_slack_mm"]
+        )
         amount[~ok] = 0.0
         if c["curl_sigma_frames"] > 0:
             for a, b in runs(ok):
