@@ -220,3 +220,62 @@ def test_output_pads_stop_at_the_visual_surface_and_the_reference_is_unchanged(s
     np.testing.assert_allclose(vis0[:, 1], 0.0017, atol=0.0004)  # at the collision model: in the visual mesh
     np.testing.assert_allclose(vis[:, 1], 0.0, atol=0.0003)  # now at the visual surface
     assert (col[:, 1] > -0.002).all() and surf["closed"][:, 1].all()  # still a contact (2 mm margin)
+
+
+def test_a_lifted_finger_keeps_its_distal_direction_and_its_tip_moves_less_than_opened_whole():
+    """curl < 0 lifts: the MCP opens, the PIP closes as much, so a proximal phalanx comes out of
+    the surface while the fingertip stays near where the tracker saw it."""
+    from hoic import hand
+
+    kin = hand.HandKinematics()
+    h, _ = demo.demo_motion(1)
+    base = kin.forward(h)
+    for f in range(5):
+        amount = np.zeros((1, 5))
+        amount[0, f] = -0.1
+        lifted = kin.forward(heuristic.curl(h, amount))
+        whole = h.copy()
+        whole[:, 6 + 4 * f + 1 : 6 + 4 * f + 4] -= 0.1
+        whole = kin.forward(hand.clip_to_ranges(whole))
+        middle = 2 + 3 * f  # the finger's middle phalanx (bodies: palm, then 3 per finger)
+        np.testing.assert_allclose(
+            lifted.tip_pos[0, f] - lifted.body_pos[0, middle],
+            base.tip_pos[0, f] - base.body_pos[0, middle],
+            atol=1e-9,
+        )
+        moved = np.linalg.norm(lifted.tip_pos[0, f] - base.tip_pos[0, f])
+        assert 0.002 < moved < 0.5 * np.linalg.norm(whole.tip_pos[0, f] - base.tip_pos[0, f])
+
+
+def test_a_finger_opens_only_past_the_slack_and_then_to_it():
+    grid = np.linspace(-0.6, 0.6, 25)
+    d0 = np.array([[0.001, 0.003, -0.003]])  # m: 1 mm in, 3 mm in, 3 mm off
+    depth_grid = d0[None] + 0.01 * grid[:, None, None]  # 10 mm deeper per rad of curl
+    close = np.ones((1, 3), bool)
+    strict = heuristic.solve_curl(depth_grid, grid, 0.0002, close)
+    slack = heuristic.solve_curl(depth_grid, grid, 0.0002, close, slack=0.0015)
+    np.testing.assert_allclose(strict[0], [-0.08, -0.28, 0.32], atol=1e-9)
+    np.testing.assert_allclose(slack[0], [0.0, -0.13, 0.32], atol=1e-9)  # 3 mm in opens to 1.7 mm
+
+
+def test_a_rest_pose_fades_into_the_motion_without_a_step_and_leaves_the_rest_alone():
+    T, n = 60, 4
+    before = np.zeros((T, 7))
+    before[:, 0] = np.linspace(0.0, 0.3, T)  # moving along x at 5 mm a frame
+    before[:, 3] = 1.0
+    after = before.copy()
+    fixed = np.zeros(T, bool)
+    fixed[:20] = True
+    after[:20, 2] += 0.006  # the rest pose: 6 mm higher and turned 6 degrees
+    after[:20, 3:] = geometry.rotvec_to_quat(np.array([0.0, 0.0, np.radians(6.0)]))
+    out = heuristic.fade_out(before, after, fixed, np.ones(T, bool), n)
+    np.testing.assert_array_equal(out[:20], after[:20])
+    np.testing.assert_allclose(out[20 + n :], before[20 + n :], atol=1e-12)
+    lift = out[:, 2] - before[:, 2]
+    np.testing.assert_allclose(np.diff(lift[19 : 21 + n]), -0.006 / (n + 1), atol=1e-12)  # even, no step
+    turn = np.degrees(geometry.quat_angle_between(out[:, 3:], before[:, 3:]))
+    np.testing.assert_allclose(np.diff(turn[19 : 21 + n]), -6.0 / (n + 1), atol=1e-6)
+    # the same rest with a lost frame right after it: nothing crosses it
+    ok2 = np.ones(T, bool)
+    ok2[20] = False
+    np.testing.assert_array_equal(heuristic.fade_out(before, after, fixed, ok2, n)[20:], before[20:])

@@ -14,12 +14,13 @@ controller in the simulator can hold an object that way. Per capture, in order:
    a body of revolution's spin about its axis does not count, ``revolution_axis``)
    hold one pose (the tracker's jitter is not motion): the run's mean pose tilted as little as
    needed (``support_pose``) for its collision model, set down on the table top, to be carried by
-   the table's contacts; a run that needs more than ``rest_max_tilt_deg`` is no rest.
+   the table's contacts; a run that needs more than ``rest_max_tilt_deg`` is no rest. The
+   step between a rest pose and the motion fades out over a few frames (``fade_out``).
 3. **Closing**: in the other frames (the object is lifted or moving: held), every finger whose
    capsules are within ``close_mm`` of the object's collision model (MuJoCo's own distances: what
    the simulation and the metrics' contacts see) curls (its three flexion joints together) until
-   it reaches ``pad_depth_mm`` into it; in every frame a finger deeper than that opens until it
-   is not. The curl per finger is smoothed in time so
+   it reaches ``pad_depth_mm`` into it; in every frame a finger more than ``open_slack_mm``
+   deeper than that lifts (``curl``) until it is not. The curl per finger is smoothed in time so
    that fingers close and open over a few frames.
 4. **Contact forces**: the collision models placed at the corrected poses (the metric's own
    ``ContactProbe``), the object's accelerations by finite differences, and the surface contact
@@ -278,7 +279,9 @@ def hold_rest(
     return o, rest
 
 
-def fade_out(before: np.ndarray, after: np.ndarray, fixed: np.ndarray, ok: np.ndarray, frames: int) -> np.ndarray:
+def fade_out(
+    before: np.ndarray, after: np.ndarray, fixed: np.ndarray, ok: np.ndarray, frames: int
+) -> np.ndarray:
     """Poses (T, 7) that are ``after`` on the ``fixed`` frames and ``before`` elsewhere, with each
     fixed run's correction (after against before: a translation and a rotation) fading out
     linearly over ``frames`` frames on either side, inside runs of ``ok`` frames: no step where a
@@ -443,9 +446,11 @@ def correct_motion(
     for a, b in runs(rest):
         if b - a < max(3, int(4 * c["smooth_sigma_frames"])):
             rest[a:b] = False
-    support = ContactProbe(object_xml, table_height, 1e-3 * c["rest_support_mm"]) if table_height is not None else None
-    held_still, rest = hold_rest(o, rest, verts, probe.com_local, table_height, c,
-                                 carried=None if support is None else lambda p: table_carries(support, p))  # fmt: skip
+    carried = None
+    if table_height is not None:
+        support = ContactProbe(object_xml, table_height, 1e-3 * c["rest_support_mm"])
+        carried = lambda p: table_carries(support, p)  # noqa: E731
+    held_still, rest = hold_rest(o, rest, verts, probe.com_local, table_height, c, carried=carried)
     # the step between a rest pose and the motion fades out over the smoothing's width
     o = fade_out(o, held_still, rest, ok, int(np.ceil(3 * c["smooth_sigma_frames"])))
 
@@ -462,7 +467,11 @@ def correct_motion(
 
     def solve(target) -> np.ndarray:  # mm scalar, or m per (frame, finger)
         amount = solve_curl(
-            depth_grid, grid, 1e-3 * target if np.isscalar(target) else target, close, 1e-3 * c["open_slack_mm"]
+            depth_grid,
+            grid,
+            1e-3 * target if np.isscalar(target) else target,
+            close,
+            1e-3 * c["open_slack_mm"],
         )
         amount[~ok] = 0.0
         if c["curl_sigma_frames"] > 0:
