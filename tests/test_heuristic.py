@@ -279,30 +279,3 @@ def test_a_rest_pose_fades_into_the_motion_without_a_step_and_leaves_the_rest_al
     ok2 = np.ones(T, bool)
     ok2[20] = False
     np.testing.assert_array_equal(heuristic.fade_out(before, after, fixed, ok2, n)[20:], before[20:])
-
-
-def test_fingers_in_the_table_are_moved_to_its_top_and_the_others_left_alone():
-    """A tracked fingertip below the table (setting an object down) would hold the simulated hand
-    above where it is: clear_table moves that finger's curl to the nearest one on the table top."""
-    from hoic import hand
-
-    kin = hand.HandKinematics()
-    h, _ = demo.demo_motion(1)
-    h = h.repeat(3, 0)
-    low = -heuristic.table_depth(kin, h[:1], 0.0)[0]  # each finger's lowest point (world z)
-    f = int(np.argmin(low))
-    table = low[f] + np.array([0.004, 0.008, -0.001])  # the lowest finger 4 and 8 mm in; then above
-
-    def depth(poses):  # (3, 5): frame i against its own table height
-        return np.stack([heuristic.table_depth(kin, poses[i : i + 1], table[i])[0] for i in range(3)])
-
-    grid = np.linspace(-0.6, 0.6, 25)
-    table_grid = np.stack([depth(heuristic.curl(h, np.full((3, 5), g))) for g in grid])
-    before = depth(h)
-    assert (before[:2, f] > 0.0035).all() and (before[2] < 0).all()
-    out = heuristic.clear_table(np.zeros((3, 5)), table_grid, grid)
-    after = depth(heuristic.curl(h, out))
-    moved = before > 0
-    assert (after[moved] < 2e-4).all() and (after[moved] > -1e-3).all()  # at the table top, not far above
-    np.testing.assert_array_equal(out[~moved], 0.0)
-    assert abs(out[1, f]) > abs(out[0, f]) > 0

@@ -20,9 +20,8 @@ controller in the simulator can hold an object that way. Per capture, in order:
    capsules are within ``close_mm`` of the object's collision model (MuJoCo's own distances: what
    the simulation and the metrics' contacts see) curls (its three flexion joints together) until
    it reaches ``pad_depth_mm`` into it; in every frame a finger more than ``open_slack_mm``
-   deeper than that lifts (``curl``) until it is not; a finger that reaches into the table is
-   moved to its top (``clear_table``). The curl per finger is smoothed in time so that fingers
-   close and open over a few frames.
+   deeper than that lifts (``curl``) until it is not. The curl per finger is smoothed in time so
+   that fingers close and open over a few frames.
 4. **Contact forces**: the collision models placed at the corrected poses (the metric's own
    ``ContactProbe``), the object's accelerations by finite differences, and the surface contact
    model's QP (Sec. 3.2) give the per-contact forces and the residual wrench per frame
@@ -351,49 +350,6 @@ def curl(hand_pose: np.ndarray, amount: np.ndarray) -> np.ndarray:
     return hand.clip_to_ranges(h)
 
 
-def table_depth(kin: hand.HandKinematics, hand_pose: np.ndarray, table_height: float) -> np.ndarray:
-    """(T, 5) how far each finger's capsules reach below the table top (m; negative: above)."""
-    a, b, r = kin.capsules_world(kin.forward(hand_pose))
-    depth = table_height - (np.minimum(a[..., 2], b[..., 2]) - r)  # (T, capsules)
-    finger = (kin.capsule_body - 1) // 3  # the palm has boxes, no capsules
-    out = np.full((len(hand_pose), 5), -np.inf)
-    for f in range(5):
-        out[:, f] = depth[:, finger == f].max(axis=1)
-    return out
-
-
-def clear_table(amount: np.ndarray, table_grid: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """Curls (T, 5) moved, where a finger at ``amount`` would reach into the table (``table_grid``
-    (G, T, 5): ``table_depth`` at each curl of ``grid``), to the nearest curl that keeps it on the
-    table top (linear interpolation between grid points; the least deep one where none does). The
-    table wins over the object: a tracked fingertip a centimetre into the table while the hand sets
-    an object down would hold the simulated hand above where it is."""
-    G, T, F = table_grid.shape
-    out = np.array(amount, float)
-    i = np.clip(np.searchsorted(grid, out) - 1, 0, G - 2)
-    tt, ff = np.indices((T, F))
-    w = np.clip((out - grid[i]) / (grid[i + 1] - grid[i]), 0.0, 1.0)
-    now = (1 - w) * table_grid[i, tt, ff] + w * table_grid[i + 1, tt, ff]
-    bad = now > 0
-    if not bad.any():
-        return out
-    clear = table_grid <= 0  # (G, T, F)
-    for t, f in zip(*np.nonzero(bad), strict=True):
-        ok = np.flatnonzero(clear[:, t, f])
-        if ok.size == 0:
-            out[t, f] = grid[np.argmin(table_grid[:, t, f])]
-            continue
-        k = ok[np.argmin(np.abs(grid[ok] - out[t, f]))]  # nearest clear grid point
-        # the crossing between it and its neighbour towards the wanted curl
-        j = k + (1 if grid[k] < out[t, f] else -1)
-        if 0 <= j < G and not clear[j, t, f]:
-            dk, dj = table_grid[k, t, f], table_grid[j, t, f]
-            out[t, f] = grid[k] + (grid[j] - grid[k]) * (0.0 - dk) / (dj - dk)
-        else:
-            out[t, f] = grid[k]
-    return out
-
-
 def _first_crossing(depth_grid, grid, order, target, mask, out) -> np.ndarray:
     """Where ``mask`` (T, F): along grid indices ``order`` (from zero outwards) the first curl
     whose depth reaches ``target`` (depth >= target), linearly interpolated, written into ``out``;
@@ -509,11 +465,6 @@ def correct_motion(
     held = ok & ~rest
     close = held[:, None] & (depth_grid[zero] > -1e-3 * c["close_mm"])
 
-    table_grid = None
-    if table_height is not None:
-        kin = hand.HandKinematics()
-        table_grid = np.stack([table_depth(kin, curl(h, np.full((T, 5), g)), table_height) for g in grid])
-
     def solve(target) -> np.ndarray:  # mm scalar, or m per (frame, finger)
         amount = solve_curl(
             depth_grid,
@@ -522,14 +473,10 @@ def correct_motion(
             close,
             1e-3 * c["open_slack_mm"],
         )
-        if table_grid is not None:
-            amount = clear_table(amount, table_grid, grid)
         amount[~ok] = 0.0
         if c["curl_sigma_frames"] > 0:
             for a, b in runs(ok):
                 amount[a:b] = gaussian_filter1d(amount[a:b], c["curl_sigma_frames"], axis=0, mode="nearest")
-        if table_grid is not None:  # before the smoothing (no step), and after it (on the table)
-            amount = np.where(ok[:, None], clear_table(amount, table_grid, grid), 0.0)
         return amount
 
     amount = solve(c["pad_depth_mm"])
