@@ -256,7 +256,9 @@ heuristic:
   rest_speed: 0.03            # m/s
   rest_angular_speed: 0.3     # rad/s (a body of revolution: about its other axes; its spin is unobservable)
   rest_window_s: 0.4          # s: speeds of the rest test over this window (frame-to-frame tracker jitter cancels)
-  rest_support_mm: 1.0        # a resting pose is tilted until collision vertices this close to the table carry it
+  rest_trim_mm: 2.0           # a rest run's end frames this far (or rest_trim_deg) from its mean pose are motion
+  rest_trim_deg: 3.0
+  rest_support_mm: 1.5        # a resting pose is tilted until collision vertices this close to the table carry it
   rest_support_inset_mm: 1.0  # ... with the centre of mass this far inside their hull
   rest_max_tilt_deg: 8.0      # a run that needs more tilt than this is no rest (the hand holds the object)
   rest_tilt_step_deg: 0.25

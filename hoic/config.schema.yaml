@@ -405,7 +405,9 @@ properties:
       rest_speed: {type: number, minimum: 0, default: 0.03, description: "m/s: slower counts as still"}
       rest_angular_speed: {type: number, minimum: 0, default: 0.3, description: "rad/s: slower counts as still"}
       rest_window_s: {type: number, minimum: 0, default: 0.4, description: "s: the speeds of the rest test are the net motion across this window (the tracker's frame-to-frame jitter cancels in it); 0 = central differences"}
-      rest_support_mm: {type: number, exclusiveMinimum: 0, default: 1.0, description: "a resting run's pose is tilted as little as needed for the collision vertices within this of the table top to carry it (hoic.refine.heuristic.support_pose); below the metric's contact margin, about the reconstruction's accuracy"}
+      rest_trim_mm: {type: [number, "null"], minimum: 0, default: 2.0, description: "a rest run loses the frames at its ends whose position lies farther than this from the run's mean (the window of the rest test reaches into the lift-off and the set-down; hoic.refine.heuristic.trim_rest); null: no trimming"}
+      rest_trim_deg: {type: number, minimum: 0, default: 3.0, description: "... or whose rotation lies farther than this (a body of revolution's spin not counted)"}
+      rest_support_mm: {type: number, exclusiveMinimum: 0, default: 1.5, description: "a resting run's pose is tilted as little as needed for the collision vertices within this of the table top to carry it (hoic.refine.heuristic.support_pose); below the metric's contact margin, about the reconstruction's accuracy"}
       rest_support_inset_mm: {type: number, minimum: 0, default: 1.0, description: "the centre of mass's vertical lies this far inside the hull of those vertices"}
       rest_max_tilt_deg: {type: number, minimum: 0, default: 8.0, description: "largest tilt searched; a run that needs more is not a rest (the object leans on the hand) and keeps its tracked poses"}
       rest_tilt_step_deg: {type: number, exclusiveMinimum: 0, default: 0.25, description: "grid step of the tilt search"}

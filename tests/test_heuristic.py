@@ -195,6 +195,34 @@ def test_rest_is_the_net_motion_over_a_window_not_the_trackers_jitter():
     assert not heuristic.rest_frames(turning, *args, window=6)[inner].any()
 
 
+def test_a_rest_run_loses_the_lift_off_at_its_end_but_keeps_its_jitter():
+    """A run that the windowed rest test lets reach into the lift-off (the last 8 frames rise 1.5 mm
+    a frame) ends where the pose leaves the run's mean by more than the tolerance; the jittering
+    frames (0.5 mm, 1 degree) stay; a bottle's spin about its axis is no departure, a tilt is."""
+    T = 60
+    rng = np.random.default_rng(3)
+    pose = np.zeros((T, 7))
+    pose[:, :3] = [0.0, 0.0, 0.05] + rng.normal(0.0, 0.0005, (T, 3))
+    pose[:, 3:] = geometry.rotvec_to_quat(rng.normal(0.0, np.radians(1.0), (T, 3)) / np.sqrt(3))
+    pose[52:, 2] += 0.0015 * np.arange(1, 9)
+    rest = np.zeros(T, bool)
+    rest[5:] = True
+    out = heuristic.trim_rest(pose, rest, 0.002, np.radians(3.0))
+    assert not out[:5].any()
+    assert out[5:52].all() and not out[54:].any()
+
+    axis = np.array([0.0, 0.0, 1.0])
+    spin = np.zeros((T, 7))
+    spin[:, 2] = 0.05
+    spin[:, 3:] = geometry.rotvec_to_quat(np.outer(np.linspace(0, 2.0, T), axis))
+    all_rest = np.ones(T, bool)
+    assert heuristic.trim_rest(spin, all_rest, 0.002, np.radians(3.0), axis=axis).all()
+    tilt = spin.copy()
+    tilt[:, 3:] = geometry.rotvec_to_quat(np.outer(np.r_[np.zeros(50), np.linspace(0.1, 0.4, 10)], [1.0, 0, 0]))
+    kept = heuristic.trim_rest(tilt, all_rest, 0.002, np.radians(3.0), axis=axis)
+    assert kept[:50].all() and not kept[50:].any()
+
+
 def test_output_pads_stop_at_the_visual_surface_and_the_reference_is_unchanged(scene):
     """surface_depth_mm: a closing finger of the method's own output ends at the visual mesh's
     surface (which lies 1.5 mm outside the demo box's shrunk collision part), still within the

@@ -167,6 +167,51 @@ def rest_frames(
     return ok & (np.abs(low) < height) & (v < speed) & (w < angular_speed)
 
 
+def trim_rest(
+    object_pose: np.ndarray,
+    rest: np.ndarray,
+    tol_m: float,
+    tol_rad: float,
+    axis: np.ndarray | None = None,
+    iterations: int = 10,
+) -> np.ndarray:
+    """(T,) bool: each run of ``rest`` without the frames at its ends whose pose lies farther than
+    ``tol_m`` or ``tol_rad`` from the run's mean pose (recomputed over what is left, until it
+    stops changing). ``axis``: a body of revolution's axis (object frame); spin about it is no
+    departure.
+
+    Why: the rest test reads the net motion across a window, so a run reaches a few frames into
+    the lift-off and the set-down (a pose that has already moved mm or degrees); held at the run's
+    pose, those frames, and the fade out of them, put the object where it no longer is. Inside a
+    run the tracker's jitter stays (that is what the held pose removes)."""
+    out = np.array(rest, bool)
+    for a, b in runs(out):
+        lo, hi = a, b
+        for _ in range(iterations):
+            q = smooth_quaternions(object_pose[lo:hi, 3:], 0.0)
+            mean_q = q.mean(axis=0)
+            mean_q /= np.linalg.norm(mean_q)
+            pos = np.linalg.norm(object_pose[a:b, :3] - object_pose[lo:hi, :3].mean(axis=0), axis=1)
+            R = geometry.quat_to_mat(object_pose[a:b, 3:7])
+            turn = geometry.mat_to_rotvec(R @ geometry.quat_to_mat(mean_q).T)
+            if axis is not None:
+                ax = R @ axis
+                turn = turn - np.einsum("ti,ti->t", turn, ax)[:, None] * ax
+            inside = (pos <= tol_m) & (np.linalg.norm(turn, axis=1) <= tol_rad)
+            new_lo, new_hi = lo, hi
+            while new_lo < new_hi and not inside[new_lo - a]:
+                new_lo += 1
+            while new_hi > new_lo and not inside[new_hi - 1 - a]:
+                new_hi -= 1
+            if (new_lo, new_hi) == (lo, hi) or new_lo == new_hi:
+                lo, hi = new_lo, new_hi
+                break
+            lo, hi = new_lo, new_hi
+        out[a:lo] = False
+        out[hi:b] = False
+    return out
+
+
 def support_pose(
     pose: np.ndarray,
     vertices: np.ndarray,
@@ -442,6 +487,8 @@ def correct_motion(
         axis,
         window=int(round(0.5 * c["rest_window_s"] * fps)),
     )
+    if c["rest_trim_mm"] is not None:
+        rest = trim_rest(o, rest, 1e-3 * c["rest_trim_mm"], np.radians(c["rest_trim_deg"]), axis)
     # a few frames of rest are not a rest: runs shorter than the smoothing window are motion
     for a, b in runs(rest):
         if b - a < max(3, int(4 * c["smooth_sigma_frames"])):
