@@ -218,7 +218,8 @@ def test_a_rest_run_loses_the_lift_off_at_its_end_but_keeps_its_jitter():
     all_rest = np.ones(T, bool)
     assert heuristic.trim_rest(spin, all_rest, 0.002, np.radians(3.0), axis=axis).all()
     tilt = spin.copy()
-    tilt[:, 3:] = geometry.rotvec_to_quat(np.outer(np.r_[np.zeros(50), np.linspace(0.1, 0.4, 10)], [1.0, 0, 0]))
+    angle = np.r_[np.zeros(50), np.linspace(0.1, 0.4, 10)]
+    tilt[:, 3:] = geometry.rotvec_to_quat(np.outer(angle, [1.0, 0, 0]))
     kept = heuristic.trim_rest(tilt, all_rest, 0.002, np.radians(3.0), axis=axis)
     assert kept[:50].all() and not kept[50:].any()
 
