@@ -276,6 +276,28 @@ def test_a_lifted_finger_keeps_its_distal_direction_and_its_tip_moves_less_than_
         assert 0.002 < moved < 0.5 * np.linalg.norm(whole.tip_pos[0, f] - base.tip_pos[0, f])
 
 
+def test_past_the_lift_range_the_finger_opens_whole_and_its_tip_moves_on():
+    """Within ``lift_max`` the curl only lifts; past it the rest opens all three joints, so the tip
+    keeps moving out (a thumb that lifting as far as allowed leaves deep in the object)."""
+    from hoic import hand
+
+    kin = hand.HandKinematics()
+    h, _ = demo.demo_motion(1)
+    h = h.copy()
+    h[:, 6:] = hand.joint_ranges()[6:].mean(axis=1)  # mid-range: no joint clips
+    base = kin.forward(h).tip_pos[0]
+    for f in range(5):
+
+        def tip(a, lift_max, f=f):
+            amount = np.zeros((1, 5))
+            amount[0, f] = a
+            return kin.forward(heuristic.curl(h, amount, lift_max)).tip_pos[0, f]
+
+        np.testing.assert_allclose(tip(-0.2, 0.3), tip(-0.2, np.inf), atol=1e-12)
+        at_limit = np.linalg.norm(tip(-0.3, 0.3) - base[f])
+        assert np.linalg.norm(tip(-0.5, 0.3) - base[f]) > at_limit + 0.003
+
+
 def test_a_finger_opens_only_past_the_slack_and_then_to_it():
     grid = np.linspace(-0.6, 0.6, 25)
     d0 = np.array([[0.001, 0.003, -0.003]])  # m: 1 mm in, 3 mm in, 3 mm off

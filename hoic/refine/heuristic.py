@@ -377,19 +377,22 @@ def finger_depth(
     return out, vis
 
 
-def curl(hand_pose: np.ndarray, amount: np.ndarray) -> np.ndarray:
+def curl(hand_pose: np.ndarray, amount: np.ndarray, lift_max: float = np.inf) -> np.ndarray:
     """Per finger, ``amount`` (T, 5) rad > 0 closes: added to its three flexion joints (MCP
     flexion, PIP, DIP); < 0 lifts: the MCP flexion opens by it and the PIP closes by as much, so
     the two distal phalanges keep their direction and move out with the PIP joint. Opening all
     three joints instead swings the fingertip by the whole finger's length for a contact near its
-    base (a proximal phalanx in the surface), far from where the tracker saw it. Clipped to the
-    joint ranges."""
+    base (a proximal phalanx in the surface), far from where the tracker saw it. Past
+    ``lift_max`` the rest of the amount opens all three joints: where lifting as far as allowed
+    leaves the finger deep in the object (the banana's tracked thumb 5-15 mm inside it while the
+    hand reaches for it), the whole opening is what gets it out. Clipped to the joint ranges."""
     h = np.array(hand_pose, float)
     a = np.asarray(amount, float)
-    close, lift = np.maximum(a, 0.0), np.minimum(a, 0.0)
+    close, lift = np.maximum(a, 0.0), np.maximum(np.minimum(a, 0.0), -lift_max)
+    extend = np.minimum(a + lift_max, 0.0)
     for f in range(5):
         mcp, pip, dip = 6 + 4 * f + np.arange(1, 4)
-        h[:, [mcp, pip, dip]] += close[:, f, None]
+        h[:, [mcp, pip, dip]] += close[:, f, None] + extend[:, f, None]
         h[:, mcp] += lift[:, f]
         h[:, pip] -= lift[:, f]
     return hand.clip_to_ranges(h)
@@ -502,10 +505,14 @@ def correct_motion(
     o = fade_out(o, held_still, rest, ok, int(np.ceil(3 * c["smooth_sigma_frames"])))
 
     grid = np.linspace(-c["max_curl_rad"], c["max_curl_rad"], int(c["curl_steps"]))
-    grid = np.sort(np.r_[grid, 0.0])
+    # past the lift's range, the whole opening (curl's lift_max), on the same step
+    step = grid[1] - grid[0]
+    beyond = np.arange(-c["max_curl_rad"] - step, -2 * c["max_curl_rad"] - 1e-9, -step)
+    grid = np.sort(np.r_[grid, 0.0, beyond])
     grid = grid[np.r_[True, np.diff(grid) > 1e-12]]
     sdf = MeshSDF(visual_mesh) if visual_mesh is not None and c["surface_depth_mm"] is not None else None
-    depths = [finger_depth(probe, curl(h, np.full((T, 5), g)), o, sdf) for g in grid]
+    lift_max = c["max_curl_rad"]
+    depths = [finger_depth(probe, curl(h, np.full((T, 5), g), lift_max), o, sdf) for g in grid]
     depth_grid = np.stack([d[0] for d in depths] if sdf is not None else depths)
     depth_grid = np.maximum(depth_grid, -1.0)  # beyond the probe's margin: far (finite for the search)
     zero = int(np.argmin(np.abs(grid)))
@@ -538,8 +545,8 @@ def correct_motion(
         lo, hi = -1e-3 * c["contact_margin_mm"] + 3e-4, 1e-3 * c["pad_depth_mm"]
         target = np.where(np.isfinite(gap), np.clip(1e-3 * c["surface_depth_mm"] - gap, lo, hi), hi)
         amount = solve(target)
-    out_h = curl(h, amount)
-    ref_h = curl(h, solve(c["pad_depth_mm"] + c["squeeze_mm"]))
+    out_h = curl(h, amount, lift_max)
+    ref_h = curl(h, solve(c["pad_depth_mm"] + c["squeeze_mm"]), lift_max)
 
     out = {
         "hand_pose": out_h,
