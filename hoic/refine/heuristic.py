@@ -130,6 +130,21 @@ def revolution_axis(surface: np.ndarray, other: np.ndarray, tol: float) -> np.nd
     return None
 
 
+def mean_pose(pose: np.ndarray) -> np.ndarray:
+    """(7,) the mean position and (sign-aligned, normalised) mean rotation of poses (N, 7)."""
+    q = smooth_quaternions(pose[:, 3:], 0.0).mean(axis=0)
+    return np.r_[pose[:, :3].mean(axis=0), q / np.linalg.norm(q)]
+
+
+def without_spin(turn: np.ndarray, R: np.ndarray, axis: np.ndarray | None) -> np.ndarray:
+    """World rotation vectors (T, 3) less their part about a body of revolution's ``axis`` (object
+    frame) at rotations ``R`` (T, 3, 3): the spin that nothing in the image shows. None: as given."""
+    if axis is None:
+        return turn
+    ax = R @ axis
+    return turn - np.einsum("ti,ti->t", turn, ax)[:, None] * ax
+
+
 def rest_frames(
     object_pose: np.ndarray,
     vertices: np.ndarray,
@@ -158,10 +173,7 @@ def rest_frames(
     v = np.linalg.norm(com[b_idx] - com[a_idx], axis=1) / span
     R = geometry.quat_to_mat(object_pose[:, 3:7])
     # the net rotation across the window, as a world-frame rotation vector
-    turn = geometry.mat_to_rotvec(R[b_idx] @ np.swapaxes(R[a_idx], 1, 2))
-    if axis is not None:
-        ax = R @ axis
-        turn = turn - np.einsum("ti,ti->t", turn, ax)[:, None] * ax
+    turn = without_spin(geometry.mat_to_rotvec(R[b_idx] @ np.swapaxes(R[a_idx], 1, 2)), R, axis)
     w = np.linalg.norm(turn, axis=1) / span
     low = lowest_height(object_pose, vertices) - table_height
     return ok & (np.abs(low) < height) & (v < speed) & (w < angular_speed)
@@ -186,29 +198,23 @@ def trim_rest(
     run the tracker's jitter stays (that is what the held pose removes)."""
     out = np.array(rest, bool)
     for a, b in runs(out):
-        lo, hi = a, b
+        R = geometry.quat_to_mat(object_pose[a:b, 3:7])
+        lo, hi = 0, b - a  # the kept part, relative to a
         for _ in range(iterations):
-            q = smooth_quaternions(object_pose[lo:hi, 3:], 0.0)
-            mean_q = q.mean(axis=0)
-            mean_q /= np.linalg.norm(mean_q)
-            pos = np.linalg.norm(object_pose[a:b, :3] - object_pose[lo:hi, :3].mean(axis=0), axis=1)
-            R = geometry.quat_to_mat(object_pose[a:b, 3:7])
-            turn = geometry.mat_to_rotvec(R @ geometry.quat_to_mat(mean_q).T)
-            if axis is not None:
-                ax = R @ axis
-                turn = turn - np.einsum("ti,ti->t", turn, ax)[:, None] * ax
+            m = mean_pose(object_pose[a + lo : a + hi])
+            pos = np.linalg.norm(object_pose[a:b, :3] - m[:3], axis=1)
+            turn = without_spin(geometry.mat_to_rotvec(R @ geometry.quat_to_mat(m[3:]).T), R, axis)
             inside = (pos <= tol_m) & (np.linalg.norm(turn, axis=1) <= tol_rad)
-            new_lo, new_hi = lo, hi
-            while new_lo < new_hi and not inside[new_lo - a]:
-                new_lo += 1
-            while new_hi > new_lo and not inside[new_hi - 1 - a]:
-                new_hi -= 1
-            if (new_lo, new_hi) == (lo, hi) or new_lo == new_hi:
-                lo, hi = new_lo, new_hi
+            inside[:lo] = inside[hi:] = False  # a trimmed end stays trimmed
+            if not inside.any():
+                lo = hi = 0
                 break
-            lo, hi = new_lo, new_hi
-        out[a:lo] = False
-        out[hi:b] = False
+            new = int(np.argmax(inside)), len(inside) - int(np.argmax(inside[::-1]))
+            if new == (lo, hi):
+                break
+            lo, hi = new
+        out[a : a + lo] = False
+        out[a + hi : b] = False
     return out
 
 
@@ -303,11 +309,8 @@ def hold_rest(
     if table_height is None:
         return o, rest
     for a, b in runs(rest):
-        q = smooth_quaternions(o[a:b, 3:], 0.0)
-        mean_q = q.mean(axis=0)
-        mean_q /= np.linalg.norm(mean_q)
         pose = support_pose(
-            np.r_[o[a:b, :3].mean(axis=0), mean_q],
+            mean_pose(o[a:b]),
             vertices,
             com_local,
             table_height,
