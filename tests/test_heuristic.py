@@ -37,7 +37,8 @@ def test_held_object_fingers_end_at_pad_depth_and_reference_presses_deeper(scene
     # opened to the pad depth, or as far as opening goes (the proximal phalanges lie on the top)
     assert after[:, 1:3][touching].max() < 0.0015
     assert (after[-10:, 1:3] < before[-10:, 1:3] - 0.005).all()
-    np.testing.assert_allclose(pressed[:, 1:3][touching], 0.0022, atol=0.0008)
+    # (the reference's openings are held two frames either side: 1.4 mm where one begins)
+    np.testing.assert_allclose(pressed[:, 1:3][touching], 0.0022, atol=0.0009)
     assert not out["rest"].any()
     # the held box's path is the input's (smoothed): closing moves fingers, not the object
     np.testing.assert_allclose(out["object_pose"][:, :3], o[:, :3], atol=1e-6)
@@ -296,6 +297,95 @@ def test_past_the_lift_range_the_finger_opens_whole_and_its_tip_moves_on():
         np.testing.assert_allclose(tip(-0.2, 0.3), tip(-0.2, np.inf), atol=1e-12)
         at_limit = np.linalg.norm(tip(-0.3, 0.3) - base[f])
         assert np.linalg.norm(tip(-0.5, 0.3) - base[f]) > at_limit + 0.003
+
+
+def test_finger_table_depth_is_mujocos_own_penetration_of_the_table(scene):
+    """The finger capsules' depth below the table top, against MuJoCo's collision of the same
+    capsules with the scene's table (the contacts the simulated hand would feel)."""
+    import mujoco
+
+    from hoic import hand
+    from hoic.sim import scene as sim_scene
+
+    xml, _ = scene
+    h, o = demo.demo_motion(1)
+    o[:, 0] += 1.0  # the object out of the way
+    low = -heuristic.finger_table_depth(h, 0.0)  # (1, 5) each finger's lowest capsule point
+    table = float(low.min()) + 0.008  # the lowest finger 8 mm through the table top
+    depth = heuristic.finger_table_depth(h, table)[0]
+    m = sim_scene.build_scene(xml, table)
+    d = mujoco.MjData(m)
+    index = sim_scene.SceneIndex.from_model(m, 30.0)
+    d.qpos[: sim_scene.HAND_NQ] = hand.pose_to_qpos(h)[0]
+    d.qpos[index.object_qpos : index.object_qpos + 7] = o[0]
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_collision(m, d)
+    t_geom = m.geom(sim_scene.TABLE_GEOM).id
+    seen = np.full(5, -np.inf)
+    for c in d.contact[: d.ncon]:
+        g = c.geom[1] if c.geom[0] == t_geom else c.geom[0] if c.geom[1] == t_geom else -1
+        b = index.geom_hand_body[g] if g >= 0 else -1
+        if b > 0:  # a phalanx (0: the palm)
+            seen[(b - 1) // 3] = max(seen[(b - 1) // 3], -c.dist)
+    inside = depth > 1e-4
+    assert inside.any() and np.isclose(depth.max(), 0.008)
+    np.testing.assert_allclose(seen[inside], depth[inside], atol=1e-6)
+    assert np.isinf(seen[~inside]).all()  # MuJoCo reports no contact for the fingers above it
+
+
+def _through_the_table(n: int = 30):
+    """The demo hand in the air, its lowest finger 8 mm through a table raised to it; the object
+    far away, above the table."""
+    h, o = demo.demo_motion(n)
+    h, o = h[:1].repeat(n, 0), o[:1].repeat(n, 0)
+    table = float((-heuristic.finger_table_depth(h[:1], 0.0)).min()) + 0.008
+    o[:, 0] += 1.0
+    o[:, 2] = table + 0.3
+    return h, o, table
+
+
+def test_reference_fingers_tracked_through_the_table_open_out_of_it_and_the_output_keeps_them(scene):
+    xml, _ = scene
+    h, o, table = _through_the_table()
+    before = heuristic.finger_table_depth(h, table)
+    assert before.max() > 0.007
+    out = heuristic.correct_motion(h, o, 30.0, xml, table_height=table)
+    ref = heuristic.finger_table_depth(out["reference_hand_pose"], table)
+    # out of the table to the reference's pad depth (pad_depth_mm + squeeze_mm, 0.7 mm)
+    assert ref.max() < 0.0007 + 0.0002
+    # the method's own hand is the tracked one (no object near: nothing closes or opens)
+    np.testing.assert_allclose(out["hand_pose"], h, atol=1e-9)
+    off = heuristic.correct_motion(h, o, 30.0, xml, table_height=table, cfg={"reference_table": False})
+    np.testing.assert_allclose(off["reference_hand_pose"], h, atol=1e-9)
+
+
+def test_a_one_frame_opening_of_the_reference_is_held_over_the_smoothing(scene):
+    """A fingertip path that cuts into the object for one frame: smoothed alone, the opening of
+    that frame shrinks to a fraction and the reference finger stays deep in; held over the
+    smoothing's width first, it comes out to about the opening's target."""
+    xml, probe = scene
+    h, o = demo.demo_motion(30)
+    h, o = h[:1].repeat(30, 0), o[:1].repeat(30, 0)  # one held pose
+    h[:, 2] += 0.05
+    o[:, 2] += 0.05
+    # the middle finger 5 mm above the box's top, curled 12 mm into it in frame 15 alone
+    h[:, 2] += 0.005 + heuristic.finger_depth(probe, h[:1], o[:1])[0, 1]
+    h[15:16] = heuristic.curl(h[15:16], np.array([[0.0, 0.3, 0.0, 0.0, 0.0]]))
+    assert heuristic.finger_depth(probe, h[15:16], o[15:16])[0, 1] > 0.012
+    # no closing (close_mm under the gap), no smoothing of the hand: only the opening acts
+    cfg = {"squeeze_mm": 0.0, "close_mm": 4.0, "smooth_sigma_frames": 0.0}
+
+    def run(sigmas):
+        out = heuristic.correct_motion(
+            h, o, 30.0, xml, table_height=0.0, cfg={**cfg, "reference_open_hold_sigmas": sigmas}
+        )
+        ref = heuristic.finger_depth(probe, out["reference_hand_pose"][15:16], out["object_pose"][15:16])
+        return out["hand_pose"], ref[0, 1]
+
+    (h_alone, alone), (h_held, held) = run(0.0), run(1.0)
+    assert alone > 0.008
+    assert held < 0.0002 + 0.0015 + 0.0012  # the target and its slack, and the smoothing's tail
+    np.testing.assert_array_equal(h_held, h_alone)  # the method's own hand: no hold
 
 
 def test_a_finger_opens_only_past_the_slack_and_then_to_it():

@@ -208,3 +208,9 @@ class HandKinematics:
         a = pb + np.einsum("...kij,kj->...ki", Rb, self.capsule_a)
         b = pb + np.einsum("...kij,kj->...ki", Rb, self.capsule_b)
         return a, b, self.capsule_radius
+
+
+@lru_cache(maxsize=1)
+def kinematics() -> HandKinematics:
+    """The hand's numpy forward kinematics, built once (treat it as read-only)."""
+    return HandKinematics()

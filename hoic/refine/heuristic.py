@@ -52,7 +52,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
+from scipy.ndimage import gaussian_filter1d, minimum_filter1d
 
 from hoic import config, geometry, hand
 from hoic.capture import CaptureError, save_npz
@@ -380,6 +380,26 @@ def finger_depth(
     return out, vis
 
 
+def finger_table_depth(hand_pose: np.ndarray, table_height: float | None) -> np.ndarray:
+    """(T, 5) how deep each finger's capsules reach below the table top (m; negative: the
+    clearance; -inf without a table). The tracker's fingers of a hand reaching down to a low
+    object go through the table where the true hand never does; a PD reference there props the
+    simulated hand up on its fingertips, its wrist above the reference by the depth."""
+    T = len(hand_pose)
+    if table_height is None:
+        return np.full((T, 5), -np.inf)
+    k = hand.kinematics()
+    a, b, r = k.capsules_world(k.forward(hand_pose))
+    depth = table_height - (np.minimum(a[..., 2], b[..., 2]) - r)  # (T, C)
+    out = np.full((T, 5), -np.inf)
+    finger = (k.capsule_body - 1) // 3  # body 0 is the palm
+    for f in range(5):
+        on = finger == f
+        if on.any():
+            out[:, f] = depth[:, on].max(axis=1)
+    return out
+
+
 def curl(hand_pose: np.ndarray, amount: np.ndarray, lift_max: float = np.inf) -> np.ndarray:
     """Per finger, ``amount`` (T, 5) rad > 0 closes: added to its three flexion joints (MCP
     flexion, PIP, DIP); < 0 lifts: the MCP flexion opens by it and the PIP closes by as much, so
@@ -515,14 +535,25 @@ def correct_motion(
     grid = grid[np.r_[True, np.diff(grid) > 1e-12]]
     sdf = MeshSDF(visual_mesh) if visual_mesh is not None and c["surface_depth_mm"] is not None else None
     lift_max = c["max_curl_rad"]
-    depths = [finger_depth(probe, curl(h, np.full((T, 5), g), lift_max), o, sdf) for g in grid]
-    depth_grid = np.stack([d[0] for d in depths] if sdf is not None else depths)
-    depth_grid = np.maximum(depth_grid, -1.0)  # beyond the probe's margin: far (finite for the search)
+    curled = [curl(h, np.full((T, 5), g), lift_max) for g in grid]
+    depths = [finger_depth(probe, hc, o, sdf) for hc in curled]
+    object_grid = np.stack([d[0] for d in depths] if sdf is not None else depths)
+    object_grid = np.maximum(object_grid, -1.0)  # beyond the probe's margin: far (finite for the search)
     zero = int(np.argmin(np.abs(grid)))
     held = ok & ~rest
-    close = held[:, None] & (depth_grid[zero] > -1e-3 * c["close_mm"])
+    close = held[:, None] & (object_grid[zero] > -1e-3 * c["close_mm"])
+    # the PD reference's search is bounded by the table too: a finger in it opens until it is out
+    # (the slack that lets a grasp press into the object is not granted to the table) and a
+    # closing one stops on it. The method's own hand keeps the tracked finger: opened out of the
+    # table it lies farther from the truth (measured: docs/heuristic.md)
+    reference_grid = object_grid
+    if c["reference_table"] and table_height is not None:
+        table_grid = np.stack([finger_table_depth(hc, table_height) for hc in curled])
+        reference_grid = np.maximum(object_grid, table_grid + 1e-3 * c["open_slack_mm"])
 
-    def solve(target) -> np.ndarray:  # mm scalar, or m per (frame, finger)
+    def solve(target, depth_grid: np.ndarray, hold: int = 0) -> np.ndarray:
+        """The smoothed curls that bring the fingers to ``target`` (mm scalar, or m per (frame,
+        finger)); an opening is first held ``hold`` frames either side."""
         amount = solve_curl(
             depth_grid,
             grid,
@@ -531,12 +562,18 @@ def correct_motion(
             1e-3 * c["open_slack_mm"],
         )
         amount[~ok] = 0.0
-        if c["curl_sigma_frames"] > 0:
-            for a, b in runs(ok):
-                amount[a:b] = gaussian_filter1d(amount[a:b], c["curl_sigma_frames"], axis=0, mode="nearest")
+        for a, b in runs(ok):
+            seg = amount[a:b]
+            if hold > 0:
+                seg = np.maximum(seg, 0.0) + minimum_filter1d(
+                    np.minimum(seg, 0.0), 2 * hold + 1, axis=0, mode="nearest"
+                )
+            if c["curl_sigma_frames"] > 0:
+                seg = gaussian_filter1d(seg, c["curl_sigma_frames"], axis=0, mode="nearest")
+            amount[a:b] = seg
         return amount
 
-    amount = solve(c["pad_depth_mm"])
+    amount = solve(c["pad_depth_mm"], object_grid)
     if sdf is not None:
         # the method's own hand: pads at the visual surface, which lies outside the (shrunk,
         # convex) collision model by a local gap; the gap at the pad's contact from the curl just
@@ -544,12 +581,16 @@ def correct_motion(
         vis_grid = np.stack([d[1] for d in depths])
         at = np.abs(grid[:, None, None] - amount[None]).argmin(axis=0)
         tt, ff = np.indices(at.shape)
-        gap = vis_grid[at, tt, ff] - depth_grid[at, tt, ff]
+        gap = vis_grid[at, tt, ff] - object_grid[at, tt, ff]
         lo, hi = -1e-3 * c["contact_margin_mm"] + 3e-4, 1e-3 * c["pad_depth_mm"]
         target = np.where(np.isfinite(gap), np.clip(1e-3 * c["surface_depth_mm"] - gap, lo, hi), hi)
-        amount = solve(target)
+        amount = solve(target, object_grid)
     out_h = curl(h, amount, lift_max)
-    ref_h = curl(h, solve(c["pad_depth_mm"] + c["squeeze_mm"]), lift_max)
+    # the PD reference: smoothed alone, the opening of one frame (a fingertip whose tracked path
+    # cuts through an edge of the object) shrinks to a fraction, and the simulated finger catches
+    # on the edge: openings are held over the smoothing's width
+    hold = int(np.ceil(c["reference_open_hold_sigmas"] * c["curl_sigma_frames"]))
+    ref_h = curl(h, solve(c["pad_depth_mm"] + c["squeeze_mm"], reference_grid, hold), lift_max)
 
     out = {
         "hand_pose": out_h,

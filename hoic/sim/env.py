@@ -18,7 +18,6 @@ Adapters for learners: ``hoic.sim.vec_env.HOIVecEnv`` (rsl-rl) and ``hoic.sim.ve
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 
@@ -29,12 +28,6 @@ from hoic.sim import object_controller as oc
 from hoic.sim import observation as obs_mod
 from hoic.sim.batch import BatchSim, SimFrame
 from hoic.sim.scene import SceneIndex, build_scene
-
-
-@lru_cache(maxsize=1)
-def _kinematics() -> hand.HandKinematics:
-    """The hand's numpy forward kinematics (built once: set_reference may be called per frame)."""
-    return hand.HandKinematics()
 
 
 @dataclass
@@ -169,7 +162,7 @@ class ImitationEnv:
     # ---------------------------------------------------------------------------- reference
     def _precompute_reference(self) -> None:
         r = self.ref
-        fk = _kinematics().forward(r.hand_pose)
+        fk = hand.kinematics().forward(r.hand_pose)
         self.ref_body_pos = fk.body_pos  # (F, 16, 3)
         self.ref_body_rot = fk.body_rot
         self.ref_tip_pos = fk.tip_pos
