@@ -272,7 +272,7 @@ heuristic:
   curl_steps: 25
   curl_sigma_frames: 2.0      # fingers close and open over a few frames
   reference_open_hold_sigmas: 1.0  # PD reference: an opening is held this many sigmas either side (a tracked tip path cut through an edge)
-  reference_table: true       # PD reference: fingers tracked through the table open out of it
+  reference_table: false      # PD reference: fingers tracked through the table open out of it (measured: docs/heuristic.md)
   contact_margin_mm: 2.0      # as metrics.contact_margin_mm
 
 # Reference dataset (rule package): train captures -> work/<obj>/dataset.npz.

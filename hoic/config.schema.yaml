@@ -421,7 +421,7 @@ properties:
       curl_steps: {type: integer, minimum: 3, default: 25, description: "grid of curl values searched per finger and frame"}
       curl_sigma_frames: {type: number, minimum: 0, default: 2.0, description: "temporal smoothing of the curl (fingers close over a few frames)"}
       reference_open_hold_sigmas: {type: number, minimum: 0, default: 1.0, description: "PD reference: an opening is held this many curl_sigma_frames either side before the smoothing (a tracked fingertip path through an edge of the object)"}
-      reference_table: {type: boolean, default: true, description: "PD reference: fingers tracked through the table open out of it"}
+      reference_table: {type: boolean, default: false, description: "PD reference: fingers tracked through the table open out of it"}
       contact_margin_mm: {type: number, minimum: 0, default: 2.0, description: "collision-model distance counted as contact for the contact forces (as metrics.contact_margin_mm)"}
   package:
     type: object

@@ -349,13 +349,13 @@ def test_reference_fingers_tracked_through_the_table_open_out_of_it_and_the_outp
     h, o, table = _through_the_table()
     before = heuristic.finger_table_depth(h, table)
     assert before.max() > 0.007
-    out = heuristic.correct_motion(h, o, 30.0, xml, table_height=table)
+    out = heuristic.correct_motion(h, o, 30.0, xml, table_height=table, cfg={"reference_table": True})
     ref = heuristic.finger_table_depth(out["reference_hand_pose"], table)
     # out of the table to the reference's pad depth (pad_depth_mm + squeeze_mm, 0.7 mm)
     assert ref.max() < 0.0007 + 0.0002
     # the method's own hand is the tracked one (no object near: nothing closes or opens)
     np.testing.assert_allclose(out["hand_pose"], h, atol=1e-9)
-    off = heuristic.correct_motion(h, o, 30.0, xml, table_height=table, cfg={"reference_table": False})
+    off = heuristic.correct_motion(h, o, 30.0, xml, table_height=table)  # off by default
     np.testing.assert_allclose(off["reference_hand_pose"], h, atol=1e-9)
 
 

@@ -30,6 +30,11 @@ controller in the simulator can hold an object that way. Per capture, in order:
 ``squeeze_mm`` gives a second hand trajectory, ``reference_hand_pose``, whose pads go that much
 deeper: the PD targets of the simulation, where a finger held at the surface would press with no
 force. Refinement and training imitate it; the ``heuristic`` method's own output is ``hand_pose``.
+Because a simulated hand has to follow it, the reference's openings are held over the curl's
+smoothing width before it (``reference_open_hold_sigmas``: a tracked fingertip path through an
+edge of the object needs its opening for a frame or two, which smoothing alone shrinks to a
+fraction); with ``reference_table`` (off by default: docs/heuristic.md has both measured) its
+fingers also open out of the table (``finger_table_depth``).
 
 ``work/<obj>/<cap>/heuristic.npz`` (T frames, K contacts; world frame, SI units)::
 
@@ -542,10 +547,10 @@ def correct_motion(
     zero = int(np.argmin(np.abs(grid)))
     held = ok & ~rest
     close = held[:, None] & (object_grid[zero] > -1e-3 * c["close_mm"])
-    # the PD reference's search is bounded by the table too: a finger in it opens until it is out
-    # (the slack that lets a grasp press into the object is not granted to the table) and a
-    # closing one stops on it. The method's own hand keeps the tracked finger: opened out of the
-    # table it lies farther from the truth (measured: docs/heuristic.md)
+    # reference_table: the PD reference's search is bounded by the table too, a finger in it
+    # opens until it is out (the slack that lets a grasp press into the object is not granted to
+    # the table) and a closing one stops on it. Never for the method's own hand: opened out of
+    # the table, the tracked finger lies farther from the truth (measured: docs/heuristic.md)
     reference_grid = object_grid
     if c["reference_table"] and table_height is not None:
         table_grid = np.stack([finger_table_depth(hc, table_height) for hc in curled])
