@@ -44,14 +44,20 @@ def test_held_object_fingers_end_at_pad_depth_and_reference_presses_deeper(scene
     np.testing.assert_allclose(out["object_pose"][:, :3], o[:, :3], atol=1e-6)
 
 
-def test_far_finger_of_a_held_object_closes_onto_it(scene):
-    xml, probe = scene
-    h, o = demo.demo_motion(30)
-    h, o = h[:1].repeat(30, 0), o[:1].repeat(30, 0)  # one held pose
+def _hovering(probe, n: int = 30):
+    """One held pose for ``n`` frames: the demo hand and box lifted 5 cm together, the hand raised
+    until its middle finger hovers 5 mm above the collision box's top face."""
+    h, o = demo.demo_motion(n)
+    h, o = h[:1].repeat(n, 0), o[:1].repeat(n, 0)
     h[:, 2] += 0.05
     o[:, 2] += 0.05
-    # raise the hand until the middle finger hovers 5 mm above the collision box's top face
     h[:, 2] += 0.005 + heuristic.finger_depth(probe, h[:1], o[:1])[0, 1]
+    return h, o
+
+
+def test_far_finger_of_a_held_object_closes_onto_it(scene):
+    xml, probe = scene
+    h, o = _hovering(probe)
     before = heuristic.finger_depth(probe, h, o)
     np.testing.assert_allclose(before[:, 1], -0.005, atol=1e-4)
     out = heuristic.correct_motion(h, o, 30.0, xml, table_height=0.0)
@@ -235,11 +241,7 @@ def test_output_pads_stop_at_the_visual_surface_and_the_reference_is_unchanged(s
 
     xml, probe = scene
     mesh = trimesh.load(xml.parent / "mesh.obj", force="mesh")
-    h, o = demo.demo_motion(30)
-    h, o = h[:1].repeat(30, 0), o[:1].repeat(30, 0)  # one held pose, the middle finger 5 mm above
-    h[:, 2] += 0.05
-    o[:, 2] += 0.05
-    h[:, 2] += 0.005 + heuristic.finger_depth(probe, h[:1], o[:1])[0, 1]
+    h, o = _hovering(probe)  # one held pose, the middle finger 5 mm above
     cfg = {"surface_depth_mm": 0.0}
     plain = heuristic.correct_motion(h, o, 30.0, xml, table_height=0.0, cfg=cfg)
     surf = heuristic.correct_motion(h, o, 30.0, xml, table_height=0.0, cfg=cfg, visual_mesh=mesh)
@@ -364,12 +366,8 @@ def test_a_one_frame_opening_of_the_reference_is_held_over_the_smoothing(scene):
     that frame shrinks to a fraction and the reference finger stays deep in; held over the
     smoothing's width first, it comes out to about the opening's target."""
     xml, probe = scene
-    h, o = demo.demo_motion(30)
-    h, o = h[:1].repeat(30, 0), o[:1].repeat(30, 0)  # one held pose
-    h[:, 2] += 0.05
-    o[:, 2] += 0.05
-    # the middle finger 5 mm above the box's top, curled 12 mm into it in frame 15 alone
-    h[:, 2] += 0.005 + heuristic.finger_depth(probe, h[:1], o[:1])[0, 1]
+    h, o = _hovering(probe)  # the middle finger 5 mm above the box's top ...
+    # ... and curled 12 mm into it in frame 15 alone
     h[15:16] = heuristic.curl(h[15:16], np.array([[0.0, 0.3, 0.0, 0.0, 0.0]]))
     assert heuristic.finger_depth(probe, h[15:16], o[15:16])[0, 1] > 0.012
     # no closing (close_mm under the gap), no smoothing of the hand: only the opening acts
