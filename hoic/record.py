@@ -236,7 +236,7 @@ class _HandGeometry:
     """Batched hand geometry of poses (T, 26): capsules, palm boxes, skeleton and fingertips."""
 
     def __init__(self):
-        self.kin = hand.HandKinematics()
+        self.kin = hand.kinematics()
         m = hand.load_hand_model()
         local = {int(b): i for i, b in enumerate(self.kin.body_ids)}
         parent = [local.get(int(m.body_parentid[b]), -1) for b in self.kin.body_ids]

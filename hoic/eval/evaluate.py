@@ -218,7 +218,7 @@ def evaluate_trajectory(
             raise CaptureError(
                 [f"{f}: {k!r} has shape {labels[k].shape}, expected {(T, *shape)} for {T} frames"]
             )
-    kin = hand.HandKinematics()
+    kin = hand.kinematics()
     fk = kin.forward(hp)
     series: dict[str, np.ndarray] = {}
 
@@ -371,7 +371,7 @@ def _errors_3d(
     tip_err = pos_err = rot_err = float("nan")
     gt_tips = labels.get("fingertips_3d")
     if gt_tips is None and "hand_pose" in labels:
-        gt_tips = hand.HandKinematics().forward(labels["hand_pose"]).tip_pos
+        gt_tips = hand.kinematics().forward(labels["hand_pose"]).tip_pos
     if gt_tips is not None:
         series["fingertip_err_mm"] = metrics.nanmean_rows(1e3 * np.linalg.norm(tips - gt_tips, axis=-1))
         tip_err = metrics.point_errors_mm(tips, gt_tips)

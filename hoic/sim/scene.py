@@ -114,7 +114,7 @@ def add_readout_sensors(spec: mujoco.MjSpec, has_table: bool) -> None:
     sensor per hand body (side 1) with the object (side 2: the normal points into the object),
     then the table's, each keeping its deepest contacts."""
     S, O = mujoco.mjtSensor, mujoco.mjtObj
-    bodies = hand.HandKinematics().body_names
+    bodies = hand.kinematics().body_names
     obj = OBJECT_PREFIX + OBJECT_BODY
 
     def add(block, i, type_, objtype, objname, **kw):
@@ -244,7 +244,7 @@ class SceneIndex:
     @classmethod
     def from_model(cls, model: mujoco.MjModel, fps: float) -> SceneIndex:
         """Look the scene's names up; ``fps`` is the reference (policy) rate."""
-        kin = hand.HandKinematics()
+        kin = hand.kinematics()
         hand_bodies = np.array([model.body(n).id for n in kin.body_names])
         obj = model.body(OBJECT_PREFIX + OBJECT_BODY).id
         jnt = model.joint(OBJECT_PREFIX + OBJECT_JOINT).id

@@ -43,7 +43,7 @@ from hoic import atomic
 from hoic.camera import camera_intrinsics, project
 from hoic.capture import CaptureError, load_object_yaml, save_npz, write_json, write_png
 from hoic.geometry import quat_to_mat
-from hoic.hand import HandKinematics
+from hoic.hand import kinematics
 from hoic.object import model as object_model
 from hoic.synth import mesh_grasps, programs
 from hoic.synth import sensor as sensor_mod
@@ -405,7 +405,7 @@ def _initial_object_pose(ctx: Context, mesh: trimesh.Trimesh, rng: np.random.Gen
 def _initial_hand_pose(ctx: Context, obj_pose: np.ndarray, intr, mesh: trimesh.Trimesh) -> np.ndarray:
     """The protocol's start pose, resampled until hand and object are in view and every hand
     surface point is at least 10 cm from the object's surface."""
-    kin = HandKinematics()
+    kin = kinematics()
     surf = trimesh.sample.sample_surface(mesh, 600, seed=0)[0] @ quat_to_mat(obj_pose[3:]).T + obj_pose[:3]
     corners = ctx.take._vertices @ quat_to_mat(obj_pose[3:]).T + obj_pose[:3]
     s = np.linspace(0.0, 1.0, 5)[None, :, None]

@@ -20,7 +20,7 @@ import open3d as o3d
 import trimesh
 from scipy.optimize import least_squares
 
-from hoic.hand import FINGERS, HandKinematics, joint_ranges
+from hoic.hand import FINGERS, joint_ranges, kinematics
 
 PAD_FRACTION = 0.6
 PALM_HALF_THICKNESS = 0.0135  # hand.xml palm boxes: the palmar face is z = -0.0135
@@ -59,7 +59,7 @@ class GraspIK:
     """
 
     def __init__(self, mesh: trimesh.Trimesh, table: np.ndarray):
-        self.kin = HandKinematics()
+        self.kin = kinematics()
         self.centre_of_mass = np.asarray(mesh.center_mass, float)  # uniform density, object frame
         self.ranges = joint_ranges()
         self.table = np.asarray(table, float)
