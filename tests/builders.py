@@ -20,25 +20,38 @@ TINY_CONFIG = REPO / "tests" / "data" / "tiny_config.yaml"
 SNAKEMAKE_ENV = {**os.environ, "PYTHONPATH": str(REPO)}
 
 
-def snakemake_workdir(root: Path) -> Path:
-    """A fresh checkout-like folder: Snakefile, rules, stages, envs, config.yaml, the demo object.yaml files."""
+def snakemake_workdir(root: Path, captures: tuple[str, ...] | None = None) -> Path:
+    """A fresh checkout-like folder: Snakefile, rules, stages, envs, config.yaml, the demo object.yaml files.
+
+    ``captures``: the demo objects get only these synthetic captures (config.yaml's list cut down,
+    and the tiny profile's with it, copied into the folder as tiny_config.yaml: Snakemake merges
+    config files key by key, so an overlay cannot take a capture away)."""
     import shutil
 
     for name in ("Snakefile", "config.yaml"):
         shutil.copy(REPO / name, root / name)
     for name in ("rules", "stages", "envs"):
         shutil.copytree(REPO / name, root / name)
-    for obj in yaml.safe_load((REPO / "config.yaml").read_text())["synth"]["objects"]:
+    cfg = yaml.safe_load((REPO / "config.yaml").read_text())
+    for obj in cfg["synth"]["objects"]:
         (root / "raw" / obj).mkdir(parents=True)
         shutil.copy(REPO / "raw" / obj / "object.yaml", root / "raw" / obj / "object.yaml")
+    if captures is not None:
+        tiny = yaml.safe_load(TINY_CONFIG.read_text())
+        for c in (cfg, tiny):
+            c["synth"]["captures"] = {k: v for k, v in c["synth"]["captures"].items() if k in captures}
+        (root / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
+        (root / TINY_CONFIG.name).write_text(yaml.safe_dump(tiny, sort_keys=False))
     return root
 
 
 def snakemake_cmd(wd: Path, *args: str, cores: int = 2, overlays: tuple = ()) -> list[str]:
-    """The real Snakefile of ``wd`` on the tiny profile (tests/data/tiny_config.yaml), then the
-    config files ``overlays`` on top (YAML, so values keep their types; --config makes strings)."""
+    """The real Snakefile of ``wd`` on the tiny profile (tests/data/tiny_config.yaml, or the folder's
+    own cut-down copy), then the config files ``overlays`` on top (YAML, so values keep their types;
+    --config makes strings)."""
+    tiny = wd / TINY_CONFIG.name if (wd / TINY_CONFIG.name).is_file() else TINY_CONFIG
     return [sys.executable, "-m", "snakemake", *args, "-d", str(wd), "-s", str(wd / "Snakefile"),
-            f"-c{cores}", "--configfile", str(TINY_CONFIG), *map(str, overlays)]  # fmt: skip
+            f"-c{cores}", "--configfile", str(tiny), *map(str, overlays)]  # fmt: skip
 
 
 def run_hoic(*args: str, cwd: Path, env: dict | None = None, timeout: float = 180):

@@ -22,3 +22,9 @@ def tiny_object(tmp_path) -> Path:
     write_object_yaml(obj)
     write_tiny_capture(obj / "cap_000")
     return obj
+
+
+def pytest_collection_modifyitems(config, items):
+    """The slow end-to-end tests first: with the suite spread over the cores (pytest-xdist), a long
+    test started last would run alone at the end."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)

@@ -75,7 +75,7 @@ def _jobs(r: subprocess.CompletedProcess) -> dict[str, int]:
 
 @pytest.mark.slow
 def test_tiny_pipeline_demo_and_new_object_killed_and_resumed(tmp_path):
-    wd = snakemake_workdir(tmp_path)
+    wd = snakemake_workdir(tmp_path, captures=("train_000", "test_000"))  # one training capture is enough
     # two synthetic box captures first, to make a new, non-demo object out of them
     _run(wd, "raw/box/train_000/intrinsics.json", "raw/box/test_000/intrinsics.json")
     crate = wd / "raw" / "crate"
@@ -106,7 +106,7 @@ def test_tiny_pipeline_demo_and_new_object_killed_and_resumed(tmp_path):
     p.wait()
     # ... and resumed with --rerun-incomplete: what finished before the kill is not redone
     left = _jobs(_run(wd, *targets, "-n", "--rerun-incomplete"))
-    assert sum(left.values()) < sum(cold.values()) and left.get("synth", 0) < cold["synth"], (cold, left)
+    assert sum(left.values()) < sum(cold.values()) and left.get("track", 0) < cold["track"], (cold, left)
     _run(wd, "--unlock")  # a hard kill leaves Snakemake's lock behind
     _run(wd, *targets, "--rerun-incomplete")
     after = _mtimes(wd, "raw/box/*/intrinsics.json")
