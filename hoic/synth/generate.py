@@ -42,7 +42,7 @@ import hoic
 from hoic import atomic
 from hoic.camera import camera_intrinsics, project
 from hoic.capture import CaptureError, load_object_yaml, save_npz, write_json, write_png
-from hoic.geometry import quat_to_mat
+from hoic.geometry import quat_to_mat, rotvec_to_mat
 from hoic.hand import kinematics
 from hoic.object import model as object_model
 from hoic.synth import mesh_grasps, programs
@@ -352,7 +352,7 @@ def simulate_take(
 
     def start():
         ctx.log.clear()
-        obj_pose = _initial_object_pose(ctx, mesh, ctx.rng)
+        obj_pose = _initial_object_pose(ctx, mesh, ctx.rng, intr.world_from_camera)
         take.reset(_initial_hand_pose(ctx, obj_pose, intr, mesh), obj_pose)
         yield from programs.protocol(ctx)
 
@@ -395,11 +395,41 @@ def _set_contact(scene, solref: list, solimp: list, condim: int, torsion: float)
     m.geom_friction[scene.object_geoms, 1] = torsion
 
 
-def _initial_object_pose(ctx: Context, mesh: trimesh.Trimesh, rng: np.random.Generator) -> np.ndarray:
-    """Resting on the table near the centre, the thin/long axis roughly along the view."""
-    yaw = rng.uniform(-0.5, 0.5) + (np.pi if rng.random() < 0.5 else 0.0)
+def _initial_object_pose(
+    ctx: Context, mesh: trimesh.Trimesh, rng: np.random.Generator, world_from_camera: np.ndarray
+) -> np.ndarray:
+    """Resting on the table near the centre. A demo shape: its thin/long axis roughly along the
+    view. A mesh-file object: its widest side to the camera (``widest_view_yaw``), as a person
+    shows an object, so that a part off its main body (a mug's handle) is in view, not behind it:
+    a part never seen is never reconstructed, and the turn it decides is then unobservable."""
+    jitter = rng.uniform(-0.5, 0.5)  # the draws in the demo shapes' order: their captures stay as they were
+    flip = np.pi if rng.random() < 0.5 else 0.0
     xy = rng.uniform([-0.09, -0.03], [-0.05, 0.03])  # left of centre: the hand starts on the right
+    yaw = jitter + flip
+    if ctx.shape is None:
+        v = np.asarray(mesh.vertices)
+        half_height = 0.5 * float(np.ptp(v @ ctx.rest_rotation[2]))
+        to_eye = world_from_camera[:3, 3] - np.array([xy[0], xy[1], half_height])
+        yaw = widest_view_yaw(ctx.rest_rotation, v, to_eye) + 0.6 * jitter + flip
     return object_rest_pose(ctx.rest_rotation, np.asarray(mesh.vertices), xy, yaw)
+
+
+def widest_view_yaw(
+    rest_rotation: np.ndarray, vertices: np.ndarray, to_eye: np.ndarray, n: int = 36
+) -> float:
+    """The yaw in [0, pi) at which the resting object's silhouette seen along ``to_eye`` (object to
+    camera, world) is largest: the area of the convex hull of its vertices projected onto the plane
+    normal to the view (orthographic; a yaw and that yaw + pi give mirrored silhouettes)."""
+    from scipy.spatial import ConvexHull
+
+    d = np.asarray(to_eye, float) / np.linalg.norm(to_eye)
+    u = np.cross([0.0, 0.0, 1.0], d)
+    u /= np.linalg.norm(u)
+    basis = np.stack([u, np.cross(d, u)], axis=1)  # (3, 2): image plane axes
+    yaws = np.arange(n) * np.pi / n
+    R = [rotvec_to_mat(np.array([0.0, 0.0, y])) @ rest_rotation for y in yaws]
+    areas = [ConvexHull(vertices @ r.T @ basis).volume for r in R]  # a 2-D hull's volume is its area
+    return float(yaws[int(np.argmax(areas))])
 
 
 def _initial_hand_pose(ctx: Context, obj_pose: np.ndarray, intr, mesh: trimesh.Trimesh) -> np.ndarray:

@@ -12,9 +12,10 @@ import pytest
 import trimesh
 
 from hoic.capture import Capture, validate_object
-from hoic.geometry import quat_to_mat
+from hoic.geometry import quat_to_mat, rotvec_to_mat
 from hoic.synth import mesh_grasps, mesh_input, programs
-from hoic.synth.generate import generate_capture
+from hoic.camera import look_at
+from hoic.synth.generate import generate_capture, widest_view_yaw
 from hoic.synth.grasp_ik import GraspIK
 from hoic.synth.objects import write_true_mesh
 from hoic.testing import shapes
@@ -81,6 +82,24 @@ def test_rest_rotation_keeps_a_stable_own_orientation_else_the_most_probable():
     pose = programs.object_rest_pose(R, np.asarray(tilted.vertices), np.zeros(2), 0.3)
     low = (tilted.vertices @ quat_to_mat(pose[3:]).T + pose[:3])[:, 2].min()
     assert low == pytest.approx(0, abs=1e-9)
+
+
+def test_a_mug_rests_with_its_handle_across_the_view(synth_cfg):
+    """A mesh-file object rests with its widest side to the camera: a mug's handle in profile, not
+    hidden behind the cup (where it is never seen, never reconstructed, and the mug's turn about its
+    axis is unobservable); seen from the side the handle turns with the view."""
+    mug, _ = shapes.mug()
+    mug.apply_scale(1e-3)
+    R = mesh_grasps.rest_rotation(mug)
+    v = np.asarray(mug.vertices)
+    handle = np.array([1.0, 0.0, 0.0])  # shapes.mug: the handle is on the cup's +x side
+    cam = synth_cfg["camera"]
+    eye = look_at(cam["eye"], cam["target"])[:3, 3]
+    for to_eye in (eye - [-0.07, 0.0, 0.05], np.array([1.0, 0.0, 0.3])):
+        yaw = widest_view_yaw(R, v, to_eye)
+        h = rotvec_to_mat(np.array([0.0, 0.0, yaw])) @ R @ handle
+        view = to_eye[:2] / np.linalg.norm(to_eye[:2])
+        assert abs(h[2]) < 0.05 and abs(h[:2] @ view) < np.sin(np.radians(10)), (to_eye, yaw, h)
 
 
 @pytest.mark.parametrize("name", ["mug", "l_block"])
