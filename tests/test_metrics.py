@@ -3,6 +3,8 @@ evaluation stage (``hoic.eval.evaluate``) with the real collision models, contac
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from builders import eval_intrinsics, write_eval_capture, write_eval_object
@@ -431,3 +433,31 @@ def test_symmetries_of_scans_are_decided_at_the_mesh_accuracy():
     axis = np.array([0.0, 0.0, 1.0])  # trimesh's cylinder stands on z
     moved = np.abs(np.einsum("kij,j->ki", sym[:, :3, :3], axis) @ axis)
     np.testing.assert_allclose(moved, 1.0, atol=1e-6)
+
+
+def test_alignment_to_the_true_mesh_is_the_closest_not_the_most_covering(tmp_path):
+    """tests/data/mug_reconstruction.npz: the object stage's mesh of the mug's 20 s capture
+    (`benchmarks/synth.py --objects mug`, then `benchmarks/tracking.py --raw benchmarks/out/raw
+    --objects mug --keep ...`: its object/mesh.obj, 4000 faces), its cup's inside filled. The
+    registration candidate that covers the most true points (fitness) has the handle on the other
+    side of the cup; the alignment takes the one closest to the reconstruction (Chamfer)."""
+    import trimesh
+
+    from hoic.eval.tracking import align_to_true, chamfer_mm, surface_distance, surface_points
+    from hoic.synth.objects import write_true_mesh
+    from hoic.testing import shapes
+
+    with np.load(Path(__file__).parent / "data" / "mug_reconstruction.npz") as z:
+        rec = trimesh.Trimesh(z["vertices"].astype(float), z["faces"], process=False)
+    entry = shapes.write_mesh_object(tmp_path, "mug", test_capture="clip", mass=0.05)
+    write_true_mesh(tmp_path / "mug" / "mesh.obj", entry)  # as rule demo_mesh repairs the STL
+    true = trimesh.load(tmp_path / "mug" / "mesh.obj", force="mesh")
+    T, _ = align_to_true(rec, true)
+    aligned = true.copy()
+    aligned.apply_transform(T)
+    assert chamfer_mm(rec, aligned) < 3.0  # the covering candidate: 3.4 mm
+    # the true handle (the surface beyond the cup) lies on the reconstruction's, not across the cup
+    pts = surface_points(true, 5000, 3)
+    handle = pts[pts[:, 0] > true.bounds[0, 0] + 2e-3 * shapes.MUG_R + 3e-3]
+    d = 1e3 * surface_distance(handle @ T[:3, :3].T + T[:3, 3], rec)
+    assert np.median(d) < 12.0  # the covering candidate: 25 mm

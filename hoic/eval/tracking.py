@@ -3,7 +3,7 @@ mesh, and mesh distances. Ground truth enters here and nowhere in the tracker.
 
 ``object_from_true`` (4, 4) maps true-mesh coordinates into the canonical (reconstructed) object
 frame, x_obj = object_from_true @ x_true, as ``hoic.eval.metrics.object_pose_errors`` expects it; it is
-found by registering the true mesh's surface to the reconstructed one (``register_clouds``).
+found by registering the true mesh's surface to the reconstructed one (``align_to_true``).
 A symmetric shape registers equally well in several ways, so the alignment is stored with the
 true shape's symmetries (``shape_symmetries``) and the pose errors take the closest of them.
 """
@@ -17,7 +17,7 @@ import numpy as np
 import trimesh
 
 from hoic.capture import write_json
-from hoic.object.canonical import register_clouds
+from hoic.object.canonical import registration_candidates
 
 
 def surface_points(mesh: trimesh.Trimesh, n: int, seed: int = 0) -> np.ndarray:
@@ -29,11 +29,25 @@ def surface_points(mesh: trimesh.Trimesh, n: int, seed: int = 0) -> np.ndarray:
 def align_to_true(
     mesh: trimesh.Trimesh, true_mesh: trimesh.Trimesh, *, voxel_m: float = 0.003, seed: int = 0
 ) -> tuple[np.ndarray, float]:
-    """object_from_true (4, 4) and the registration fitness."""
+    """object_from_true (4, 4) and the registration fitness: of the registration candidates
+    (``registration_candidates``), the one with the smallest Chamfer distance between the meshes.
+    Not the highest fitness (true points within 2 voxels, 6 mm): a reconstructed mug with its
+    cup's inside filled got more of them with the handle turned to the wrong side (Chamfer 3.4
+    against 2.7 mm the right way round), and every pose error is measured through this alignment."""
     src = surface_points(true_mesh, 20000, seed)
     tgt = surface_points(mesh, 20000, seed + 1)
-    T, fit, _ = register_clouds(src, tgt, voxel_m=voxel_m, seed=seed)
-    return T, fit
+    best = (np.eye(4), 0.0, np.inf)
+    seen: list[np.ndarray] = []
+    for T, fit, _ in registration_candidates(src, tgt, voxel_m=voxel_m, seed=seed):
+        if any(np.abs(T - S).max() < 1e-6 for S in seen):  # candidates that ICP took to one optimum
+            continue
+        seen.append(T)
+        aligned = true_mesh.copy()
+        aligned.apply_transform(T)
+        d = chamfer_mm(mesh, aligned, n=5000, seed=seed)
+        if d < best[2]:
+            best = (T, fit, d)
+    return best[0], best[1]
 
 
 def _cube_rotations() -> np.ndarray:

@@ -89,11 +89,36 @@ def register_clouds(
     ransac_trials: int = 4,
 ) -> tuple[np.ndarray, float, float]:
     """Rigid transform tgt_from_src (4, 4) aligning two surfaces of the same object, with the ICP
-    fitness (share of source points with a target point within 2 voxels) and inlier RMSE (m).
+    fitness (share of source points with a target point within 2 voxels) and inlier RMSE (m): of
+    ``registration_candidates``, the one with the highest fitness (then lowest RMSE)."""
+    best = (np.eye(4), -1.0, np.inf)
+    for T, fit, rmse in registration_candidates(
+        src_pts,
+        tgt_pts,
+        src_normals=src_normals,
+        tgt_normals=tgt_normals,
+        voxel_m=voxel_m,
+        seed=seed,
+        ransac_trials=ransac_trials,
+    ):
+        if (round(fit, 3), -rmse) > (round(best[1], 3), -best[2]):
+            best = (T, fit, rmse)
+    return best
 
-    Candidates: FPFH feature matching with RANSAC (``ransac_trials`` seeds) and the 4 x 4 pairings
-    of principal-axis frames; every candidate is refined by point-to-plane ICP and the one with the
-    highest fitness (then lowest RMSE) is returned. Deterministic for a given seed."""
+
+def registration_candidates(
+    src_pts: np.ndarray,
+    tgt_pts: np.ndarray,
+    *,
+    src_normals: np.ndarray | None = None,
+    tgt_normals: np.ndarray | None = None,
+    voxel_m: float = 0.004,
+    seed: int = 0,
+    ransac_trials: int = 4,
+) -> list[tuple[np.ndarray, float, float]]:
+    """Candidate alignments tgt_from_src (4, 4) with their ICP fitness and inlier RMSE (m): FPFH
+    feature matching with RANSAC (``ransac_trials`` seeds) and the 4 x 4 pairings of principal-axis
+    frames, each refined by point-to-plane ICP (4 then 2 voxels). Deterministic for a given seed."""
     reg = o3d.pipelines.registration
     src = _cloud(src_pts, src_normals, voxel_m)
     tgt = _cloud(tgt_pts, tgt_normals, voxel_m)
@@ -125,7 +150,7 @@ def register_clouds(
     for Fs in _pca_frames(s_pts):
         for Ft in _pca_frames(t_pts):
             cands.append(Ft @ np.linalg.inv(Fs))
-    best = (np.eye(4), -1.0, np.inf)
+    out = []
     for T0 in cands:
         r = reg.registration_icp(
             src,
@@ -143,10 +168,8 @@ def register_clouds(
             reg.TransformationEstimationPointToPlane(),
             reg.ICPConvergenceCriteria(max_iteration=30),
         )
-        key = (round(r.fitness, 3), -r.inlier_rmse)
-        if key > (round(best[1], 3), -best[2]):
-            best = (np.asarray(r.transformation), float(r.fitness), float(r.inlier_rmse))
-    return best
+        out.append((np.asarray(r.transformation), float(r.fitness), float(r.inlier_rmse)))
+    return out
 
 
 def choose_reference(
