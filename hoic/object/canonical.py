@@ -78,29 +78,13 @@ def _pca_frames(pts: np.ndarray) -> list[np.ndarray]:
     return out
 
 
-def register_clouds(
-    src_pts: np.ndarray,
-    tgt_pts: np.ndarray,
-    *,
-    src_normals: np.ndarray | None = None,
-    tgt_normals: np.ndarray | None = None,
-    voxel_m: float = 0.004,
-    seed: int = 0,
-    ransac_trials: int = 4,
-) -> tuple[np.ndarray, float, float]:
+def register_clouds(src_pts: np.ndarray, tgt_pts: np.ndarray, **kw) -> tuple[np.ndarray, float, float]:
     """Rigid transform tgt_from_src (4, 4) aligning two surfaces of the same object, with the ICP
     fitness (share of source points with a target point within 2 voxels) and inlier RMSE (m): of
-    ``registration_candidates``, the one with the highest fitness (then lowest RMSE)."""
+    ``registration_candidates`` (whose keyword arguments ``kw`` are), the one with the highest
+    fitness (then lowest RMSE)."""
     best = (np.eye(4), -1.0, np.inf)
-    for T, fit, rmse in registration_candidates(
-        src_pts,
-        tgt_pts,
-        src_normals=src_normals,
-        tgt_normals=tgt_normals,
-        voxel_m=voxel_m,
-        seed=seed,
-        ransac_trials=ransac_trials,
-    ):
+    for T, fit, rmse in registration_candidates(src_pts, tgt_pts, **kw):
         if (round(fit, 3), -rmse) > (round(best[1], 3), -best[2]):
             best = (T, fit, rmse)
     return best
