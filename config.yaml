@@ -130,7 +130,8 @@ tracking:
     lost_inlier_frac: 0.7
     lost_min_points: 60
   carry:                  # an object the hand hides stays, then moves with the hand (flagged object_hidden, never fused);
-    enabled: false        # off in the demo: on, it changed the demo box's and banana's tracks for the worse (docs/tracking.md)
+    enabled: true         # on: the sphere in a power grasp was lost in 46 % of its frames without it; the demo tracks are as
+                          # without it to 0.1 mm (docs/tracking.md)
     reach_mm: 120.0       # the palm was this close to the object when it was lost from view ...
     min_motion_mm: 10.0   # ... and has moved this far since: the object moves with it
   object:

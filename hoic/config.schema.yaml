@@ -203,7 +203,7 @@ properties:
         additionalProperties: false
         default: {}
         properties:
-          enabled: {type: boolean, default: false, description: "a frame without an object fit, the object hidden by the tracked hand, takes the pose inferred from the hand (flagged object_hidden; never fused)"}
+          enabled: {type: boolean, default: true, description: "a frame without an object fit, the object hidden by the tracked hand, takes the pose inferred from the hand (flagged object_hidden; never fused)"}
           reach_mm: {type: number, minimum: 0, default: 120.0, description: "a hidden object is carried only if the palm was within this of it when it was lost from view"}
           min_motion_mm: {type: number, minimum: 0, default: 10.0, description: "... and once that hand has moved this far since (a grasp closes before it lifts; an object left behind would be in view)"}
       segmentation:
