@@ -32,8 +32,8 @@ def align_to_true(
     """object_from_true (4, 4) and the registration fitness: of the registration candidates
     (``registration_candidates``), the one with the smallest Chamfer distance between the meshes.
     Not the highest fitness (true points within 2 voxels, 6 mm): a reconstructed mug with its
-    cup's inside filled got more of them with the handle turned to the wrong side (Chamfer 3.4
-    against 2.7 mm the right way round), and every pose error is measured through this alignment."""
+    cup's inside filled got more of them with the handle turned to the wrong side of the cup
+    (docs/benchmarks.md), and every pose error is measured through this alignment."""
     src = surface_points(true_mesh, 20000, seed)
     tgt = surface_points(mesh, 20000, seed + 1)
     best = (np.eye(4), 0.0, np.inf)
