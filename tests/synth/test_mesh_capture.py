@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 import trimesh
 
+from hoic.camera import look_at
 from hoic.capture import Capture, validate_object
 from hoic.geometry import quat_to_mat, rotvec_to_mat
 from hoic.synth import mesh_grasps, mesh_input, programs
-from hoic.camera import look_at
 from hoic.synth.generate import generate_capture, widest_view_yaw
 from hoic.synth.grasp_ik import GraspIK
 from hoic.synth.objects import write_true_mesh
