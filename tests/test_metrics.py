@@ -363,7 +363,6 @@ def test_sphere_is_symmetric_under_every_rotation():
     assert rot_plain[0] > 90
 
 
-
 def test_symmetry_search_survives_a_tolerance_where_every_axis_is_one_of_revolution():
     # a poor reconstruction's Chamfer distance (a lying cylinder's 15 mm) makes every axis one of
     # revolution; the shape is no sphere, and the grid's rotations at that tolerance stand in (the
