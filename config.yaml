@@ -222,6 +222,8 @@ env:
   stepper: rollout            # rollout (mujoco.rollout, C++ threads) | threads (Python thread pool)
   backend: mujoco             # mujoco (the C engine) | warp (MuJoCo Warp: a GPU, else the CPU; pip install -e '.[warp]')
   warp_device: auto           # backend warp: cuda:0, cpu, ... (auto: the first GPU, else the CPU)
+  qp_device: auto             # contact-model QP: host (compiled, env after env) | a torch device (cuda:0, cpu:
+                              # batched over the envs) | auto (cuda:0 with backend warp on a GPU, else host)
   pd_lead: true               # PD targets lead the reference by kv/kp along its velocity (no servo lag)
   pd_interpolate: true        # PD targets ramp from the last step's to the new ones over the substeps (held: the
                               # stiff root chases a target that jumps once per frame; docs/physics.md)

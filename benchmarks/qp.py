@@ -26,6 +26,14 @@ other jobs on the shared cores do not inflate them; --wall for elapsed time; med
     max_kkt_dual, max_kkt_complementarity    worst KKT violations of our solutions
     nnls_fallback_fraction                   share of NNLS solves whose Lawson-Hanson answer failed the KKT
                                              certificate and went to the numpy active set / OSQP
+    host_qp_ms_B{64,4096}                    hoic.sim.qp.solve_many on B envs' problems (5 contacts
+                                             each, 100 variables), wall ms per call
+    device_qp_ms_B{64,4096}_{cpu,cuda}       hoic.sim.qp_torch.solve_many (Lawson-Hanson batched in
+                                             torch) on the same problems, wall ms per call including
+                                             the copies in and out; cuda only where a GPU is present
+    device_qp_outer_steps_B{B}, device_qp_inner_steps_B{B}   its active-set steps (each is a fixed
+                                             number of kernel launches: the cost on a GPU)
+    device_qp_max_residual_gap_B{B}          max |residual_torch - residual_host| (N, N m)
 
 Usage: python benchmarks/qp.py [--quick]. ``medians_100vars(repeats)`` and ``run(quick)`` are
 imported by benchmarks/env.py.
@@ -288,6 +296,43 @@ def compare_lockstep(B: int, repeats: int, seed: int = 0) -> dict:
     }
 
 
+def compare_device(B: int, repeats: int, seed: int = 0) -> dict:
+    """The compiled host loop against the torch batch (CPU, and CUDA where present) on the same
+    B problems; wall time, as a GPU's work is not this thread's CPU time."""
+    import torch
+
+    from hoic.sim import qp_torch
+
+    torch.set_num_threads(1)  # one core, as the rest of this benchmark
+    rng = np.random.default_rng(seed + B)
+    data = [qp_data(scene(rng, 5)) for _ in range(B)]
+    J = np.concatenate([d[0] for d in data], axis=1)
+    b = np.stack([d[1] for d in data])
+    q = np.concatenate([d[2] for d in data])
+    counts = np.array([d[0].shape[1] for d in data])
+
+    def best(fn):
+        fn()  # warm-up: compilation, allocator
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            out = fn()
+            times.append(time.perf_counter() - t0)
+        return 1e3 * min(times), out
+
+    out: dict = {}
+    out[f"host_qp_ms_B{B}"], host = best(lambda: qp.solve_many(J, b, q, counts))
+    devices = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
+    for dev in devices:
+        ms, sol = best(lambda dev=dev: qp_torch.solve_many(J, b, q, counts, device=dev))
+        out[f"device_qp_ms_B{B}_{dev}"] = ms
+        gap = float(np.abs(sol.residual - host.residual).max())
+        out[f"device_qp_max_residual_gap_B{B}"] = max(gap, out.get(f"device_qp_max_residual_gap_B{B}", 0.0))
+    out[f"device_qp_outer_steps_B{B}"] = qp_torch.STATS["last_outer_steps"]
+    out[f"device_qp_inner_steps_B{B}"] = qp_torch.STATS["last_inner_steps"]
+    return out
+
+
 def run(quick: bool = False, seed: int = 0) -> dict:
     """All keys of benchmarks/out/qp.json (see the module docstring)."""
     count = 60 if quick else 300
@@ -308,6 +353,8 @@ def run(quick: bool = False, seed: int = 0) -> dict:
     for B in (32, 256):
         out.update(compare_batch(B, 3 if quick else 10, seed))
     out.update(compare_lockstep(256, 2 if quick else 5, seed))
+    for B in (64, 4096):
+        out.update(compare_device(B, 1 if quick else 3, seed))
     out["max_energy_gap_vs_osqp"] = float(max(gaps))
     out["min_energy_gap_vs_osqp"] = float(min(min_gaps))
     out["max_kkt_dual"] = float(max(dual))

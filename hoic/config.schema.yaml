@@ -356,6 +356,7 @@ properties:
       stepper: {type: string, enum: [rollout, threads], default: rollout, description: "batched stepping: mujoco.rollout or a Python thread pool of mj_step (benchmarks/env.py compares)"}
       backend: {type: string, enum: [mujoco, warp], default: mujoco, description: "physics engine: mujoco (the C engine, stepper) | warp (MuJoCo Warp on warp_device, pip install -e '.[warp]'; hoic/sim/warp_backend.py)"}
       warp_device: {type: string, default: auto, description: "backend warp: the warp device (cuda:0, cpu); auto = the first CUDA device, else the CPU"}
+      qp_device: {type: string, default: auto, description: "where the contact-model QP is solved: host (the compiled Lawson-Hanson, one env after another) | a torch device (cuda:0, cpu: the same method batched over the envs, hoic/sim/qp_torch.py) | auto (cuda:0 with backend warp on a machine with a GPU, else host)"}
       pd_lead: {type: boolean, default: true, description: "PD targets lead the reference by kv/kp along its velocity (no servo lag at the zero action)"}
       pd_interpolate: {type: boolean, default: true, description: "PD targets move linearly from the last policy step's to the new ones over the substeps (no once-per-step jump)"}
       max_qvel: {type: number, exclusiveMinimum: 0, default: 200.0, description: "|qvel| (m/s, rad/s) beyond which the simulation counts as diverged"}

@@ -133,7 +133,8 @@ def run_fingerprint(dataset_path: str | os.PathLike, config: dict, profile: str,
     prof = {k: v for k, v in tcfg["profiles"][profile].items() if k != "samples"}
     for k in ("profiles", "profile", "save_interval", "torch_threads"):
         tcfg.pop(k, None)
-    env_cfg = {k: v for k, v in config["env"].items() if k not in ("num_threads", "stepper")}
+    # how the steps are computed, not what they compute: not part of the run's key
+    env_cfg = {k: v for k, v in config["env"].items() if k not in ("num_threads", "stepper", "qp_device")}
     shaped = {
         "seed": seed,
         "profile": prof,

@@ -244,6 +244,7 @@ def surface_contact_model_batch(
     support_contacts: bool = True,
     rel_weight: float = 1.0,
     sliding_speed: float = 1e-3,
+    qp_device: str = "host",
 ) -> BatchContactModelResult:
     """``surface_contact_model`` for B independent objects (one per environment) in one call.
 
@@ -255,8 +256,10 @@ def surface_contact_model_batch(
 
     The geometry (tangents, extended points, pyramids, wrench matrix, E_rel term) is built for all
     contacts at once with array operations; then each environment's 6-row QP is solved by the
-    compiled NNLS (``hoic.sim.qp.solve``), which has no batched form. benchmarks/qp.py measures this
-    against a loop of single calls.
+    compiled NNLS (``hoic.sim.qp.solve_many``, one problem after another on the host), or with
+    ``qp_device`` a torch device ("cuda:0", "cpu") by the same method batched over the
+    environments (``hoic.sim.qp_torch``, for the GPU engine's thousands of worlds). benchmarks/qp.py
+    measures both against a loop of single calls.
     """
     if mode not in MODES:
         raise ContactModelError(f"contact model: mode must be one of {MODES}, not {mode!r}")
@@ -324,7 +327,12 @@ def surface_contact_model_batch(
     per = 5 if mode == "scm" else 1
     counts = np.bincount(env, minlength=B) * per  # extended points per env
     b = np.concatenate([f_t, tau_t], axis=1)
-    sol = qp.solve_many(J, b, q, counts * 4)  # no contacts: the residual is the target
+    if qp_device == "host":
+        sol = qp.solve_many(J, b, q, counts * 4)  # no contacts: the residual is the target
+    else:
+        from hoic.sim import qp_torch  # torch only where a device solver is asked for
+
+        sol = qp_torch.solve_many(J, b, q, counts * 4, device=qp_device)
     res, energy, e_rel, lam = sol.residual, sol.energy, sol.e_rel, sol.lambdas
     forces = np.einsum("kpe,pe->pk", J[:3].reshape(3, -1, 4), lam.reshape(-1, 4))  # sum of edge forces
     return BatchContactModelResult(

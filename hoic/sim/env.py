@@ -30,6 +30,18 @@ from hoic.sim.batch import BatchSim, SimFrame
 from hoic.sim.scene import SceneIndex, build_scene
 
 
+def resolve_qp_device(qp_device: str, backend: str) -> str:
+    """``env.qp_device`` -> "host" or a torch device (see ``ImitationEnv``)."""
+    if qp_device != "auto":
+        return qp_device
+    if backend == "warp":
+        import torch
+
+        if torch.cuda.is_available():
+            return "cuda:0"
+    return "host"
+
+
 @dataclass
 class StepResult:
     """What one policy step gives (E envs).
@@ -79,6 +91,9 @@ class ImitationEnv:
             over the substeps (``hoic.sim.batch.BatchSim``) instead of jumping once per step.
         backend: "mujoco" (the C engine, ``stepper``) | "warp" (MuJoCo Warp, ``hoic.sim.warp_backend``)
             on ``warp_device`` ("auto": the first CUDA device, else the CPU).
+        qp_device: where the contact-model QP is solved: "host" (the compiled solver, one env
+            after another), a torch device ("cuda:0", "cpu": ``hoic.sim.qp_torch``, batched over
+            the envs), "auto" = cuda:0 with the warp backend on a machine with a GPU, else host.
         object_controller: the base object controller (``hoic.sim.object_controller``) that the
             compensation is a residual on; its gain scale follows ``progress`` (the training
             adapter sets it, 0..1), None = after training: the schedule's floor.
@@ -108,6 +123,7 @@ class ImitationEnv:
         pd_interpolate: bool = True,
         backend: str = "mujoco",
         warp_device: str = "auto",
+        qp_device: str = "auto",
     ):
         self.ref = reference
         self.num_envs = num_envs
@@ -149,7 +165,9 @@ class ImitationEnv:
         # None: the configuration's defaults
         rewards = config.section_defaults("rewards") if rewards is None else rewards
         contact_model = config.section_defaults("contact_model") if contact_model is None else contact_model
-        self.rewards = env_rewards.RewardWiring(self.model, self.index, rewards, contact_model)
+        self.rewards = env_rewards.RewardWiring(
+            self.model, self.index, rewards, contact_model, resolve_qp_device(qp_device, backend)
+        )
         self._precompute_reference()
 
         self.obs_dim = obs_mod.observation_size(future_frames, root_rotation)

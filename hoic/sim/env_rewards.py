@@ -37,12 +37,20 @@ def simulator_mu(model: mujoco.MjModel, index: SceneIndex) -> float:
 class RewardWiring:
     """Holds the reward / contact-model configuration and computes r_t for a batch."""
 
-    def __init__(self, model: mujoco.MjModel, index: SceneIndex, rewards: dict, contact_model: dict):
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        index: SceneIndex,
+        rewards: dict,
+        contact_model: dict,
+        qp_device: str = "host",
+    ):
         self.index = index
         self.mu = simulator_mu(model, index)
         self.gravity = model.opt.gravity.copy()
         self.reward_cfg = rw.RewardConfig.from_section(**rewards)
         self.cm_cfg = config.with_defaults("contact_model", contact_model)
+        self.qp_device = qp_device  # "host" (the compiled solver) or a torch device (hoic.sim.qp_torch)
         # PPO iteration for the reward curriculum (set by the learner's adapter)
         self.iteration = 0
         self.residual = np.zeros((0, 6))
@@ -97,7 +105,9 @@ class RewardWiring:
         (``env``: the ``ImitationEnv`` holding the precomputed reference arrays)."""
         valid = ~diverged
         phys = cm.surface_contact_model_batch(
-            **self.physics_inputs(fr, lin_acc, ang_acc, wrench, valid), **self.cm_cfg
+            **self.physics_inputs(fr, lin_acc, ang_acc, wrench, valid),
+            **self.cm_cfg,
+            qp_device=self.qp_device,
         )
         ks = rw.curriculum(self.iteration, self.reward_cfg)
         terms = rw.reward_terms(

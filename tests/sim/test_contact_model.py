@@ -439,10 +439,61 @@ def test_trivial_problems():
     assert np.all(sol.lambdas == 0.0) and sol.energy == 0.0
 
 
+def test_torch_batch_solves_every_problem_as_the_compiled_solver():
+    """hoic.sim.qp_torch: the problems of many envs at once, padded, each step of Lawson-Hanson
+    taken by all of them together. Mixed sizes, an empty problem and b = 0 in one batch; every
+    contact-model problem certified on the device (no host fallback hiding a wrong answer)."""
+    import torch
+
+    from hoic.sim import qp_torch
+
+    problems = list(_problems(11, 30))
+    problems.insert(3, (np.zeros((6, 0)), np.ones(6), np.zeros(0)))
+    problems.insert(7, (problems[0][0], np.zeros(6), problems[0][2]))
+    counts = np.array([p[0].shape[1] for p in problems])
+    J = np.concatenate([p[0] for p in problems], axis=1)
+    q = np.concatenate([p[2] for p in problems])
+    b = np.stack([p[1] for p in problems])
+    host = qp.solve_many(J, b, q, counts)
+
+    P, N = len(problems), counts.max()
+    Jp, qpad, valid = np.zeros((P, 6, N)), np.zeros((P, N)), np.zeros((P, N), bool)
+    for i, (Ji, _, qi) in enumerate(problems):
+        Jp[i, :, : len(qi)], qpad[i, : len(qi)], valid[i, : len(qi)] = Ji, qi, True
+    lam, res, energy, e_rel, certified = (
+        x.numpy() for x in qp_torch.solve_padded(*map(torch.as_tensor, (Jp, b, qpad, valid)))
+    )
+    assert certified.all()
+    np.testing.assert_allclose(res, host.residual, atol=1e-9)
+    np.testing.assert_allclose(energy, host.energy, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(e_rel, host.e_rel, rtol=1e-9, atol=1e-12)
+    for i, (Ji, bi, qi) in enumerate(problems):
+        kkt = qp.kkt_violation(Ji, bi, qi, lam[i, : len(qi)])
+        assert kkt["primal"] == 0.0 and kkt["dual"] < 1e-9 * (1 + np.linalg.norm(bi))
+        assert np.all(lam[i, len(qi) :] == 0.0)
+    flat = qp_torch.solve_many(J, b, q, counts)  # the host layout in and out
+    np.testing.assert_allclose(flat.residual, host.residual, atol=1e-9)
+    np.testing.assert_allclose(J @ flat.lambdas, J @ host.lambdas, atol=1e-9)
+
+
+def test_torch_batch_falls_back_where_its_certificate_fails():
+    """The symmetric point pinch asked for torsion (rank-deficient column pairs): whatever the
+    device's normal equations make of it, the answer returned is certified (or the host's)."""
+    from hoic.sim import qp_torch
+
+    _, J, _ = cm.qp_terms(np.array(PINCH_P), np.array(PINCH_N), Z3, G, 1.0, None, None, "pcm", 0.0025, 1.0)
+    f, tau = cm.target_wrench(MASS, box_inertia(), Z3, Z3, np.array([5.0, 0, 0]), G)
+    b = np.concatenate([f, tau])[None]
+    sol = qp_torch.solve_many(J, b, None, np.array([J.shape[1]]))
+    np.testing.assert_allclose(sol.residual[0], [0, 0, 0, tau[0], 0, 0], atol=1e-12)
+    assert qp.kkt_violation(J, b[0], None, sol.lambdas)["dual"] < 1e-9
+
+
 # ------------------------------------------------------------------------------- batched call
 
 
-def test_batch_matches_single_calls():
+@pytest.mark.parametrize("qp_device", ["host", "cpu"])  # cpu: the torch solver (hoic.sim.qp_torch)
+def test_batch_matches_single_calls(qp_device):
     rng = np.random.default_rng(5)
     counts = [3, 0, 1, 6, 2]
     scenes = [random_scene(rng, max(k, 1)) for k in counts]
@@ -461,6 +512,7 @@ def test_batch_matches_single_calls():
             env[order], flat("points"), flat("normals"), per_env("com"), np.full(5, MASS), per_env("inertia"),
             per_env("lin_acc"), per_env("ang_vel"), per_env("ang_acc"), G, mu=0.9, rel_vel=flat("rel_vel"),
             rel_ang_vel=flat("rel_ang_vel"), is_support=support, support_contacts=support_contacts,
+            qp_device=qp_device,
         )  # fmt: skip
         for i, (s, k) in enumerate(zip(scenes, counts, strict=True)):
             sel = env[order] == i
