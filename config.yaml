@@ -108,6 +108,8 @@ tracking:
   segmentation:
     color_tol: 0.06       # max normalised-rg distance of a pixel to its colour hint
     table_margin_m: 0.008 # pixels lower than this above the table are table
+    object_floor_m: 0.002 # ... except object-coloured ones above this that touch the object: its base, for the
+                          # object model's shape (not the fit's points; docs/tracking.md)
     min_blob_px: 20       # smaller connected components are noise
     adapt_rate: 0.05      # per-frame update of the colour models towards confident pixels
   hand:
@@ -187,6 +189,8 @@ object_model:
   keyframe_max_err_m: 0.004       # key frames farther (median) from the first fused surface are left out
   support_gap_m: 0.015            # a key frame whose lowest fused surface point is this close to the table rests on it:
                                   # the never-seen underside closes down to that plane (0 = off: closes at the hull)
+  carve_edge_px: 1                # non-object pixels this close to the object's mask do not carve (the edge voxels
+                                  # that land beside the mask; 0: the edges carved away, 1-2 mm all round)
 
 # Surface contact model (Sec. 3.2) behind the physics reward; mu is the simulator's (one mu
 # everywhere), so it is not set here.

@@ -291,6 +291,7 @@ def build_object(
     convex_volume_ratio: float = 0.95,
     protrusion_quantile: float = 0.95,
     support_gap_m: float = 0.0,
+    carve_edge_px: int = 0,
 ) -> dict:
     """Canonical mesh + collision model + MJCF of one object (module docstring) into ``out_dir``.
 
@@ -364,7 +365,9 @@ def build_object(
         lo, hi = np.minimum(lo, foot.min(axis=0) - 0.01), np.maximum(hi, foot.max(axis=0) + 0.01)
     if len(support):
         log.info("%s: rested on %d table plane(s) in the canonical frame", meta["name"], len(support))
-    carved = CarvedVolume(lo, hi, voxel_m=voxel_m, sdf_trunc_m=sdf_trunc_m, support=support)
+    carved = CarvedVolume(
+        lo, hi, voxel_m=voxel_m, sdf_trunc_m=sdf_trunc_m, support=support, edge_px=carve_edge_px
+    )
     for d, m, cam_from_canon, table in keyframes:
         carved.integrate(d.astype(np.float64) * 1e-3, m, K, cam_from_canon, table)
     n_frames = carved.frames

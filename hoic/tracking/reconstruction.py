@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import logging
 
+import cv2
 import numpy as np
 import open3d as o3d
 import trimesh
@@ -130,6 +131,9 @@ class CarvedVolume:
         carve_margin_m: how far in front of a non-object surface a voxel must be to count as seen
             through (beyond pose and depth noise).
         table_margin_m: how far below the table plane a voxel must be to count as below it.
+        edge_px: pixels this close to the object's mask are no evidence of free space (a voxel at the
+            object's edge projects, rounded, beside the mask about half the time: counted as seen
+            through, the edges would be carved away, 1-2 mm all round at the processing resolution).
         support: (k, 4) planes n . x + d = 0 of the object frame that the object rested on
             (``support_planes``): the observed surface projected onto each joins its convex hull, so
             an underside never seen closes down to the table it stood on, not at the hull's chord.
@@ -137,11 +141,12 @@ class CarvedVolume:
 
     def __init__(self, lo: np.ndarray, hi: np.ndarray, *, voxel_m: float = 0.002, sdf_trunc_m: float = 0.005,
                  carve_margin_m: float = 0.008, table_margin_m: float = 0.001,
-                 support: np.ndarray | None = None):
+                 support: np.ndarray | None = None, edge_px: int = 0):
         import open3d.core as o3c
 
         self.voxel, self.trunc, self.margin = float(voxel_m), float(sdf_trunc_m), float(carve_margin_m)
         self.table_margin = float(table_margin_m)
+        self.edge_px = int(edge_px)
         self.support = np.zeros((0, 4)) if support is None else np.asarray(support, float).reshape(-1, 4)
         block = 8 * self.voxel
         bmin = np.floor(np.asarray(lo) / block).astype(int)
@@ -189,7 +194,12 @@ class CarvedVolume:
         wgt = self.weight[i]
         self.tsdf[i] = (self.tsdf[i] * wgt + sdf[surf] / self.trunc) / (wgt + 1.0)
         self.weight[i] = wgt + 1.0
-        self.seen_through[idx[~M & valid & (sdf > self.margin)]] += 1.0
+        free = ~M
+        if self.edge_px > 0:
+            k = 2 * self.edge_px + 1
+            near = cv2.dilate(mask.astype(np.uint8), np.ones((k, k), np.uint8)).astype(bool)
+            free = ~near[v[idx], u[idx]]
+        self.seen_through[idx[free & valid & (sdf > self.margin)]] += 1.0
         self.hidden[idx[M & valid & (sdf < -self.trunc)]] += 1.0
         self.frames += 1
 

@@ -7,6 +7,14 @@ their chromaticity (normalised r, g: insensitive to shading) against the colour 
 pixels they confidently claim, since a hint is a nominal colour, not the one the camera sees under
 the capture's light. Small blobs (noise, mixed edge pixels) are dropped.
 
+The table margin cuts the object's lowest millimetres off as well (a box's side faces, a lying
+cylinder's flanks), which the object model then never sees: its silhouette ends that high above the
+table. Pixels below the margin but more than ``object_floor_m`` above the table, of the object's
+colour and connected to its mask, are given back to the object's shape: ``Segmentation.object_shape``
+(the object stage's fusion), not ``object`` (the fit: ICP on the band's pixels, where object and
+table meet, changed the L-block test capture's track from 0.3 to 10 % hidden frames).
+``object_floor_m`` >= the margin: off.
+
 The table plane comes from ``world_from_camera`` (world z = 0 is the table top) or, for a real capture
 without one, from a RANSAC plane fit (``estimate_table_plane``), which then also defines the world
 frame (``world_from_table``): z = plane normal towards the camera, gravity = -z.
@@ -26,12 +34,14 @@ from hoic.camera import from_pixels
 class Segmentation:
     """Masks (H, W) bool at processing resolution: ``valid`` depth inside the range and above the
     table, ``hand``, ``object`` (subsets of ``valid``); ``hand_no_depth``: pixels without depth whose
-    colour is the hand's (depth dropouts on the hand: unknown, not free space)."""
+    colour is the hand's (depth dropouts on the hand: unknown, not free space); ``object_shape``:
+    ``object`` and its base below the table margin (module docstring), for the object's fusion."""
 
     valid: np.ndarray
     hand: np.ndarray
     object: np.ndarray
     hand_no_depth: np.ndarray
+    object_shape: np.ndarray
 
 
 def backproject(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
@@ -99,6 +109,8 @@ class Segmenter:
         K: intrinsics (3, 3) at processing resolution.
         color_tol: maximal chromaticity distance of a pixel to its class colour.
         table_margin_m: pixels below this height above the table are table.
+        object_floor_m: object-coloured pixels between this height and ``table_margin_m`` that
+            touch the object's mask are the object's (its base); >= ``table_margin_m``: off.
         min_blob_px: connected components smaller than this are dropped.
         adapt_rate: weight of each frame's confident pixels in the colour models (0 = fixed hints).
     """
@@ -113,6 +125,7 @@ class Segmenter:
         *,
         color_tol: float = 0.06,
         table_margin_m: float = 0.008,
+        object_floor_m: float = 0.008,
         min_blob_px: int = 20,
         adapt_rate: float = 0.05,
     ):
@@ -124,6 +137,7 @@ class Segmenter:
         self.K = np.asarray(K, float)
         self.tol = color_tol
         self.margin = table_margin_m
+        self.floor = object_floor_m
         self.min_blob = min_blob_px
         self.rate = adapt_rate
         self._kernel = np.ones((3, 3), np.uint8)
@@ -147,11 +161,33 @@ class Segmenter:
         obj = self._clean(obj.reshape(h, w))
         hnd = self._clean(hnd.reshape(h, w))
         self._adapt(ch, obj.ravel()[idx], hnd.ravel()[idx], d_obj, d_hand)
+        shape = obj
+        if self.floor < self.margin and obj.any():
+            shape = self._with_base(obj, color, depth, height)
         # no depth: the sensor's range ends or it lost the surface; hand-coloured such pixels may be hand
         hole = np.flatnonzero(depth.ravel() <= 0)
         nd = np.zeros(h * w, bool)
         nd[hole] = np.sqrt(((chroma(color.reshape(-1, 3)[hole]) - self.c_hand) ** 2).sum(axis=1)) < self.tol
-        return Segmentation(valid, hnd, obj, nd.reshape(h, w))
+        return Segmentation(valid, hnd, obj, nd.reshape(h, w), shape)
+
+    def _with_base(self, obj: np.ndarray, color: np.ndarray, depth: np.ndarray, height: np.ndarray) -> np.ndarray:
+        """``obj`` and the object-coloured pixels of the band between ``object_floor_m`` and the
+        table margin that connect to it (the table under and around it is neither)."""
+        band = (depth > self.near) & (depth < self.far) & (height > self.floor) & (height <= self.margin)
+        idx = np.flatnonzero(band)
+        if not len(idx):
+            return obj
+        ch = chroma(color.reshape(-1, 3)[idx])
+        d_obj = np.sqrt(((ch - self.c_obj) ** 2).sum(axis=1))
+        d_hand = np.sqrt(((ch - self.c_hand) ** 2).sum(axis=1))
+        cand = np.zeros(obj.size, bool)
+        cand[idx] = (d_obj < self.tol) & (d_obj < d_hand)
+        both = (obj | cand.reshape(obj.shape)).astype(np.uint8)
+        n, lab = cv2.connectedComponents(both, connectivity=8)
+        keep = np.zeros(n, bool)
+        keep[np.unique(lab[obj])] = True
+        keep[0] = False
+        return keep[lab]
 
     def _clean(self, mask: np.ndarray) -> np.ndarray:
         m = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_OPEN, self._kernel)

@@ -339,8 +339,8 @@ def track_capture(
             fitness[i] = r.object_fitness
             hidden[i] = r.object_hidden
             if not r.object_lost and not r.object_hidden and i % fusion_every == 0:
-                fus_depth.append(_roi_depth(depth, r.segmentation.object))
-                fus_mask.append(r.segmentation.object)
+                fus_depth.append(_roi_depth(depth, r.segmentation.object_shape))
+                fus_mask.append(r.segmentation.object_shape)
                 fus_pose.append(np.linalg.inv(ft.world_from_camera) @ r.world_from_object)
                 fus_frames.append(i)
         t_proc += time.perf_counter() - ts

@@ -238,3 +238,36 @@ def test_carved_volume_support_plane_closes_a_lying_cylinder_down_to_the_table()
     assert low["hull"] > 0.003 and back["hull"] > 0.005, (ratio, back, low)  # the gap the plane closes
     assert -0.0025 < low["support"] < 0.002 and back["support"] < 0.004, (ratio, back, low)
     assert abs(ratio["support"] - 1) < 0.15, ratio  # the wedges by the table the camera never sees fill
+
+
+def test_carved_volume_edge_pixels_are_no_evidence_of_free_space():
+    """``edge_px``: a non-object pixel beside the object's mask (where a voxel at the object's edge
+    lands about half the time, and where segmentation rejects mixed-colour pixels) does not carve;
+    one farther out carves as before."""
+    import cv2
+
+    from hoic.camera import to_pixels
+    from hoic.tracking.reconstruction import CarvedVolume
+
+    K = np.array([[300.0, 0.0, 80.0], [0.0, 300.0, 60.0], [0.0, 0.0, 1.0]])
+    depth = np.full((120, 160), 0.6)  # a wall 60 cm away; the voxels stand 30-40 cm from the camera
+    mask = np.zeros(depth.shape, bool)
+    mask[50:70, 70:90] = True
+    cam_from_obj = np.eye(4)
+    cam_from_obj[2, 3] = 0.35
+    lo, hi = np.array([-0.03, -0.03, -0.03]), np.array([0.03, 0.03, 0.03])
+    counts = {}
+    for e in (0, 1):
+        vol = CarvedVolume(lo, hi, edge_px=e)
+        vol.integrate(depth, mask, K, cam_from_obj)
+        counts[e] = vol.seen_through.copy()
+    c = vol.points + cam_from_obj[:3, 3]
+    u, v = np.round(to_pixels(c, K)).astype(int).T
+    inside = (u >= 0) & (u < 160) & (v >= 0) & (v < 120)
+    dist = np.full(len(c), np.inf)  # chessboard distance of each voxel's pixel to the mask
+    d_img = cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_C, 3)
+    dist[inside] = d_img[v[inside], u[inside]]
+    beside, far = dist == 1, (dist >= 2) & np.isfinite(dist)
+    assert beside.sum() > 20 and np.all(counts[0][beside] == 1) and np.all(counts[1][beside] == 0)
+    np.testing.assert_array_equal(counts[1][far], counts[0][far])
+    assert np.all(counts[0][far] == 1)

@@ -71,3 +71,28 @@ def test_table_plane_estimate_and_world_frame(frames):
     pts = geometry.transform_points(W, backproject(d, intr.K)[table_px & (d > 0)])
     assert np.median(np.abs(pts[:, 2])) < 0.002  # the table is z = 0
     assert W[2, 3] > 0.2  # the camera is above it
+
+
+def test_object_base_below_the_table_margin_joins_the_shape_not_the_fit(frames):
+    """The table margin takes the box's lowest millimetres for table; ``object_floor_m`` gives the
+    object-coloured ones that touch its mask back to ``object_shape`` (the fusion's mask), and
+    leaves ``object`` (ICP's points) and the table as they were."""
+    intr, out = frames
+    K = intr.K.copy()
+    K[:2] /= 2
+    plane = table_plane_from_world(intr.world_from_camera)
+    rng = np.random.default_rng(0)
+    for f in out:
+        d = add_sensor_noise(f.depth, rng)[::2, ::2]
+        c, gt = f.color[::2, ::2], f.object[::2, ::2]
+        off = Segmenter(BOX_RGB, HAND_RGB, (0.2, 1.2), plane, K)(c, d)
+        on = Segmenter(BOX_RGB, HAND_RGB, (0.2, 1.2), plane, K, object_floor_m=0.002)(c, d)
+        np.testing.assert_array_equal(on.object, off.object)
+        np.testing.assert_array_equal(off.object_shape, off.object)
+        added = on.object_shape & ~on.object
+        assert added.sum() > 0.02 * gt.sum()  # the base band is there, and it is the box's
+        assert (added & gt).sum() >= 0.9 * added.sum()
+        assert iou(on.object_shape, gt) > iou(on.object, gt) + 0.01
+        pts = backproject(d, K)[added]
+        height = pts @ plane[:3] + plane[3]
+        assert np.all((height > 0.002) & (height <= 0.008 + 1e-6))
