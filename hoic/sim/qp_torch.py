@@ -4,10 +4,10 @@ Same problem, same reduction, same answer as ``hoic.sim.qp.solve_many``: each pr
 ``min ||J l - b||^2 + q . l, l >= 0`` becomes the 7-row NNLS ``min ||E u - e_7||, u >= 0`` of
 Lawson & Hanson's least-distance program (the derivation is in ``hoic.sim.qp``), solved by their
 active-set method. Why a second implementation: the compiled one walks the problems one after
-another on the host (about 5 us each), which at the GPU engine's 4096 worlds is a 20 ms serial
-step per policy step; here every problem takes one Lawson-Hanson step at the same time, as tensor
-operations over a padded (B, N) layout, so the cost is the number of active-set steps (at most
-about twenty for 7 rows), not the number of problems.
+another on the host, a serial cost that grows with the GPU engine's thousands of worlds; here
+every problem takes one Lawson-Hanson step at the same time, as tensor operations over a padded
+(B, N) layout, so the cost is the number of active-set steps of the slowest problem, not the
+number of problems (benchmarks/qp.py, ``device_qp_*``).
 
 Layout: problem i's columns are padded to the longest problem's N; ``valid`` (B, N) marks the
 real ones. The passive set (at most 7 columns: E has 7 rows) is kept as slot indices (B, 7); its
@@ -29,6 +29,11 @@ from hoic.sim import qp
 STATS = {"device": 0, "host_fallback": 0, "last_outer_steps": 0, "last_inner_steps": 0}
 _SLOTS = 7  # E has 7 rows, so a passive set never holds more than 7 independent columns
 _INNER_STEPS = _SLOTS + 1  # each inner step drops at least one column
+
+
+def _e7(like: torch.Tensor) -> torch.Tensor:
+    """The LDP's right-hand side ``qp._E7`` on ``like``'s device and dtype."""
+    return torch.as_tensor(qp._E7, dtype=like.dtype, device=like.device)
 
 
 def _passive_solve(ET: torch.Tensor, idx: torch.Tensor, used: torch.Tensor, f: torch.Tensor):
@@ -57,9 +62,7 @@ def lawson_hanson(ET: torch.Tensor, valid: torch.Tensor, tol: float = qp._ENTER_
     # over the slots never writes one column twice
     ET = torch.cat([ET * valid.unsqueeze(-1), torch.zeros(B, 1, 7, dtype=dt, device=dev)], dim=1)
     valid = torch.cat([valid, torch.zeros(B, 1, dtype=torch.bool, device=dev)], dim=1)
-    f = torch.zeros(7, dtype=dt, device=dev)
-    f[6] = 1.0
-    f = f.expand(B, 7)
+    f = _e7(ET).expand(B, 7)
     rows = torch.arange(B, device=dev)
     u = torch.zeros(B, N + 1, dtype=dt, device=dev)
     passive = torch.zeros(B, N + 1, dtype=torch.bool, device=dev)
@@ -129,7 +132,6 @@ def solve_padded(J: torch.Tensor, b: torch.Tensor, q: torch.Tensor, valid: torch
     """
     dt = torch.float64
     J, b, q = J.to(dt), b.to(dt), q.to(dt)
-    valid = valid & torch.ones_like(q, dtype=torch.bool)
     scale = torch.linalg.vector_norm(b, dim=1)
     tiny = scale <= qp._TINY
     inv = torch.where(tiny, torch.ones_like(scale), 1.0 / scale)
@@ -139,9 +141,7 @@ def solve_padded(J: torch.Tensor, b: torch.Tensor, q: torch.Tensor, valid: torch
     live = valid & ~tiny.unsqueeze(1)
     u, ok = lawson_hanson(ET, live)
     # the compiled solver's certificate: w = E^T (e_7 - E u) <= tol, |w| <= tol where u > 0
-    f = torch.zeros(7, dtype=dt, device=J.device)
-    f[6] = 1.0
-    r = f - torch.einsum("bn,bnm->bm", u, ET)
+    r = _e7(ET) - torch.einsum("bn,bnm->bm", u, ET)
     w = torch.einsum("bnm,bm->bn", ET, r)
     bad = live & ((w > qp._KKT_TOL) | (u < 0.0) | ((u > 0.0) & (w.abs() > qp._KKT_TOL)))
     certified = ok & ~bad.any(1)

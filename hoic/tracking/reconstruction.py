@@ -133,7 +133,7 @@ class CarvedVolume:
         table_margin_m: how far below the table plane a voxel must be to count as below it.
         edge_px: pixels this close to the object's mask are no evidence of free space (a voxel at the
             object's edge projects, rounded, beside the mask about half the time: counted as seen
-            through, the edges would be carved away, 1-2 mm all round at the processing resolution).
+            through, the edges would be carved away all round).
         support: (k, 4) planes n . x + d = 0 of the object frame that the object rested on
             (``support_planes``): the observed surface projected onto each joins its convex hull, so
             an underside never seen closes down to the table it stood on, not at the hull's chord.

@@ -11,9 +11,8 @@ The table margin cuts the object's lowest millimetres off as well (a box's side 
 cylinder's flanks), which the object model then never sees: its silhouette ends that high above the
 table. Pixels below the margin but more than ``object_floor_m`` above the table, of the object's
 colour and connected to its mask, are given back to the object's shape: ``Segmentation.object_shape``
-(the object stage's fusion), not ``object`` (the fit: ICP on the band's pixels, where object and
-table meet, changed the L-block test capture's track from 0.3 to 10 % hidden frames).
-``object_floor_m`` >= the margin: off.
+(the object stage's fusion), not ``object`` (the fit: ICP on the band where object and table meet
+made a track worse; docs/tracking.md). ``object_floor_m`` >= the margin: off.
 
 The table plane comes from ``world_from_camera`` (world z = 0 is the table top) or, for a real capture
 without one, from a RANSAC plane fit (``estimate_table_plane``), which then also defines the world
@@ -151,9 +150,7 @@ class Segmenter:
         valid = (depth > self.near) & (depth < self.far) & (height > self.margin)
         # colour only where the depth says foreground (a small part of the image)
         idx = np.flatnonzero(valid)
-        ch = chroma(color.reshape(-1, 3)[idx])
-        d_obj = np.sqrt(((ch - self.c_obj) ** 2).sum(axis=1))
-        d_hand = np.sqrt(((ch - self.c_hand) ** 2).sum(axis=1))
+        ch, d_obj, d_hand = self._colour_distances(color, idx)
         obj = np.zeros(h * w, bool)
         hnd = np.zeros(h * w, bool)
         obj[idx] = (d_obj < self.tol) & (d_obj < d_hand)
@@ -170,16 +167,16 @@ class Segmenter:
         nd[hole] = np.sqrt(((chroma(color.reshape(-1, 3)[hole]) - self.c_hand) ** 2).sum(axis=1)) < self.tol
         return Segmentation(valid, hnd, obj, nd.reshape(h, w), shape)
 
-    def _with_base(self, obj: np.ndarray, color: np.ndarray, depth: np.ndarray, height: np.ndarray) -> np.ndarray:
+    def _with_base(
+        self, obj: np.ndarray, color: np.ndarray, depth: np.ndarray, height: np.ndarray
+    ) -> np.ndarray:
         """``obj`` and the object-coloured pixels of the band between ``object_floor_m`` and the
         table margin that connect to it (the table under and around it is neither)."""
         band = (depth > self.near) & (depth < self.far) & (height > self.floor) & (height <= self.margin)
         idx = np.flatnonzero(band)
         if not len(idx):
             return obj
-        ch = chroma(color.reshape(-1, 3)[idx])
-        d_obj = np.sqrt(((ch - self.c_obj) ** 2).sum(axis=1))
-        d_hand = np.sqrt(((ch - self.c_hand) ** 2).sum(axis=1))
+        _, d_obj, d_hand = self._colour_distances(color, idx)
         cand = np.zeros(obj.size, bool)
         cand[idx] = (d_obj < self.tol) & (d_obj < d_hand)
         both = (obj | cand.reshape(obj.shape)).astype(np.uint8)
@@ -188,6 +185,13 @@ class Segmenter:
         keep[np.unique(lab[obj])] = True
         keep[0] = False
         return keep[lab]
+
+    def _colour_distances(self, color: np.ndarray, idx: np.ndarray):
+        """(chromaticity (n, 2), its distance to the object's colour model, to the hand's) of the
+        pixels ``idx`` (flat indices) of ``color``."""
+        ch = chroma(color.reshape(-1, 3)[idx])
+        d_obj = np.sqrt(((ch - self.c_obj) ** 2).sum(axis=1))
+        return ch, d_obj, np.sqrt(((ch - self.c_hand) ** 2).sum(axis=1))
 
     def _clean(self, mask: np.ndarray) -> np.ndarray:
         m = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_OPEN, self._kernel)
