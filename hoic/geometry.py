@@ -7,10 +7,10 @@ Conventions (one for the whole project):
   * angular velocities are in the world frame unless a name says ``_body``.
 
 Matrix -> quaternion / rotation vector go through ``scipy.spatial.transform.Rotation`` (which is
-(x, y, z, w)), so that the quaternion order is converted in exactly one place. The four maps the
-simulator and the rewards call per step (quaternion / rotation vector -> matrix, and between each
-other) are written out in closed form: scipy's per-call overhead (array-API promotion) cost more
-than the arithmetic for the small batches of a policy step (22 % of a streaming refinement step).
+(x, y, z, w)), so that the quaternion order is converted in exactly one place. The maps the
+simulator and the rewards call per step (quaternion / rotation vector -> matrix, between each
+other, products and angles) are written out in closed form, most as compiled gufuncs: scipy's and
+numpy's fixed cost per call was more than the arithmetic for the small batches of a policy step.
 Tests check them against scipy.
 """
 
@@ -45,10 +45,33 @@ _LEVI_CIVITA[0, 1, 2] = _LEVI_CIVITA[1, 2, 0] = _LEVI_CIVITA[2, 0, 1] = 1.0
 _LEVI_CIVITA[0, 2, 1] = _LEVI_CIVITA[2, 1, 0] = _LEVI_CIVITA[1, 0, 2] = -1.0
 
 
+# Why compiled: the per-step maps below (cross product, quaternion and rotation-vector algebra,
+# rotation angles) run on a few hundred 3- or 4-vectors per policy step, where numpy's fixed
+# cost per operation was many times the arithmetic. Each is a numba gufunc: numpy's broadcasting
+# over the leading axes, one compiled loop. A map whose output has a core size its inputs lack
+# takes a template array of that size as its last input (numba's gufuncs cannot size an output
+# from nothing).
+_GU = dict(nopython=True, cache=True)
+_SHAPE3, _SHAPE4, _SHAPE33 = np.empty(3), np.empty(4), np.empty((3, 3))
+
+
+def _last_axis(name: str, x, n: int):
+    if np.shape(x)[-1:] != (n,):
+        raise ValueError(f"{name}: expected a last axis of size {n}, got shape {np.shape(x)}")
+
+
+@numba.guvectorize(["void(float64[:], float64[:], float64[:])"], "(n),(n)->(n)", **_GU)
+def _cross(a, b, out):
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b over the last axis, broadcasting; one einsum (np.cross costs several times more on
-    the small arrays of a policy step)."""
-    return np.einsum("ijk,...j,...k->...i", _LEVI_CIVITA, a, b)
+    """a x b over the last axis (size 3), broadcasting."""
+    _last_axis("cross", a, 3)
+    _last_axis("cross", b, 3)
+    return _cross(a, b)
 
 
 def _xyzw(q: np.ndarray) -> np.ndarray:
@@ -92,80 +115,109 @@ def mat_to_quat(R: np.ndarray) -> np.ndarray:
     return _apply(f, R, 2)
 
 
-def _angle_coeffs(r: np.ndarray):
+@numba.njit(cache=True)
+def _angle_coeffs(r):
     """|r| and the Rodrigues coefficients sin(t)/t, (1 - cos t)/t^2, sin(t/2)/t (series near 0)."""
-    t2 = np.sum(r * r, axis=-1)
+    t2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
     t = np.sqrt(t2)
-    small = t < 1e-4
-    ts = np.where(small, 1.0, t)
-    a = np.where(small, 1.0 - t2 / 6.0, np.sin(ts) / ts)
-    b = np.where(small, 0.5 - t2 / 24.0, (1.0 - np.cos(ts)) / (ts * ts))
-    h = np.where(small, 0.5 - t2 / 48.0, np.sin(0.5 * ts) / ts)
-    return t, a, b, h
+    if t < 1e-4:
+        return t, 1.0 - t2 / 6.0, 0.5 - t2 / 24.0, 0.5 - t2 / 48.0
+    return t, np.sin(t) / t, (1.0 - np.cos(t)) / (t * t), np.sin(0.5 * t) / t
+
+
+@numba.guvectorize(["void(float64[:], float64[:, :], float64[:, :])"], "(n),(n,n)->(n,n)", **_GU)
+def _rotvec_to_mat(r, _template, R):
+    t, a, b, _ = _angle_coeffs(r)
+    d = 1.0 - b * t * t
+    for i in range(3):
+        for j in range(3):
+            R[i, j] = b * r[i] * r[j]
+        R[i, i] += d
+    R[0, 1] -= a * r[2]
+    R[1, 0] += a * r[2]
+    R[0, 2] += a * r[1]
+    R[2, 0] -= a * r[1]
+    R[1, 2] -= a * r[0]
+    R[2, 1] += a * r[0]
 
 
 def rotvec_to_mat(r: np.ndarray) -> np.ndarray:
     """(..., 3) axis-angle -> (..., 3, 3) (Rodrigues: (1 - b t^2) I + b r r^T + a [r]x)."""
-    r = np.asarray(r, float)
-    t, a, b, _ = _angle_coeffs(r)
-    R = b[..., None, None] * (r[..., :, None] * r[..., None, :])
-    d = 1.0 - b * t * t
-    ax, ay, az = a * r[..., 0], a * r[..., 1], a * r[..., 2]
-    R[..., 0, 0] += d
-    R[..., 1, 1] += d
-    R[..., 2, 2] += d
-    R[..., 0, 1] -= az
-    R[..., 1, 0] += az
-    R[..., 0, 2] += ay
-    R[..., 2, 0] -= ay
-    R[..., 1, 2] -= ax
-    R[..., 2, 1] += ax
-    return R
+    _last_axis("rotvec_to_mat", r, 3)
+    return _rotvec_to_mat(r, _SHAPE33)
+
+
+@numba.guvectorize(["void(float64[:], float64[:], float64[:])"], "(n),(n)->(n)", **_GU)
+def _rotvec_apply(r, v, out):
+    _, a, b, _ = _angle_coeffs(r)
+    rv0, rv1, rv2 = r[1] * v[2] - r[2] * v[1], r[2] * v[0] - r[0] * v[2], r[0] * v[1] - r[1] * v[0]
+    out[0] = v[0] + a * rv0 + b * (r[1] * rv2 - r[2] * rv1)
+    out[1] = v[1] + a * rv1 + b * (r[2] * rv0 - r[0] * rv2)
+    out[2] = v[2] + a * rv2 + b * (r[0] * rv1 - r[1] * rv0)
 
 
 def rotvec_apply(r: np.ndarray, v: np.ndarray) -> np.ndarray:
     """R(r) v for (..., 3) rotation vectors r and vectors v, broadcasting (Rodrigues without the
     matrix: v + a r x v + b r x (r x v)); R(r)^T v is ``rotvec_apply(-r, v)``."""
-    r, v = np.asarray(r, float), np.asarray(v, float)
-    _, a, b, _ = _angle_coeffs(r)
-    rv = cross(r, v)
-    return v + a[..., None] * rv + b[..., None] * cross(r, rv)
+    _last_axis("rotvec_apply", r, 3)
+    _last_axis("rotvec_apply", v, 3)
+    return _rotvec_apply(r, v)
 
 
 def mat_to_rotvec(R: np.ndarray) -> np.ndarray:
     return _apply(lambda f: Rotation.from_matrix(f).as_rotvec(), R, 2)
 
 
+@numba.guvectorize(["void(float64[:], float64[:], float64[:])"], "(m),(n)->(n)", **_GU)
+def _quat_to_rotvec(q, _template, r):
+    s = -1.0 if q[0] < 0 else 1.0
+    w = s * q[0]
+    n = np.sqrt(q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    if n < 1e-9 * max(abs(w), 1e-300):
+        scale = 2.0 / w
+    else:
+        scale = 2.0 * np.arctan2(n, w) / n
+    for i in range(3):
+        r[i] = s * q[i + 1] * scale
+
+
 def quat_to_rotvec(q: np.ndarray) -> np.ndarray:
     """(..., 4) wxyz (any norm) -> (..., 3) axis-angle with angle in [0, pi]."""
-    q = np.asarray(q, float)
-    q = q * np.where(q[..., :1] < 0, -1.0, 1.0)
-    w, v = q[..., 0], q[..., 1:]
-    n = np.linalg.norm(v, axis=-1)
-    small = n < 1e-9 * np.maximum(np.abs(w), 1e-300)
-    scale = np.where(small, 2.0 / np.where(small, w, 1.0), 2.0 * np.arctan2(n, w) / np.where(small, 1.0, n))
-    return v * scale[..., None]
+    _last_axis("quat_to_rotvec", q, 4)
+    return _quat_to_rotvec(q, _SHAPE3)
+
+
+@numba.guvectorize(["void(float64[:], float64[:], float64[:])"], "(n),(m)->(m)", **_GU)
+def _rotvec_to_quat(r, _template, q):
+    t, _, _, h = _angle_coeffs(r)
+    w = np.cos(0.5 * t)
+    s = -1.0 if w < 0 else 1.0
+    q[0] = s * w
+    for i in range(3):
+        q[i + 1] = s * r[i] * h
 
 
 def rotvec_to_quat(r: np.ndarray) -> np.ndarray:
     """(..., 3) axis-angle -> (..., 4) unit wxyz with w >= 0."""
-    r = np.asarray(r, float)
-    t, _, _, h = _angle_coeffs(r)
-    q = np.concatenate([np.cos(0.5 * t)[..., None], r * h[..., None]], axis=-1)
-    return q * np.where(q[..., :1] < 0, -1.0, 1.0)
+    _last_axis("rotvec_to_quat", r, 3)
+    return _rotvec_to_quat(r, _SHAPE4)
+
+
+@numba.guvectorize(["void(float64[:], float64[:], float64[:])"], "(n),(n)->(n)", **_GU)
+def _quat_mul(a, b, out):
+    aw, ax, ay, az = a[0], a[1], a[2], a[3]
+    bw, bx, by, bz = b[0], b[1], b[2], b[3]
+    out[0] = aw * bw - ax * bx - ay * by - az * bz
+    out[1] = aw * bx + ax * bw + ay * bz - az * by
+    out[2] = aw * by - ax * bz + ay * bw + az * bx
+    out[3] = aw * bz + ax * by - ay * bx + az * bw
 
 
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product a * b, broadcasting, wxyz."""
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
-    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = aw * bw - ax * bx - ay * by - az * bz
-    out[..., 1] = aw * bx + ax * bw + ay * bz - az * by
-    out[..., 2] = aw * by - ax * bz + ay * bw + az * bx
-    out[..., 3] = aw * bz + ax * by - ay * bx + az * bw
-    return out
+    _last_axis("quat_mul", a, 4)
+    _last_axis("quat_mul", b, 4)
+    return _quat_mul(a, b)
 
 
 def quat_conj(q: np.ndarray) -> np.ndarray:
@@ -173,44 +225,48 @@ def quat_conj(q: np.ndarray) -> np.ndarray:
     return q * np.array([1.0, -1.0, -1.0, -1.0])
 
 
+@numba.guvectorize(["void(float64[:], float64[:], float64[:])"], "(n),(n)->()", **_GU)
+def _quat_angle(qa, qb, out):
+    w = qa[0] * qb[0] + qa[1] * qb[1] + qa[2] * qb[2] + qa[3] * qb[3]
+    # vector part of qa^-1 qb: qa_w qb_v - qb_w qa_v - qa_v x qb_v
+    x = qa[0] * qb[1] - qb[0] * qa[1] - (qa[2] * qb[3] - qa[3] * qb[2])
+    y = qa[0] * qb[2] - qb[0] * qa[2] - (qa[3] * qb[1] - qa[1] * qb[3])
+    z = qa[0] * qb[3] - qb[0] * qa[3] - (qa[1] * qb[2] - qa[2] * qb[1])
+    out[0] = 2.0 * np.arctan2(np.sqrt(x * x + y * y + z * z), abs(w))
+
+
 def quat_angle_between(qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
     """Rotation angle (rad, in [0, pi]) of qa^-1 qb for (..., 4) wxyz quaternions; sign-invariant in
     both, by atan2 of the relative rotation's vector and scalar parts (exact near 0, where
     2 arccos |qa . qb| loses half its digits)."""
-    qa, qb = np.asarray(qa, float), np.asarray(qb, float)
-    w = np.sum(qa * qb, axis=-1)
-    v = qa[..., :1] * qb[..., 1:] - qb[..., :1] * qa[..., 1:] - cross(qa[..., 1:], qb[..., 1:])
-    return 2.0 * np.arctan2(np.linalg.norm(v, axis=-1), np.abs(w))
+    _last_axis("quat_angle_between", qa, 4)
+    _last_axis("quat_angle_between", qb, 4)
+    return _quat_angle(qa, qb)
+
+
+@numba.guvectorize(["void(float64[:, :], float64[:, :], float64[:])"], "(n,n),(n,n)->()", **_GU)
+def _rot_angle(Ra, Rb, out):
+    """The angle of Ra^T Rb: cosine from its trace = sum(Ra * Rb), sine from half the norm of
+    its skew part, whose entries are sums over rows l of Ra[l] x Rb[l]."""
+    tr, x, y, z = 0.0, 0.0, 0.0, 0.0
+    for r in range(3):
+        a0, a1, a2 = Ra[r, 0], Ra[r, 1], Ra[r, 2]
+        b0, b1, b2 = Rb[r, 0], Rb[r, 1], Rb[r, 2]
+        tr += a0 * b0 + a1 * b1 + a2 * b2
+        x += a1 * b2 - a2 * b1
+        y += a2 * b0 - a0 * b2
+        z += a0 * b1 - a1 * b0
+    out[0] = np.arctan2(0.5 * np.sqrt(x * x + y * y + z * z), 0.5 * (tr - 1.0))
 
 
 def rot_angle_between(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
     """Rotation angle (rad, [0, pi]) of Ra^T Rb for (..., 3, 3) matrices (broadcasting; the
     paper's R (-) R~), by atan2 of its sine and cosine: exact to ~1e-16 near 0, where
     arccos((tr - 1) / 2) loses 8 digits (1e-8 rad for R = R)."""
-    Ra, Rb = np.asarray(Ra, float), np.asarray(Rb, float)
-    shape = np.broadcast_shapes(Ra.shape, Rb.shape)
-    flat = lambda R: np.ascontiguousarray(np.broadcast_to(R, shape)).reshape(-1, 3, 3)  # noqa: E731
-    out = np.empty(int(np.prod(shape[:-2], dtype=np.int64)))
-    _rot_angles(flat(Ra), flat(Rb), out)
-    return out.reshape(shape[:-2])
-
-
-# Why compiled: the mimic reward compares 16 bone rotations of every env at every policy step;
-# numpy's batched 3 x 3 products and a dozen strided slices cost several times the arithmetic.
-@numba.njit(cache=True)
-def _rot_angles(Ra, Rb, out):
-    """out[i] = angle of Ra[i]^T Rb[i]: cosine from the trace of Ra^T Rb = sum(Ra * Rb), sine from
-    half the norm of its skew part, whose entries are sums over rows l of Ra[l] x Rb[l]."""
-    for i in range(Ra.shape[0]):
-        tr, x, y, z = 0.0, 0.0, 0.0, 0.0
-        for r in range(3):
-            a0, a1, a2 = Ra[i, r, 0], Ra[i, r, 1], Ra[i, r, 2]
-            b0, b1, b2 = Rb[i, r, 0], Rb[i, r, 1], Rb[i, r, 2]
-            tr += a0 * b0 + a1 * b1 + a2 * b2
-            x += a1 * b2 - a2 * b1
-            y += a2 * b0 - a0 * b2
-            z += a0 * b1 - a1 * b0
-        out[i] = np.arctan2(0.5 * np.sqrt(x * x + y * y + z * z), 0.5 * (tr - 1.0))
+    for R in (Ra, Rb):
+        if np.shape(R)[-2:] != (3, 3):
+            raise ValueError(f"rot_angle_between: expected (..., 3, 3) matrices, got shape {np.shape(R)}")
+    return _rot_angle(Ra, Rb)
 
 
 def pose_to_mat(pose: np.ndarray) -> np.ndarray:

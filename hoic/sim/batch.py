@@ -15,8 +15,8 @@ contacts with each hand body and the table - is the scene's read-out sensors
 * rollout: the substeps run on ``physics_model``, the same scene without the sensors (computing
   and copying them at every substep is a large share of the physics: docs/physics.md); then one more
   ``mujoco.rollout`` step of every env from the new state on the read-out model: the scene with
-  the sensors, whose solver does one iteration without warm start, islands, joint limits,
-  friction loss, equality constraints, actuation or auto-reset. MuJoCo computes sensors in the
+  the sensors, whose step does no solver iteration and has no friction, joint limits,
+  equality constraints, actuation, passive forces, gravity or auto-reset (``readout_model``). MuJoCo computes sensors in the
   forward pass at the start of ``mj_step``, i.e. of the state *before* that step's integration,
   and every read-out sensor is a position or velocity sensor (checked when the sim is built), so
   the sensor data of that step is exactly the new state's whatever its solver does; the step's
@@ -165,11 +165,17 @@ def readout_model(model: mujoco.MjModel) -> mujoco.MjModel:
     if late:
         raise ValueError(f"read-out sensors {late} need the acceleration stage")
     m = copy.copy(model)
-    m.opt.iterations = 1
-    m.opt.ls_iterations = 1
+    # no solver iterations, frictionless single-row contacts, the explicit integrator and no passive
+    # or gravity forces: none of them reaches a position or velocity sensor (the step's dynamics
+    # are thrown away), and each costs time in every env's read-out
+    m.opt.iterations = 0
+    m.opt.ls_iterations = 0
+    m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    m.geom_condim[:] = 1
     d = mujoco.mjtDisableBit
     for flag in (d.mjDSBL_WARMSTART, d.mjDSBL_ISLAND, d.mjDSBL_LIMIT, d.mjDSBL_FRICTIONLOSS,
-                 d.mjDSBL_EQUALITY, d.mjDSBL_ACTUATION, d.mjDSBL_AUTORESET):  # fmt: skip
+                 d.mjDSBL_EQUALITY, d.mjDSBL_ACTUATION, d.mjDSBL_AUTORESET, d.mjDSBL_SPRING,
+                 d.mjDSBL_DAMPER, d.mjDSBL_EULERDAMP, d.mjDSBL_GRAVITY, d.mjDSBL_CLAMPCTRL):  # fmt: skip
         m.opt.disableflags |= int(flag)
     return m
 
