@@ -225,14 +225,20 @@ def quat_conj(q: np.ndarray) -> np.ndarray:
     return q * np.array([1.0, -1.0, -1.0, -1.0])
 
 
-@numba.guvectorize(["void(float64[:], float64[:], float64[:])"], "(n),(n)->()", **_GU)
-def _quat_angle(qa, qb, out):
+@numba.njit(cache=True)
+def quat_angle_1(qa, qb) -> float:
+    """``quat_angle_between`` of two single quaternions (4,), for compiled callers."""
     w = qa[0] * qb[0] + qa[1] * qb[1] + qa[2] * qb[2] + qa[3] * qb[3]
     # vector part of qa^-1 qb: qa_w qb_v - qb_w qa_v - qa_v x qb_v
     x = qa[0] * qb[1] - qb[0] * qa[1] - (qa[2] * qb[3] - qa[3] * qb[2])
     y = qa[0] * qb[2] - qb[0] * qa[2] - (qa[3] * qb[1] - qa[1] * qb[3])
     z = qa[0] * qb[3] - qb[0] * qa[3] - (qa[1] * qb[2] - qa[2] * qb[1])
-    out[0] = 2.0 * np.arctan2(np.sqrt(x * x + y * y + z * z), abs(w))
+    return 2.0 * np.arctan2(np.sqrt(x * x + y * y + z * z), abs(w))
+
+
+@numba.guvectorize(["void(float64[:], float64[:], float64[:])"], "(n),(n)->()", **_GU)
+def _quat_angle(qa, qb, out):
+    out[0] = quat_angle_1(qa, qb)
 
 
 def quat_angle_between(qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
@@ -244,10 +250,11 @@ def quat_angle_between(qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
     return _quat_angle(qa, qb)
 
 
-@numba.guvectorize(["void(float64[:, :], float64[:, :], float64[:])"], "(n,n),(n,n)->()", **_GU)
-def _rot_angle(Ra, Rb, out):
-    """The angle of Ra^T Rb: cosine from its trace = sum(Ra * Rb), sine from half the norm of
-    its skew part, whose entries are sums over rows l of Ra[l] x Rb[l]."""
+@numba.njit(cache=True)
+def rot_angle_1(Ra, Rb) -> float:
+    """``rot_angle_between`` of two single (3, 3) matrices, for compiled callers: the cosine from
+    the trace of Ra^T Rb = sum(Ra * Rb), the sine from half the norm of its skew part, whose
+    entries are sums over rows l of Ra[l] x Rb[l]."""
     tr, x, y, z = 0.0, 0.0, 0.0, 0.0
     for r in range(3):
         a0, a1, a2 = Ra[r, 0], Ra[r, 1], Ra[r, 2]
@@ -256,7 +263,12 @@ def _rot_angle(Ra, Rb, out):
         x += a1 * b2 - a2 * b1
         y += a2 * b0 - a0 * b2
         z += a0 * b1 - a1 * b0
-    out[0] = np.arctan2(0.5 * np.sqrt(x * x + y * y + z * z), 0.5 * (tr - 1.0))
+    return np.arctan2(0.5 * np.sqrt(x * x + y * y + z * z), 0.5 * (tr - 1.0))
+
+
+@numba.guvectorize(["void(float64[:, :], float64[:, :], float64[:])"], "(n,n),(n,n)->()", **_GU)
+def _rot_angle(Ra, Rb, out):
+    out[0] = rot_angle_1(Ra, Rb)
 
 
 def rot_angle_between(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:

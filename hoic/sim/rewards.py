@@ -36,12 +36,14 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from hoic import geometry
 
 HAND_TERMS = ("pose", "joint", "orient", "vel")
 OBJECT_TERMS = ("opos", "orot", "ovel")
+MIMIC_TERMS = HAND_TERMS + OBJECT_TERMS  # the order of _mimic_errors' rows
 TERMS = HAND_TERMS + OBJECT_TERMS + ("phys",)
 
 
@@ -133,31 +135,56 @@ class MotionState:
     object_ang_vel: np.ndarray
 
 
-def _norm(x: np.ndarray) -> np.ndarray:
-    """Euclidean norm over everything but the leading batch axis."""
-    x = np.asarray(x, float)
-    return np.sqrt(np.sum(x.reshape(len(x), -1) ** 2, axis=1))
-
-
 def mimic_errors(sim: MotionState, ref: MotionState) -> dict[str, np.ndarray]:
     """The error e_x (B,) behind each mimic term (Eq. 6-9), keyed by term name."""
     for name in MotionState.__dataclass_fields__:
         a, b = np.shape(getattr(sim, name)), np.shape(getattr(ref, name))
         if a != b:
             raise ValueError(f"mimic reward: {name} has shape {a} (simulated) but {b} (reference)")
-    return {
-        "pose": _norm(sim.finger_angles - ref.finger_angles),
-        "joint": _norm(sim.hand_points - ref.hand_points),
-        "orient": np.sum(geometry.rot_angle_between(sim.bone_rot, ref.bone_rot), axis=1),
-        "vel": _norm(sim.hand_vel - ref.hand_vel),
-        "opos": _norm(sim.object_pos - ref.object_pos),
-        "orot": geometry.quat_angle_between(sim.object_quat, ref.object_quat),
-        "ovel": _norm(
-            np.concatenate(
-                [sim.object_lin_vel - ref.object_lin_vel, sim.object_ang_vel - ref.object_ang_vel], 1
-            )
-        ),
-    }
+    B = len(sim.finger_angles)
+    flat = lambda x: np.asarray(x, float).reshape(B, -1)  # noqa: E731
+    out = np.empty((len(MIMIC_TERMS), B))
+    sides = [
+        (
+            flat(s.finger_angles),
+            flat(s.hand_points),
+            np.asarray(s.bone_rot, float).reshape(B, -1, 3, 3),
+            flat(s.hand_vel),
+            flat(s.object_pos),
+            flat(s.object_quat),
+            np.concatenate([flat(s.object_lin_vel), flat(s.object_ang_vel)], axis=1),
+        )
+        for s in (sim, ref)
+    ]
+    _mimic_errors(*(x for pair in zip(*sides, strict=True) for x in pair), out)
+    return dict(zip(MIMIC_TERMS, out, strict=True))
+
+
+@numba.njit(cache=True)
+def _sq_dist(a, b) -> float:
+    s = 0.0
+    for j in range(a.shape[0]):
+        d = a[j] - b[j]
+        s += d * d
+    return s
+
+
+# Why compiled: seven errors over a dozen small arrays per policy step; as numpy operations their
+# fixed cost per call was most of the reward's time at tens of envs.
+@numba.njit(cache=True)
+def _mimic_errors(fa, fa_r, hp, hp_r, br, br_r, hv, hv_r, op, op_r, oq, oq_r, ov, ov_r, out):
+    """out (7, B): the errors of ``MIMIC_TERMS`` (the table in the module docstring), env by env."""
+    for i in range(fa.shape[0]):
+        out[0, i] = np.sqrt(_sq_dist(fa[i], fa_r[i]))
+        out[1, i] = np.sqrt(_sq_dist(hp[i], hp_r[i]))
+        s = 0.0
+        for j in range(br.shape[1]):
+            s += geometry.rot_angle_1(br[i, j], br_r[i, j])
+        out[2, i] = s
+        out[3, i] = np.sqrt(_sq_dist(hv[i], hv_r[i]))
+        out[4, i] = np.sqrt(_sq_dist(op[i], op_r[i]))
+        out[5, i] = geometry.quat_angle_1(oq[i], oq_r[i])
+        out[6, i] = np.sqrt(_sq_dist(ov[i], ov_r[i]))
 
 
 def physics_reward(f_res, tau_res, k_phys: float, torque_weight: float) -> np.ndarray:
