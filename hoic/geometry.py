@@ -16,6 +16,8 @@ Tests check them against scipy.
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -47,31 +49,49 @@ _LEVI_CIVITA[0, 2, 1] = _LEVI_CIVITA[2, 1, 0] = _LEVI_CIVITA[1, 0, 2] = -1.0
 
 # Why compiled: the per-step maps below (cross product, quaternion and rotation-vector algebra,
 # rotation angles) run on a few hundred 3- or 4-vectors per policy step, where numpy's fixed
-# cost per operation was many times the arithmetic. Each is a numba gufunc: numpy's broadcasting
-# over the leading axes, one compiled loop. A map whose output has a core size its inputs lack
-# takes a template array of that size as its last input (numba's gufuncs cannot size an output
-# from nothing).
-_GU = dict(nopython=True, cache=True)
-_SHAPE3, _SHAPE4, _SHAPE33 = np.empty(3), np.empty(4), np.empty((3, 3))
+# cost per operation was many times the arithmetic. Each is one compiled loop over the rows of
+# its broadcast, flattened inputs (``_map``); the loop bodies are the scalar maps ``*_1``, which
+# compiled callers (the rewards) use directly. Plain cached njit loops, not numba gufuncs, whose
+# on-disk cache crashed on non-contiguous inputs (numba issue 10128).
+def _map(name: str, kernel, core_out: tuple, *args) -> np.ndarray:
+    """``kernel(*flat_inputs, out)`` over the broadcast leading axes of ``args`` = (array, core
+    shape) pairs; returns (lead + core_out), a NumPy scalar where both are empty."""
+    arrays, leads = [], []
+    for x, core in args:
+        x = np.asarray(x, float)
+        k = x.ndim - len(core)
+        if k < 0 or x.shape[k:] != core:
+            raise ValueError(f"{name}: expected shape (..., {', '.join(map(str, core))}), got {x.shape}")
+        arrays.append(x)
+        leads.append(x.shape[:k])
+    lead = leads[0] if all(s == leads[0] for s in leads) else np.broadcast_shapes(*leads)
+    n = math.prod(lead)
+    flat = [
+        np.ascontiguousarray(x if s == lead else np.broadcast_to(x, lead + core)).reshape((n,) + core)
+        for x, s, (_, core) in zip(arrays, leads, args, strict=True)
+    ]
+    out = np.empty((n,) + core_out)
+    kernel(*flat, out)
+    out = out.reshape(lead + core_out)
+    return out if out.ndim else out[()]
 
 
-def _last_axis(name: str, x, n: int):
-    if np.shape(x)[-1:] != (n,):
-        raise ValueError(f"{name}: expected a last axis of size {n}, got shape {np.shape(x)}")
-
-
-@numba.guvectorize(["void(float64[:], float64[:], float64[:])"], "(n),(n)->(n)", **_GU)
-def _cross(a, b, out):
+@numba.njit(cache=True)
+def _cross_1(a, b, out):
     out[0] = a[1] * b[2] - a[2] * b[1]
     out[1] = a[2] * b[0] - a[0] * b[2]
     out[2] = a[0] * b[1] - a[1] * b[0]
 
 
+@numba.njit(cache=True)
+def _cross_n(a, b, out):
+    for i in range(out.shape[0]):
+        _cross_1(a[i], b[i], out[i])
+
+
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b over the last axis (size 3), broadcasting."""
-    _last_axis("cross", a, 3)
-    _last_axis("cross", b, 3)
-    return _cross(a, b)
+    return _map("cross", _cross_n, (3,), (a, (3,)), (b, (3,)))
 
 
 def _xyzw(q: np.ndarray) -> np.ndarray:
@@ -125,8 +145,8 @@ def _angle_coeffs(r):
     return t, np.sin(t) / t, (1.0 - np.cos(t)) / (t * t), np.sin(0.5 * t) / t
 
 
-@numba.guvectorize(["void(float64[:], float64[:, :], float64[:, :])"], "(n),(n,n)->(n,n)", **_GU)
-def _rotvec_to_mat(r, _template, R):
+@numba.njit(cache=True)
+def _rotvec_to_mat_1(r, R):
     t, a, b, _ = _angle_coeffs(r)
     d = 1.0 - b * t * t
     for i in range(3):
@@ -141,14 +161,19 @@ def _rotvec_to_mat(r, _template, R):
     R[2, 1] += a * r[0]
 
 
+@numba.njit(cache=True)
+def _rotvec_to_mat_n(r, out):
+    for i in range(out.shape[0]):
+        _rotvec_to_mat_1(r[i], out[i])
+
+
 def rotvec_to_mat(r: np.ndarray) -> np.ndarray:
     """(..., 3) axis-angle -> (..., 3, 3) (Rodrigues: (1 - b t^2) I + b r r^T + a [r]x)."""
-    _last_axis("rotvec_to_mat", r, 3)
-    return _rotvec_to_mat(r, _SHAPE33)
+    return _map("rotvec_to_mat", _rotvec_to_mat_n, (3, 3), (r, (3,)))
 
 
-@numba.guvectorize(["void(float64[:], float64[:], float64[:])"], "(n),(n)->(n)", **_GU)
-def _rotvec_apply(r, v, out):
+@numba.njit(cache=True)
+def _rotvec_apply_1(r, v, out):
     _, a, b, _ = _angle_coeffs(r)
     rv0, rv1, rv2 = r[1] * v[2] - r[2] * v[1], r[2] * v[0] - r[0] * v[2], r[0] * v[1] - r[1] * v[0]
     out[0] = v[0] + a * rv0 + b * (r[1] * rv2 - r[2] * rv1)
@@ -156,20 +181,24 @@ def _rotvec_apply(r, v, out):
     out[2] = v[2] + a * rv2 + b * (r[0] * rv1 - r[1] * rv0)
 
 
+@numba.njit(cache=True)
+def _rotvec_apply_n(r, v, out):
+    for i in range(out.shape[0]):
+        _rotvec_apply_1(r[i], v[i], out[i])
+
+
 def rotvec_apply(r: np.ndarray, v: np.ndarray) -> np.ndarray:
     """R(r) v for (..., 3) rotation vectors r and vectors v, broadcasting (Rodrigues without the
     matrix: v + a r x v + b r x (r x v)); R(r)^T v is ``rotvec_apply(-r, v)``."""
-    _last_axis("rotvec_apply", r, 3)
-    _last_axis("rotvec_apply", v, 3)
-    return _rotvec_apply(r, v)
+    return _map("rotvec_apply", _rotvec_apply_n, (3,), (r, (3,)), (v, (3,)))
 
 
 def mat_to_rotvec(R: np.ndarray) -> np.ndarray:
     return _apply(lambda f: Rotation.from_matrix(f).as_rotvec(), R, 2)
 
 
-@numba.guvectorize(["void(float64[:], float64[:], float64[:])"], "(m),(n)->(n)", **_GU)
-def _quat_to_rotvec(q, _template, r):
+@numba.njit(cache=True)
+def _quat_to_rotvec_1(q, r):
     s = -1.0 if q[0] < 0 else 1.0
     w = s * q[0]
     n = np.sqrt(q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
@@ -181,14 +210,19 @@ def _quat_to_rotvec(q, _template, r):
         r[i] = s * q[i + 1] * scale
 
 
+@numba.njit(cache=True)
+def _quat_to_rotvec_n(q, out):
+    for i in range(out.shape[0]):
+        _quat_to_rotvec_1(q[i], out[i])
+
+
 def quat_to_rotvec(q: np.ndarray) -> np.ndarray:
     """(..., 4) wxyz (any norm) -> (..., 3) axis-angle with angle in [0, pi]."""
-    _last_axis("quat_to_rotvec", q, 4)
-    return _quat_to_rotvec(q, _SHAPE3)
+    return _map("quat_to_rotvec", _quat_to_rotvec_n, (3,), (q, (4,)))
 
 
-@numba.guvectorize(["void(float64[:], float64[:], float64[:])"], "(n),(m)->(m)", **_GU)
-def _rotvec_to_quat(r, _template, q):
+@numba.njit(cache=True)
+def _rotvec_to_quat_1(r, q):
     t, _, _, h = _angle_coeffs(r)
     w = np.cos(0.5 * t)
     s = -1.0 if w < 0 else 1.0
@@ -197,14 +231,19 @@ def _rotvec_to_quat(r, _template, q):
         q[i + 1] = s * r[i] * h
 
 
+@numba.njit(cache=True)
+def _rotvec_to_quat_n(r, out):
+    for i in range(out.shape[0]):
+        _rotvec_to_quat_1(r[i], out[i])
+
+
 def rotvec_to_quat(r: np.ndarray) -> np.ndarray:
     """(..., 3) axis-angle -> (..., 4) unit wxyz with w >= 0."""
-    _last_axis("rotvec_to_quat", r, 3)
-    return _rotvec_to_quat(r, _SHAPE4)
+    return _map("rotvec_to_quat", _rotvec_to_quat_n, (4,), (r, (3,)))
 
 
-@numba.guvectorize(["void(float64[:], float64[:], float64[:])"], "(n),(n)->(n)", **_GU)
-def _quat_mul(a, b, out):
+@numba.njit(cache=True)
+def _quat_mul_1(a, b, out):
     aw, ax, ay, az = a[0], a[1], a[2], a[3]
     bw, bx, by, bz = b[0], b[1], b[2], b[3]
     out[0] = aw * bw - ax * bx - ay * by - az * bz
@@ -213,11 +252,15 @@ def _quat_mul(a, b, out):
     out[3] = aw * bz + ax * by - ay * bx + az * bw
 
 
+@numba.njit(cache=True)
+def _quat_mul_n(a, b, out):
+    for i in range(out.shape[0]):
+        _quat_mul_1(a[i], b[i], out[i])
+
+
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product a * b, broadcasting, wxyz."""
-    _last_axis("quat_mul", a, 4)
-    _last_axis("quat_mul", b, 4)
-    return _quat_mul(a, b)
+    return _map("quat_mul", _quat_mul_n, (4,), (a, (4,)), (b, (4,)))
 
 
 def quat_conj(q: np.ndarray) -> np.ndarray:
@@ -236,18 +279,17 @@ def quat_angle_1(qa, qb) -> float:
     return 2.0 * np.arctan2(np.sqrt(x * x + y * y + z * z), abs(w))
 
 
-@numba.guvectorize(["void(float64[:], float64[:], float64[:])"], "(n),(n)->()", **_GU)
-def _quat_angle(qa, qb, out):
-    out[0] = quat_angle_1(qa, qb)
+@numba.njit(cache=True)
+def _quat_angle_n(qa, qb, out):
+    for i in range(out.shape[0]):
+        out[i] = quat_angle_1(qa[i], qb[i])
 
 
 def quat_angle_between(qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
     """Rotation angle (rad, in [0, pi]) of qa^-1 qb for (..., 4) wxyz quaternions; sign-invariant in
     both, by atan2 of the relative rotation's vector and scalar parts (exact near 0, where
     2 arccos |qa . qb| loses half its digits)."""
-    _last_axis("quat_angle_between", qa, 4)
-    _last_axis("quat_angle_between", qb, 4)
-    return _quat_angle(qa, qb)
+    return _map("quat_angle_between", _quat_angle_n, (), (qa, (4,)), (qb, (4,)))
 
 
 @numba.njit(cache=True)
@@ -266,19 +308,17 @@ def rot_angle_1(Ra, Rb) -> float:
     return np.arctan2(0.5 * np.sqrt(x * x + y * y + z * z), 0.5 * (tr - 1.0))
 
 
-@numba.guvectorize(["void(float64[:, :], float64[:, :], float64[:])"], "(n,n),(n,n)->()", **_GU)
-def _rot_angle(Ra, Rb, out):
-    out[0] = rot_angle_1(Ra, Rb)
+@numba.njit(cache=True)
+def _rot_angle_n(Ra, Rb, out):
+    for i in range(out.shape[0]):
+        out[i] = rot_angle_1(Ra[i], Rb[i])
 
 
 def rot_angle_between(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
     """Rotation angle (rad, [0, pi]) of Ra^T Rb for (..., 3, 3) matrices (broadcasting; the
     paper's R (-) R~), by atan2 of its sine and cosine: exact to ~1e-16 near 0, where
     arccos((tr - 1) / 2) loses 8 digits (1e-8 rad for R = R)."""
-    for R in (Ra, Rb):
-        if np.shape(R)[-2:] != (3, 3):
-            raise ValueError(f"rot_angle_between: expected (..., 3, 3) matrices, got shape {np.shape(R)}")
-    return _rot_angle(Ra, Rb)
+    return _map("rot_angle_between", _rot_angle_n, (), (Ra, (3, 3)), (Rb, (3, 3)))
 
 
 def pose_to_mat(pose: np.ndarray) -> np.ndarray:

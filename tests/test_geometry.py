@@ -82,3 +82,23 @@ def test_plane_in_frame_keeps_the_points_on_the_plane():
     assert abs(np.linalg.norm(pb[:3]) - 1) < 1e-12
     off = on_a[0] + 0.1 * n  # 0.1 above the plane stays 0.1 above it
     assert abs(geometry.transform_points(np.linalg.inv(T), off[None])[0] @ pb[:3] + pb[3] - 0.1) < 1e-12
+
+
+def test_compiled_maps_take_strided_and_broadcast_inputs():
+    """The per-step maps are compiled loops over flattened rows: a Fortran-ordered or strided input
+    and a broadcast one give what numpy's own formulas give (a gufunc cache crashed on the first)."""
+    rng = np.random.default_rng(3)
+    r = np.asfortranarray(rng.normal(size=(40, 3)))
+    v = rng.normal(size=(80, 3))[::2]  # strided rows
+    q = np.asfortranarray(rng.normal(size=(40, 4)))
+    np.testing.assert_allclose(geometry.cross(r, v), np.cross(r, v), atol=1e-15)
+    np.testing.assert_allclose(geometry.cross(r[0], v), np.cross(r[0], v), atol=1e-15)
+    by_matrix = np.einsum("nij,nj->ni", geometry.rotvec_to_mat(r), v)
+    np.testing.assert_allclose(geometry.rotvec_apply(r, v), by_matrix, atol=1e-12)
+    want = Rotation.from_quat(q[:, [1, 2, 3, 0]]).magnitude()
+    np.testing.assert_allclose(np.linalg.norm(geometry.quat_to_rotvec(q), axis=1), want, atol=1e-12)
+    rot = Rotation.from_quat(q[:, [1, 2, 3, 0]])
+    want = (rot[:1].inv() * rot).magnitude()
+    np.testing.assert_allclose(geometry.quat_angle_between(q[:1], q), want, atol=1e-12)
+    with pytest.raises(ValueError, match="cross"):
+        geometry.cross(np.ones(4), np.ones(4))

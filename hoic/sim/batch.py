@@ -16,12 +16,13 @@ contacts with each hand body and the table - is the scene's read-out sensors
   and copying them at every substep is a large share of the physics: docs/physics.md); then one more
   ``mujoco.rollout`` step of every env from the new state on the read-out model: the scene with
   the sensors, whose step does no solver iteration and has no friction, joint limits,
-  equality constraints, actuation, passive forces, gravity or auto-reset (``readout_model``). MuJoCo computes sensors in the
-  forward pass at the start of ``mj_step``, i.e. of the state *before* that step's integration,
-  and every read-out sensor is a position or velocity sensor (checked when the sim is built), so
-  the sensor data of that step is exactly the new state's whatever its solver does; the step's
-  own integration is discarded. Those forward passes run in MuJoCo's threads and replace a Python
-  loop per env; the cheap solver makes the read-out about a quarter cheaper (docs/physics.md).
+  equality constraints, actuation, passive forces, gravity or auto-reset (``readout_model``).
+  MuJoCo computes sensors in the forward pass at the start of ``mj_step``, i.e. of the state
+  *before* that step's integration, and every read-out sensor is a position or velocity sensor
+  (checked when the sim is built), so the sensor data of that step is exactly the new state's
+  whatever its dynamics do; the step's own integration is discarded. Those forward passes run in
+  MuJoCo's threads and replace a Python loop per env; the stripped-down step makes the read-out
+  cheaper (docs/physics.md).
 * threads: ``mj_step1`` after the substeps computes the position and velocity sensors.
 
 Either way every position, contact and velocity read belongs to the returned ``qpos``/``qvel``,
