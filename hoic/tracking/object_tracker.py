@@ -84,6 +84,8 @@ class ObjectTracker:
         reacquire_after: int = 0,
         degenerate_ratio: float = 0.0,
         still_tol_m: float = 0.0,
+        grip_ratio: float = 0.0,
+        grip_tol_m: float = 0.015,
         seed: int = 0,
     ):
         self.K = np.asarray(K, float)
@@ -112,6 +114,12 @@ class ObjectTracker:
         # held pose instead of the fit (``hold_degenerate``); 0: off
         self.degenerate_ratio = float(degenerate_ratio)
         self.still_tol = float(still_tol_m)
+        # rotations the fit constrains less than this share of its best direction follow the palm
+        # since the last fit that constrained every rotation (``follow_grip``); 0: off
+        self.grip_ratio = float(grip_ratio)
+        self.grip_tol = float(grip_tol_m)  # the grip's model centre this far from the fit's: not held
+        self.weak_rotations = 0  # of the last fit (``follow_grip``); -1: not measured
+        self.grip_followed = False  # the last fit's weak rotations were taken from the grip
         self.rng = np.random.default_rng(seed)
         self.world_from_object: np.ndarray | None = None
         self._prev: np.ndarray | None = None
@@ -150,11 +158,16 @@ class ObjectTracker:
         centred = self._model_pts - self._model_pts.mean(axis=0)
         self._model_radius = float(np.linalg.norm(centred, axis=1).max())
 
-    def step(self, depth: np.ndarray, mask: np.ndarray, hold: np.ndarray | None = None) -> ObjectFit:
+    def step(
+        self, depth: np.ndarray, mask: np.ndarray, hold: np.ndarray | None = None, grip: np.ndarray | None = None
+    ) -> ObjectFit:
         """Track one frame: depth (H, W) m and the object mask (H, W) at processing resolution;
         ``hold``: the last pose moved with the palm, when a palm is near (None otherwise): the pose
         the fit keeps along the directions it does not constrain (``hold_degenerate``; None: the
-        last pose) and the hand's motion of ``explained_pose``."""
+        last pose) and the hand's motion of ``explained_pose``; ``grip``: the pose of the last fit
+        that constrained every rotation, moved with the palm since (None: no palm holds the object):
+        the rotations the fit does not constrain follow it (``follow_grip``)."""
+        self.weak_rotations, self.grip_followed = -1, False
         pts = self._points(depth, mask)
         n = len(pts)
         self._depth = depth
@@ -201,6 +214,8 @@ class ObjectTracker:
         T = self._pose(res)
         if self.degenerate_ratio > 0.0:
             T = self.hold_degenerate(np.asarray(src.points), res, T, hold)
+        if self.grip_ratio > 0.0:
+            T = self.follow_grip(np.asarray(src.points), res, T, grip)
         if self.still_tol > 0.0:
             T = self.explained_pose(src, res, T, hold)
         self._prev, self.world_from_object = self.world_from_object, T
@@ -299,6 +314,62 @@ class ObjectTracker:
         D[:3, :3] = geometry.rotvec_to_mat(xi[:3] / radius)
         D[:3, 3] = xi[3:]
         return base @ D
+
+    def follow_grip(
+        self, pts: np.ndarray, res, world_from_object: np.ndarray, grip: np.ndarray | None
+    ) -> np.ndarray:
+        """The fitted pose with its rotation about the axes the fit does not constrain taken from
+        ``grip`` (world_from_object: the last fit that constrained every rotation, moved with the
+        palm since; None: the fit as it is); sets ``weak_rotations`` to the number of such axes.
+
+        A mug's body is a surface of revolution: while the fingers hide its handle, nothing the
+        camera sees fixes its spin, and the tracker's model, which holds only the side seen so far,
+        pulls ICP into spinning the newly seen side onto it (the synthetic mug spun 20-120 degrees
+        in the hand, fitness 1, and was fused so). The rotational information of point-to-plane ICP
+        with the translation free (the Schur complement S = H_rr - H_rt H_tt^-1 H_tr of H = sum
+        J^T J, J = [p x n, n] per inlier, model frame, rotations scaled by the model's radius) has
+        an eigenvalue below ``grip_ratio`` times H's largest along such an axis. About each such
+        axis u the fit's rotation relative to ``grip`` is undone, about the pivot the fit's own
+        compensating translation gives (v = -H_tt^-1 H_tr u, pivot = u x v / |u|^2: the mug's axis,
+        not its frame origin), so the surface the points see stays where the fit put it."""
+        corr = np.asarray(res.correspondence_set)
+        if len(corr) < 6 or not self.model.has_normals():
+            return world_from_object
+        A = np.asarray(res.transformation)  # camera -> object frame
+        p = pts[corr[:, 0]] @ A[:3, :3].T + A[:3, 3]
+        n = np.asarray(self.model.normals)[corr[:, 1]]
+        radius = max(self._model_radius, 1e-3)
+        J = np.concatenate([np.cross(p, n) / radius, n], axis=1)
+        H = J.T @ J
+        Htt = H[3:, 3:] + 1e-12 * np.eye(3)
+        G = np.linalg.solve(Htt, H[3:, :3])  # H_tt^-1 H_tr
+        S = H[:3, :3] - H[:3, 3:] @ G
+        w, U = np.linalg.eigh(0.5 * (S + S.T))
+        weak = w < self.grip_ratio * np.linalg.eigvalsh(H).max()
+        self.weak_rotations = int(weak.sum())
+        if not weak.any() or grip is None:
+            return world_from_object
+        grip = np.asarray(grip, float)
+        D = np.linalg.inv(grip) @ world_from_object  # the fit relative to the grip, model frame
+        phi = geometry.mat_to_rotvec(D[:3, :3])
+        Uw = U[:, weak]
+        a = Uw @ (Uw.T @ phi)  # the fit's rotation about the weak axes (rad)
+        if np.linalg.norm(a) < 1e-9:
+            return world_from_object
+        # compensating translation (m) per unit scaled rotation, and the pivot of the combined turn
+        v = -(G @ (Uw @ (Uw.T @ (phi * radius))))
+        c = np.cross(a, v) / float(a @ a)
+        C = np.eye(4)  # rotation by -a about the axis through c (model frame)
+        C[:3, :3] = geometry.rotvec_to_mat(-a)
+        C[:3, 3] = c - C[:3, :3] @ c
+        T = world_from_object @ C
+        # the object moves with the palm: the pose so turned puts the model's centre where the grip
+        # does (else the palm only passes by, or the object turned in the fingers)
+        centre = self._model_pts.mean(axis=0)
+        if np.linalg.norm((grip[:3, :3] - T[:3, :3]) @ centre + grip[:3, 3] - T[:3, 3]) > self.grip_tol:
+            return world_from_object
+        self.grip_followed = True
+        return T
 
     def carry(self, world_from_object: np.ndarray) -> None:
         """Take ``world_from_object`` as this frame's pose (the hand carried the object here): the

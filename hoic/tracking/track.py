@@ -175,6 +175,8 @@ class FrameTracker:
         self.carry = {"enabled": False, "reach_mm": 120.0, "min_motion_mm": 10.0, **(carry or {})}
         self._hand_prev: np.ndarray | None = None  # the palm's world_from_hand at the last frame
         self._loss: tuple[np.ndarray, np.ndarray] | None = None  # (world_from_hand, world_from_object) at a loss
+        self._grip: tuple[np.ndarray, np.ndarray] | None = None  # (world_from_hand, world_from_object), ``_gripped``
+        self._held = False  # the last fit's weak rotations followed the grip (``_regrip``)
 
     @classmethod
     def from_config(cls, capture: Capture, object_meta: dict, *, seed: int, tracking: dict) -> FrameTracker:
@@ -212,11 +214,14 @@ class FrameTracker:
         pose, fr, hand_lost = self.hand.step(obs, allow_protocol=i < self.init_frames)
         uses_hand = self.obj.degenerate_ratio > 0.0 or self.obj.still_tol > 0.0
         hold = self._hand_carried(pose, hand_lost) if uses_hand else None
-        of = self.obj.step(depth, s.object, hold)
+        grip = self._gripped(pose, hand_lost) if self.obj.grip_ratio > 0.0 else None
+        of = self.obj.step(depth, s.object, hold, grip)
         started = self.obj.started
         hidden = False
         if self.carry["enabled"] and started:
             hidden = self._carry(pose, hand_lost, of)
+        if self.obj.grip_ratio > 0.0:
+            self._regrip(pose, hand_lost, of)
         return FrameResult(
             index=i,
             hand_pose=None if pose is None else pose.copy(),
@@ -243,6 +248,28 @@ class FrameTracker:
             return None
         return W_hand @ np.linalg.inv(prev) @ W_obj
 
+    def _gripped(self, hand_pose, hand_lost: bool) -> np.ndarray | None:
+        """The pose of the last fit that constrained every rotation (the grip), moved with the palm
+        since, when the palm is within ``carry.reach_mm`` of the object (``ObjectTracker.follow_grip``:
+        the rotations this frame's fit does not constrain follow it); None otherwise."""
+        if hand_pose is None or hand_lost or self._grip is None or not self.obj.started:
+            return None
+        W_hand = _world_from_palm(hand_pose)
+        if np.linalg.norm(self.obj.world_from_object[:3, 3] - W_hand[:3, 3]) > 1e-3 * self.carry["reach_mm"]:
+            return None
+        return W_hand @ np.linalg.inv(self._grip[0]) @ self._grip[1]
+
+    def _regrip(self, hand_pose, hand_lost: bool, of) -> None:
+        """The grip after this frame: kept while the object's pose came from it (its weak rotations
+        followed the palm) or the object had no fit of its own (hidden, lost); else this frame's palm
+        and object pose (a fit that constrained every rotation, or an object the palm does not hold)."""
+        if self.obj.weak_rotations >= 0:  # a frame without a fit (hidden, lost) keeps what the last one said
+            self._held = self.obj.grip_followed
+        if hand_pose is None or hand_lost or not self.obj.started:
+            self._grip, self._held = None, False
+        elif self._grip is None or not (self.obj.grip_followed or of.lost or self.obj.weak_rotations < 0):
+            self._grip = (_world_from_palm(hand_pose), of.world_from_object.copy())
+
     def _carry(self, hand_pose, hand_lost: bool, of) -> bool:
         """Hand-object coupling through occlusion (``object_tracker.hidden_pose``): when the object
         has no fit and the tracked hand hides it, sets ``of`` to the inferred pose (still until the
@@ -257,6 +284,12 @@ class FrameTracker:
         if self._loss is None:
             self._loss = (W_hand, of.world_from_object.copy())
         W = hidden_pose(*self._loss, W_hand, 1e-3 * self.carry["min_motion_mm"], 1e-3 * self.carry["reach_mm"])
+        gripped = self._gripped(hand_pose, hand_lost) if self._held else None
+        if gripped is not None:
+            # the last fit's weak rotations followed the palm: the object moves with it from the
+            # grip on (a turn of the palm moves it too, not only its travel: the mug turned 3 degrees
+            # a frame in the hand while the palm had not yet moved min_motion_mm)
+            W = gripped
         if W is None:
             return False
         # the object tracker takes the inferred pose, also while it stays: its constant-velocity
