@@ -86,6 +86,7 @@ class ObjectTracker:
         still_tol_m: float = 0.0,
         grip_ratio: float = 0.0,
         grip_tol_m: float = 0.015,
+        grip_axes: int = 3,
         seed: int = 0,
     ):
         self.K = np.asarray(K, float)
@@ -117,6 +118,7 @@ class ObjectTracker:
         # rotations the fit constrains less than this share of its best direction follow the palm
         # since the last fit that constrained every rotation (``follow_grip``); 0: off
         self.grip_ratio = float(grip_ratio)
+        self.grip_axes = int(grip_axes)  # at most this many weakest rotation axes follow the grip
         self.grip_tol = float(grip_tol_m)  # the grip's model centre this far from the fit's: not held
         self.weak_rotations = 0  # of the last fit (``follow_grip``); -1: not measured
         self.grip_followed = False  # the last fit's weak rotations were taken from the grip
@@ -346,6 +348,8 @@ class ObjectTracker:
         S = H[:3, :3] - H[:3, 3:] @ G
         w, U = np.linalg.eigh(0.5 * (S + S.T))
         weak = w < self.grip_ratio * np.linalg.eigvalsh(H).max()
+        if self.grip_axes < 3:
+            weak[self.grip_axes:] = False  # eigh: ascending, the weakest first
         self.weak_rotations = int(weak.sum())
         if not weak.any() or grip is None:
             return world_from_object
