@@ -333,7 +333,10 @@ class ObjectTracker:
         an eigenvalue below ``grip_ratio`` times H's largest along such an axis. About each such
         axis u the fit's rotation relative to ``grip`` is undone, about the pivot the fit's own
         compensating translation gives (v = -H_tt^-1 H_tr u, pivot = u x v / |u|^2: the mug's axis,
-        not its frame origin), so the surface the points see stays where the fit put it."""
+        not its frame origin), so the surface the points see stays where the fit put it. A grip that
+        so turned puts the model's centre more than ``grip_tol_m`` from the fit's is not followed
+        (``grip_followed`` False: the palm passes by, or the object turned in the fingers)."""
+        self.grip_followed = False
         corr = np.asarray(res.correspondence_set)
         if len(corr) < 6 or not self.model.has_normals():
             return world_from_object

@@ -311,3 +311,85 @@ def test_a_fit_that_failed_to_follow_is_not_compared_with_the_last_pose():
     fit = tr._pose(res)
     assert fit[0, 3] > 0.01
     np.testing.assert_allclose(tr.explained_pose(src, res, fit, None), fit)
+
+
+def _side_of_an_upright_cylinder(n, angles, rng, axis=(0.02, 0.0), radius=0.04, height=(-0.04, 0.04)):
+    """Points (n, 3) and outward normals on the curved side of a cylinder along z through ``axis``."""
+    a = rng.uniform(*angles, n)
+    normal = np.stack([np.cos(a), np.sin(a), np.zeros(n)], axis=1)
+    base = np.column_stack([np.full(n, axis[0]), np.full(n, axis[1]), rng.uniform(*height, n)])
+    return base + radius * normal, normal
+
+
+def _spin_about(axis_xy, angle):
+    """world_from_object of a turn by ``angle`` about the vertical axis through ``axis_xy``."""
+    c = np.array([axis_xy[0], axis_xy[1], 0.0])
+    T = np.eye(4)
+    T[:3, :3] = geometry.rotvec_to_mat(np.array([0.0, 0.0, angle]))
+    T[:3, 3] = c - T[:3, :3] @ c
+    return T
+
+
+def test_a_turn_the_fit_does_not_constrain_follows_the_grip_about_the_objects_axis():
+    """A mug's body while the fingers hide its handle: ICP does not fix its spin, and stays wherever
+    it starts; with ``grip_ratio`` that spin is the grip's (the last pose that fixed it, moved with
+    the palm), turned about the body's axis (off the object frame's origin), not about the origin."""
+    import open3d as o3d
+
+    rng = np.random.default_rng(0)
+    axis = (0.02, 0.0)
+    pts, normals = _side_of_an_upright_cylinder(4000, (0.0, 2 * np.pi), rng, axis)
+    seen, _ = _side_of_an_upright_cylinder(400, (-2.0, -1.0), rng, axis, height=(-0.03, 0.03))
+    src = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(seen))
+    start = _spin_about(axis, np.radians(30.0))  # ICP starts spun 30 degrees about the body's axis
+    for ratio in (0.0, 0.01):
+        tr = ObjectTracker(np.eye(3), 1, 1, np.eye(4), grip_ratio=ratio)  # camera frame = world
+        tr.use_model(_cloud(pts, normals))
+        tr.world_from_object = np.eye(4)
+        res = tr._icp(src, start, tr.max_dist)
+        fit = tr._pose(res)
+        spin = np.degrees(geometry.mat_to_rotvec(fit[:3, :3])[2])
+        assert spin > 20.0, spin  # plain ICP keeps the spin it started with: nothing in view fixes it
+        if ratio == 0.0:
+            continue
+        grip = _spin_about(axis, np.radians(5.0))  # the palm turned the held object by 5 degrees
+        T = tr.follow_grip(seen, res, fit, grip)
+        assert tr.weak_rotations >= 1 and tr.grip_followed  # the spin (and the patch's weak turn about its normal)
+        np.testing.assert_allclose(np.degrees(geometry.mat_to_rotvec(T[:3, :3])), [0.0, 0.0, 5.0], atol=1.0)
+        # turned about the body's axis: the axis stays where the fit put it (about the origin it
+        # would have moved 10 mm)
+        c = np.array([axis[0], axis[1], 0.0])
+        np.testing.assert_allclose(geometry.transform_points(T, c[None])[0], geometry.transform_points(fit, c[None])[0],
+                                   atol=1e-3)
+        # no palm holds it: the fit as it is
+        np.testing.assert_allclose(tr.follow_grip(seen, res, fit, None), fit)
+        assert not tr.grip_followed
+        # a grip far from where the fit puts the object (a palm passing by) is not followed
+        away = grip.copy()
+        away[:3, 3] += [0.0, 0.05, 0.0]
+        np.testing.assert_allclose(tr.follow_grip(seen, res, fit, away), fit)
+        assert not tr.grip_followed
+
+
+def test_a_fit_that_fixes_every_rotation_ignores_the_grip():
+    import open3d as o3d
+
+    rng = np.random.default_rng(1)
+    faces = []
+    for k in range(3):  # three faces of a box corner: every rotation is fixed
+        p = rng.uniform(0.0, 0.04, (600, 3))
+        p[:, k] = 0.0
+        n = np.zeros((600, 3))
+        n[:, k] = -1.0
+        faces.append((p, n))
+    pts = np.concatenate([f[0] for f in faces])
+    normals = np.concatenate([f[1] for f in faces])
+    tr = ObjectTracker(np.eye(3), 1, 1, np.eye(4), grip_ratio=0.01)
+    tr.use_model(_cloud(pts, normals))
+    tr.world_from_object = np.eye(4)
+    src = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts[::4]))
+    res = tr._icp(src, np.eye(4), tr.max_dist)
+    fit = tr._pose(res)
+    grip = _spin_about((0.0, 0.0), np.radians(5.0))
+    np.testing.assert_allclose(tr.follow_grip(pts[::4], res, fit, grip), fit)
+    assert tr.weak_rotations == 0 and not tr.grip_followed
