@@ -87,6 +87,7 @@ class ObjectTracker:
         grip_ratio: float = 0.0,
         grip_tol_m: float = 0.015,
         grip_axes: int = 3,
+        grip_fuse_deg: float = 180.0,
         seed: int = 0,
     ):
         self.K = np.asarray(K, float)
@@ -118,6 +119,8 @@ class ObjectTracker:
         # rotations the fit constrains less than this share of its best direction follow the palm
         # since the last fit that constrained every rotation (``follow_grip``); 0: off
         self.grip_ratio = float(grip_ratio)
+        self.grip_fuse_deg = float(grip_fuse_deg)  # a followed fit turned more than this off the grip is not fused
+        self.grip_agrees = True
         self.grip_axes = int(grip_axes)  # at most this many weakest rotation axes follow the grip
         self.grip_tol = float(grip_tol_m)  # the grip's model centre this far from the fit's: not held
         self.weak_rotations = 0  # of the last fit (``follow_grip``); -1: not measured
@@ -169,7 +172,7 @@ class ObjectTracker:
         last pose) and the hand's motion of ``explained_pose``; ``grip``: the pose of the last fit
         that constrained every rotation, moved with the palm since (None: no palm holds the object):
         the rotations the fit does not constrain follow it (``follow_grip``)."""
-        self.weak_rotations, self.grip_followed = -1, False
+        self.weak_rotations, self.grip_followed, self.grip_agrees = -1, False, True
         pts = self._points(depth, mask)
         n = len(pts)
         self._depth = depth
@@ -223,7 +226,8 @@ class ObjectTracker:
         self._prev, self.world_from_object = self.world_from_object, T
         # grow the model only from confident fits: a fit that slid off (ICP fitness stays near 1 on
         # a wrong pose that matches the visible side) fused once corrupts every later fit
-        if res.fitness >= self.fuse_fitness and not wide and self.free_space(T) <= self.fuse_free_space:
+        if (res.fitness >= self.fuse_fitness and not wide and self.grip_agrees
+                and self.free_space(T) <= self.fuse_free_space):
             self.volume.integrate(masked, self.camera_from_world @ T)
             self._since_refresh += 1
             if self._since_refresh >= self.model_refresh:
@@ -336,7 +340,7 @@ class ObjectTracker:
         not its frame origin), so the surface the points see stays where the fit put it. A grip that
         so turned puts the model's centre more than ``grip_tol_m`` from the fit's is not followed
         (``grip_followed`` False: the palm passes by, or the object turned in the fingers)."""
-        self.grip_followed = False
+        self.grip_followed, self.grip_agrees = False, True
         corr = np.asarray(res.correspondence_set)
         if len(corr) < 6 or not self.model.has_normals():
             return world_from_object
@@ -376,6 +380,7 @@ class ObjectTracker:
         if np.linalg.norm((grip[:3, :3] - T[:3, :3]) @ centre + grip[:3, 3] - T[:3, 3]) > self.grip_tol:
             return world_from_object
         self.grip_followed = True
+        self.grip_agrees = np.degrees(geometry.rot_angle_between(grip[:3, :3], T[:3, :3])) <= self.grip_fuse_deg
         return T
 
     def carry(self, world_from_object: np.ndarray) -> None:
