@@ -117,6 +117,7 @@ class FrameResult:
     object_fitness: float  # ICP inlier share; 0 before the object is first seen
     segmentation: Segmentation | None  # the frame's masks (fusion key frames); None: no depth at all
     object_hidden: bool = False  # no object fit: hidden by the hand, the pose inferred from it
+    object_keyframe: bool = True  # the fit may be a fusion key frame (not one turned off the grip: ``grip_fuse_deg``)
 
     @property
     def lost(self) -> bool:
@@ -221,7 +222,7 @@ class FrameTracker:
         if self.carry["enabled"] and started:
             hidden = self._carry(pose, hand_lost, of)
         if self.obj.grip_ratio > 0.0:
-            self._regrip(pose, hand_lost, of)
+            self._regrip(pose, hand_lost, of, grip)
         return FrameResult(
             index=i,
             hand_pose=None if pose is None else pose.copy(),
@@ -233,6 +234,7 @@ class FrameTracker:
             object_fitness=float(of.fitness) if started else 0.0,
             segmentation=s,
             object_hidden=hidden,
+            object_keyframe=bool(self.obj.grip_agrees),
         )
 
     def _hand_carried(self, hand_pose, hand_lost: bool) -> np.ndarray | None:
@@ -259,7 +261,7 @@ class FrameTracker:
             return None
         return W_hand @ np.linalg.inv(self._grip[0]) @ self._grip[1]
 
-    def _regrip(self, hand_pose, hand_lost: bool, of) -> None:
+    def _regrip(self, hand_pose, hand_lost: bool, of, grip) -> None:
         """The grip after this frame: kept while the object's pose came from it (its weak rotations
         followed the palm) or the object had no fit of its own (hidden, lost); else this frame's palm
         and object pose (a fit that constrained every rotation, or an object the palm does not hold)."""
@@ -267,8 +269,11 @@ class FrameTracker:
             self._held = self.obj.grip_followed
         if hand_pose is None or hand_lost or not self.obj.started:
             self._grip, self._held = None, False
-        elif self._grip is None or not (self.obj.grip_followed or of.lost or self.obj.weak_rotations < 0):
-            self._grip = (_world_from_palm(hand_pose), of.world_from_object.copy())
+        else:
+            w = self.obj.weak_rotations
+            keep = self.obj.grip_followed or w < 0
+            if self._grip is None or not keep:
+                self._grip = (_world_from_palm(hand_pose), of.world_from_object.copy())
 
     def _carry(self, hand_pose, hand_lost: bool, of) -> bool:
         """Hand-object coupling through occlusion (``object_tracker.hidden_pose``): when the object
@@ -371,7 +376,7 @@ def track_capture(
             obj_lost[i] = r.object_lost
             fitness[i] = r.object_fitness
             hidden[i] = r.object_hidden
-            if not r.object_lost and not r.object_hidden and i % fusion_every == 0:
+            if not r.object_lost and not r.object_hidden and r.object_keyframe and i % fusion_every == 0:
                 fus_depth.append(_roi_depth(depth, r.segmentation.object_shape))
                 fus_mask.append(r.segmentation.object_shape)
                 fus_pose.append(np.linalg.inv(ft.world_from_camera) @ r.world_from_object)
