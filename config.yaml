@@ -158,6 +158,14 @@ tracking:
                           # the last pose's (or the last pose moved with a near palm) keeps that pose: a motion the points
                           # do not ask for is not taken (docs/tracking.md, "Motion the points do not ask for"; 0: off;
                           # at 0.05 mm the demo box's train_003 slid as without it)
+    grip_ratio: 0.0       # > 0: rotations the fit constrains less than this share of its best direction (a mug's spin
+                          # while the fingers hide its handle) follow the palm since the last fit that constrained every
+                          # rotation, and the hidden held object moves with that grip (0: off; docs/tracking.md, "Turns the
+                          # fit does not see")
+    grip_tol_m: 0.03      # ... unless the pose so turned puts the model's centre this far (m) from the grip's (not held)
+    grip_axes: 3          # ... at most this many of the weakest rotation axes
+    grip_fuse_deg: 10.0   # a fit that followed the grip but is turned more than this (deg) off it is neither fused into
+                          # the model nor a fusion key frame (180: no test)
     min_points: 40
     min_fitness: 0.3
     max_rmse_m: 0.005

@@ -85,7 +85,7 @@ class ObjectTracker:
         degenerate_ratio: float = 0.0,
         still_tol_m: float = 0.0,
         grip_ratio: float = 0.0,
-        grip_tol_m: float = 0.015,
+        grip_tol_m: float = 0.03,
         grip_axes: int = 3,
         grip_fuse_deg: float = 180.0,
         seed: int = 0,
@@ -382,6 +382,10 @@ class ObjectTracker:
         self.grip_followed = True
         self.grip_agrees = np.degrees(geometry.rot_angle_between(grip[:3, :3], T[:3, :3])) <= self.grip_fuse_deg
         return T
+
+    def model_centre(self) -> np.ndarray:
+        """Centroid (3,) of the model's points, object frame (the origin before there is a model)."""
+        return self._model_pts.mean(axis=0) if len(self._model_pts) else np.zeros(3)
 
     def carry(self, world_from_object: np.ndarray) -> None:
         """Take ``world_from_object`` as this frame's pose (the hand carried the object here): the
