@@ -383,10 +383,6 @@ class ObjectTracker:
         self.grip_agrees = np.degrees(geometry.rot_angle_between(grip[:3, :3], T[:3, :3])) <= self.grip_fuse_deg
         return T
 
-    def model_centre(self) -> np.ndarray:
-        """Centroid (3,) of the model's points, object frame (the origin before there is a model)."""
-        return self._model_pts.mean(axis=0) if len(self._model_pts) else np.zeros(3)
-
     def carry(self, world_from_object: np.ndarray) -> None:
         """Take ``world_from_object`` as this frame's pose (the hand carried the object here): the
         next frame's prediction and ICP start from it; the model is left as it is."""

@@ -289,16 +289,12 @@ class FrameTracker:
         if self._loss is None:
             self._loss = (W_hand, of.world_from_object.copy())
         W = hidden_pose(*self._loss, W_hand, 1e-3 * self.carry["min_motion_mm"], 1e-3 * self.carry["reach_mm"])
-        gripped = self._gripped(hand_pose, hand_lost) if self._held and W is not None else None
+        gripped = self._gripped(hand_pose, hand_lost) if self._held else None
         if gripped is not None:
-            # the last fit's weak rotations followed the palm: the object turns with it from the grip
-            # on (a turn of the palm turns it too, not only its travel: the mug turned 3 degrees a
-            # frame in the hand while the palm had not yet moved min_motion_mm); its model's centre
-            # stays where hidden_pose puts it
-            centre = self.obj.model_centre()
-            p = W[:3, :3] @ centre + W[:3, 3]
-            W = gripped.copy()
-            W[:3, 3] = p - W[:3, :3] @ centre
+            # the last fit's weak rotations followed the palm: the object moves with it from the
+            # grip on (a turn of the palm moves it too, not only its travel: the mug turned 3 degrees
+            # a frame in the hand while the palm had not yet moved min_motion_mm)
+            W = gripped
         if W is None:
             return False
         # the object tracker takes the inferred pose, also while it stays: its constant-velocity
