@@ -119,7 +119,8 @@ class ObjectTracker:
         # rotations the fit constrains less than this share of its best direction follow the palm
         # since the last fit that constrained every rotation (``follow_grip``); 0: off
         self.grip_ratio = float(grip_ratio)
-        self.grip_fuse_deg = float(grip_fuse_deg)  # a followed fit turned more than this off the grip is not fused
+        # a followed fit turned more than this (deg) off the grip is not fused
+        self.grip_fuse_deg = float(grip_fuse_deg)
         self.grip_agrees = True
         self.grip_axes = int(grip_axes)  # at most this many weakest rotation axes follow the grip
         self.grip_tol = float(grip_tol_m)  # the grip's model centre this far from the fit's: not held
@@ -164,7 +165,11 @@ class ObjectTracker:
         self._model_radius = float(np.linalg.norm(centred, axis=1).max())
 
     def step(
-        self, depth: np.ndarray, mask: np.ndarray, hold: np.ndarray | None = None, grip: np.ndarray | None = None
+        self,
+        depth: np.ndarray,
+        mask: np.ndarray,
+        hold: np.ndarray | None = None,
+        grip: np.ndarray | None = None,
     ) -> ObjectFit:
         """Track one frame: depth (H, W) m and the object mask (H, W) at processing resolution;
         ``hold``: the last pose moved with the palm, when a palm is near (None otherwise): the pose
@@ -380,7 +385,8 @@ class ObjectTracker:
         if np.linalg.norm((grip[:3, :3] - T[:3, :3]) @ centre + grip[:3, 3] - T[:3, 3]) > self.grip_tol:
             return world_from_object
         self.grip_followed = True
-        self.grip_agrees = np.degrees(geometry.rot_angle_between(grip[:3, :3], T[:3, :3])) <= self.grip_fuse_deg
+        off_deg = np.degrees(geometry.rot_angle_between(grip[:3, :3], T[:3, :3]))
+        self.grip_agrees = off_deg <= self.grip_fuse_deg
         return T
 
     def carry(self, world_from_object: np.ndarray) -> None:

@@ -117,7 +117,7 @@ class FrameResult:
     object_fitness: float  # ICP inlier share; 0 before the object is first seen
     segmentation: Segmentation | None  # the frame's masks (fusion key frames); None: no depth at all
     object_hidden: bool = False  # no object fit: hidden by the hand, the pose inferred from it
-    object_keyframe: bool = True  # the fit may be a fusion key frame (not one turned off the grip: ``grip_fuse_deg``)
+    object_keyframe: bool = True  # may be a fusion key frame (not a fit off the grip: ``grip_fuse_deg``)
 
     @property
     def lost(self) -> bool:
@@ -176,7 +176,8 @@ class FrameTracker:
         self.carry = {"enabled": False, "reach_mm": 120.0, "min_motion_mm": 10.0, **(carry or {})}
         self._hand_prev: np.ndarray | None = None  # the palm's world_from_hand at the last frame
         self._loss: tuple[np.ndarray, np.ndarray] | None = None  # (world_from_hand, world_from_object) at a loss
-        self._grip: tuple[np.ndarray, np.ndarray] | None = None  # (world_from_hand, world_from_object), ``_gripped``
+        # (world_from_hand, world_from_object) of the grip (``_gripped``, ``_regrip``)
+        self._grip: tuple[np.ndarray, np.ndarray] | None = None
         self._held = False  # the last fit's weak rotations followed the grip (``_regrip``)
 
     @classmethod

@@ -354,13 +354,15 @@ def test_a_turn_the_fit_does_not_constrain_follows_the_grip_about_the_objects_ax
             continue
         grip = _spin_about(axis, np.radians(5.0))  # the palm turned the held object by 5 degrees
         T = tr.follow_grip(seen, res, fit, grip)
-        assert tr.weak_rotations >= 1 and tr.grip_followed  # the spin (and the patch's weak turn about its normal)
+        # the spin (and the patch's weak turn about its normal)
+        assert tr.weak_rotations >= 1 and tr.grip_followed
         np.testing.assert_allclose(np.degrees(geometry.mat_to_rotvec(T[:3, :3])), [0.0, 0.0, 5.0], atol=1.0)
         # turned about the body's axis: the axis stays where the fit put it (about the origin it
         # would have moved 10 mm)
         c = np.array([axis[0], axis[1], 0.0])
-        np.testing.assert_allclose(geometry.transform_points(T, c[None])[0], geometry.transform_points(fit, c[None])[0],
-                                   atol=1e-3)
+        np.testing.assert_allclose(
+            geometry.transform_points(T, c[None])[0], geometry.transform_points(fit, c[None])[0], atol=1e-3
+        )
         # no palm holds it: the fit as it is
         np.testing.assert_allclose(tr.follow_grip(seen, res, fit, None), fit)
         assert not tr.grip_followed
