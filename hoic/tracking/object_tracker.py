@@ -302,14 +302,9 @@ class ObjectTracker:
         at fitness 1), so there the pose keeps ``hold`` (world_from_object; None: the last pose);
         eigen-directions whose eigenvalue is at least ``degenerate_ratio`` times the largest keep
         the fit."""
-        corr = np.asarray(res.correspondence_set)
-        if len(corr) < 6 or not self.model.has_normals():
+        J = self._fit_jacobian(pts, res)
+        if J is None:
             return world_from_object
-        A = np.asarray(res.transformation)  # camera -> object frame
-        p = pts[corr[:, 0]] @ A[:3, :3].T + A[:3, 3]
-        n = np.asarray(self.model.normals)[corr[:, 1]]
-        radius = max(self._model_radius, 1e-3)
-        J = np.concatenate([np.cross(p, n) / radius, n], axis=1)
         w, V = np.linalg.eigh(J.T @ J)
         good = V[:, w >= self.degenerate_ratio * w.max()]
         if good.shape[1] == 6:
@@ -319,12 +314,27 @@ class ObjectTracker:
         # tracked so ran away from a camera that saw one face at a time)
         base = self.world_from_object if hold is None else np.asarray(hold, float)
         D = np.linalg.inv(base) @ world_from_object
-        xi = np.concatenate([geometry.mat_to_rotvec(D[:3, :3]) * radius, D[:3, 3]])
+        xi = np.concatenate([geometry.mat_to_rotvec(D[:3, :3]) * self._radius(), D[:3, 3]])
         xi = good @ (good.T @ xi)
         D = np.eye(4)
-        D[:3, :3] = geometry.rotvec_to_mat(xi[:3] / radius)
+        D[:3, :3] = geometry.rotvec_to_mat(xi[:3] / self._radius())
         D[:3, 3] = xi[3:]
         return base @ D
+
+    def _fit_jacobian(self, pts: np.ndarray, res) -> np.ndarray | None:
+        """Point-to-plane ICP's Jacobian J (m, 6) of the fit ``res`` at its inliers: [p x n / r, n]
+        per inlier (model frame, a twist about the frame origin, rotations scaled by the model's
+        radius r); None with fewer than 6 inliers or a model without normals."""
+        corr = np.asarray(res.correspondence_set)
+        if len(corr) < 6 or not self.model.has_normals():
+            return None
+        A = np.asarray(res.transformation)  # camera -> object frame
+        p = pts[corr[:, 0]] @ A[:3, :3].T + A[:3, 3]
+        n = np.asarray(self.model.normals)[corr[:, 1]]
+        return np.concatenate([np.cross(p, n) / self._radius(), n], axis=1)
+
+    def _radius(self) -> float:
+        return max(self._model_radius, 1e-3)
 
     def follow_grip(
         self, pts: np.ndarray, res, world_from_object: np.ndarray, grip: np.ndarray | None
@@ -346,14 +356,9 @@ class ObjectTracker:
         so turned puts the model's centre more than ``grip_tol_m`` from the fit's is not followed
         (``grip_followed`` False: the palm passes by, or the object turned in the fingers)."""
         self.grip_followed, self.grip_agrees = False, True
-        corr = np.asarray(res.correspondence_set)
-        if len(corr) < 6 or not self.model.has_normals():
+        J = self._fit_jacobian(pts, res)
+        if J is None:
             return world_from_object
-        A = np.asarray(res.transformation)  # camera -> object frame
-        p = pts[corr[:, 0]] @ A[:3, :3].T + A[:3, 3]
-        n = np.asarray(self.model.normals)[corr[:, 1]]
-        radius = max(self._model_radius, 1e-3)
-        J = np.concatenate([np.cross(p, n) / radius, n], axis=1)
         H = J.T @ J
         Htt = H[3:, 3:] + 1e-12 * np.eye(3)
         G = np.linalg.solve(Htt, H[3:, :3])  # H_tt^-1 H_tr
@@ -373,7 +378,7 @@ class ObjectTracker:
         if np.linalg.norm(a) < 1e-9:
             return world_from_object
         # compensating translation (m) per unit scaled rotation, and the pivot of the combined turn
-        v = -(G @ (Uw @ (Uw.T @ (phi * radius))))
+        v = -(G @ (Uw @ (Uw.T @ (phi * self._radius()))))
         c = np.cross(a, v) / float(a @ a)
         C = np.eye(4)  # rotation by -a about the axis through c (model frame)
         C[:3, :3] = geometry.rotvec_to_mat(-a)
