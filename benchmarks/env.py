@@ -26,6 +26,10 @@ Keys written to benchmarks/out/env.json:
     mem_mb_per_env               resident memory per env (MjData + buffers)
     num_envs, threads, contacts_per_env
 
+``--parts`` prints, after the run, the wall time per step of the step's parts (the substeps and
+read-out rollouts, sensor decoding, reward wiring, observation, PD targets, base controller,
+termination tests and the rest).
+
 Targets: env_samples_per_s_per_core >= 1800 (the paper: about 72 per core),
 env_vs_raw_ratio >= 0.75, qp_share_of_step <= 0.1. The reference is the box ground truth packaged by
 benchmarks/learning.py (benchmarks/out/learning/dataset.npz), else the pipeline's
@@ -141,12 +145,73 @@ def warp_benchmark(ref, source: str, cfg: dict, args, steps: int) -> None:
     env.close()
 
 
+def part_times(env, vec, acts) -> None:
+    """Wall time per policy step of each part of the env step (timers wrapped around the env's own
+    calls; the rest of the step is the remainder), printed as a table."""
+    from hoic.sim import observation as obs_mod
+
+    spent: dict[str, float] = {}
+
+    def timed(owner, name: str, label: str):
+        f = getattr(owner, name)
+
+        def g(*a, **k):
+            t = time.perf_counter()
+            try:
+                return f(*a, **k)
+            finally:
+                spent[label] = spent.get(label, 0.0) + time.perf_counter() - t
+
+        setattr(owner, name, g)
+        return owner, name, f
+
+    class _Rollout:  # the stepper's rollout: the substeps (nstep > 1) and the read-out (nstep = 1)
+        def __init__(self, ro):
+            self.ro = ro
+
+        def rollout(self, *a, **k):
+            label = "read-out rollout (steps, resets)" if k.get("nstep") == 1 else "substeps rollout"
+            t = time.perf_counter()
+            try:
+                return self.ro.rollout(*a, **k)
+            finally:
+                spent[label] = spent.get(label, 0.0) + time.perf_counter() - t
+
+    sim = env.sim
+    undo = [
+        timed(obs_mod, "action_to_control", "PD targets + compensation"),
+        timed(env, "base_wrench", "base object controller"),
+        timed(sim, "_assemble", "sensor decoding"),
+        timed(env.rewards, "compute", "reward wiring (contact model, rewards)"),
+        timed(env, "_deviation", "termination tests"),
+        timed(env, "observe", "observation"),
+    ]
+    ro = getattr(sim, "_rollout", None)
+    if ro is not None:
+        sim._rollout = _Rollout(ro)
+    t0 = time.perf_counter()
+    for a in acts:
+        vec.step(a)
+    total = time.perf_counter() - t0
+    if ro is not None:
+        sim._rollout = ro
+    for owner, name, f in undo:
+        setattr(owner, name, f)
+    n = len(acts)
+    print(f"{'part of the env step':42s} {'ms/step':>8s}")
+    for label, t in sorted(spent.items(), key=lambda kv: -kv[1]):
+        print(f"{label:42s} {t / n * 1e3:8.3f}")
+    print(f"{'rest (resets, adapter, step glue)':42s} {(total - sum(spent.values())) / n * 1e3:8.3f}")
+    print(f"{'whole step':42s} {total / n * 1e3:8.3f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="short run (< 60 s)")
     ap.add_argument("--envs", type=int, default=64)
     ap.add_argument("--threads", type=int, default=0, help="0 = one per core")
     ap.add_argument("--profile", action="store_true", help="cProfile the env step, print the top")
+    ap.add_argument("--parts", action="store_true", help="time the env step's parts (ms per step) after the run")
     ap.add_argument(
         "--backend",
         choices=["mujoco", "warp"],
@@ -312,6 +377,8 @@ def main() -> None:
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(res, indent=1))
 
+    if args.parts:
+        part_times(env, vec, acts)
     if args.profile:
         import cProfile
         import pstats
