@@ -151,7 +151,7 @@ def _rotvec_to_mat_1(r, R):
     d = 1.0 - b * t * t
     for i in range(3):
         for j in range(3):
-            R[i, j] = b * r[i] * r[j]
+            R[i, j] = b * (r[i] * r[j])  # the order numpy took: identical bits
         R[i, i] += d
     R[0, 1] -= a * r[2]
     R[1, 0] += a * r[2]
