@@ -102,3 +102,24 @@ def test_compiled_maps_take_strided_and_broadcast_inputs():
     np.testing.assert_allclose(geometry.quat_angle_between(q[:1], q), want, atol=1e-12)
     with pytest.raises(ValueError, match="cross"):
         geometry.cross(np.ones(4), np.ones(4))
+
+
+def test_rodrigues_matrix_has_numpys_bits():
+    """The compiled Rodrigues map rounds as the numpy formula (1 - b t^2) I + b (r r^T) + a [r]x
+    does: the synthetic captures are a chaotic function of it (one changed association changed
+    the demo's test capture from its 27th frame on)."""
+    r = np.random.default_rng(5).normal(size=(500, 3))
+    t2 = np.sum(r * r, axis=-1)
+    t = np.sqrt(t2)
+    a, b = np.sin(t) / t, (1.0 - np.cos(t)) / (t * t)
+    R = b[:, None, None] * (r[:, :, None] * r[:, None, :])
+    d = 1.0 - b * t * t
+    R[:, [0, 1, 2], [0, 1, 2]] += d[:, None]
+    ax, ay, az = a * r[:, 0], a * r[:, 1], a * r[:, 2]
+    R[:, 0, 1] -= az
+    R[:, 1, 0] += az
+    R[:, 0, 2] += ay
+    R[:, 2, 0] -= ay
+    R[:, 1, 2] -= ax
+    R[:, 2, 1] += ax
+    np.testing.assert_array_equal(geometry.rotvec_to_mat(r), R)
