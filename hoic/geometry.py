@@ -9,7 +9,7 @@ Conventions (one for the whole project):
 Matrix -> quaternion / rotation vector go through ``scipy.spatial.transform.Rotation`` (which is
 (x, y, z, w)), so that the quaternion order is converted in exactly one place. The maps the
 simulator and the rewards call per step (quaternion / rotation vector -> matrix, between each
-other, products and angles) are written out in closed form, most as compiled gufuncs: scipy's and
+other, products and angles) are written out in closed form, as compiled loops: scipy's and
 numpy's fixed cost per call was more than the arithmetic for the small batches of a policy step.
 Tests check them against scipy.
 """
@@ -41,10 +41,6 @@ __all__ = [
     "cross",
     "angular_velocity_world",
 ]
-
-_LEVI_CIVITA = np.zeros((3, 3, 3))
-_LEVI_CIVITA[0, 1, 2] = _LEVI_CIVITA[1, 2, 0] = _LEVI_CIVITA[2, 0, 1] = 1.0
-_LEVI_CIVITA[0, 2, 1] = _LEVI_CIVITA[2, 1, 0] = _LEVI_CIVITA[1, 0, 2] = -1.0
 
 
 # Why compiled: the per-step maps below (cross product, quaternion and rotation-vector algebra,
