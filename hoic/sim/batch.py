@@ -347,12 +347,14 @@ class BatchSim:
         d.xfrc_applied[self._obj] = self._wrench[e]
 
     # ------------------------------------------------------------------------------------------
-    def set_state(self, env_ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
+    def set_state(self, env_ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, sensed=None) -> None:
         """Put envs ``env_ids`` into the given state (rows of qpos (n, 34), qvel (n, 32)), with
         no applied wrench and cleared warnings, and compute their kinematics and contacts.
 
         A state MuJoCo would reject (NaN, beyond mjMAXVAL) becomes the model's qpos0 at rest, as
-        MuJoCo's own check resets it, and stays flagged ``unstable`` until the next set_state."""
+        MuJoCo's own check resets it, and stays flagged ``unstable`` until the next set_state.
+        ``sensed``: ``sense(qpos, qvel)`` of these states, computed before (the rollout stepper then
+        skips its read-out step; the others ignore it)."""
         m = self.model
         ids = np.asarray(env_ids, int)
         self._ctrl[ids] = 0.0
@@ -360,7 +362,7 @@ class BatchSim:
         self._wrench[ids] = 0.0
         if self._rollout is not None:
             if len(ids):
-                self._set_rows(ids, np.asarray(qpos, float), np.asarray(qvel, float))
+                self._set_rows(ids, *(self.sense(qpos, qvel) if sensed is None else sensed))
         else:
             for row, e in enumerate(ids):
                 d = self._datas[e if self.stepper == "threads" else 0]
@@ -377,10 +379,13 @@ class BatchSim:
             self._warp.set_rows(ids, self._raw.qpos[ids], self._raw.qvel[ids])
         self._assemble(ids)
 
-    def _set_rows(self, ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
-        """State vectors of envs ``ids`` and their sensors from one read-out step of all of
-        them in MuJoCo's threads (no Python per env; the same sensors as ``mj_step1``)."""
-        m, n, nq = self.model, len(ids), self.model.nq
+    def sense(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(state vectors (n, nstate), read-out sensor data (n, nsensordata), rejected (n,)) of the
+        states qpos (n, nq), qvel (n, nv): one read-out step of all of them in MuJoCo's threads (no
+        Python per state; the same sensors as ``mj_step1``), no env touched (rollout stepper)."""
+        m, nq = self.model, self.model.nq
+        qpos, qvel = np.asarray(qpos, float), np.asarray(qvel, float)
+        n = len(qpos)
         big = mujoco.mjMAXVAL  # MuJoCo rejects a state with a larger entry, or NaN
         rejected = ~(np.abs(qpos) <= big).all(axis=1) | ~(np.abs(qvel) <= big).all(axis=1)
         state = np.zeros((n, self._state.shape[1]))  # time 0, qpos, qvel
@@ -388,14 +393,21 @@ class BatchSim:
         state[:, 1 + nq :] = np.where(rejected[:, None], 0.0, qvel)
         sensordata = np.zeros((n, 1, m.nsensordata))
         # the read-out model's discarded step: sensors of the state it starts from (_step_rollout)
-        self._rollout.rollout(self._readout_list[:n], self._readout_datas, state,
-                              np.zeros((n, 1, self._control.shape[2])), control_spec=_CONTROL, nstep=1,
-                              state=np.zeros((n, 1, state.shape[1])), sensordata=sensordata,
-                              skip_checks=True)  # fmt: skip
+        for a in range(0, n, self.num_envs):  # the read-out model list holds num_envs entries
+            b = min(a + self.num_envs, n)
+            self._rollout.rollout(self._readout_list[: b - a], self._readout_datas, state[a:b],
+                                  np.zeros((b - a, 1, self._control.shape[2])), control_spec=_CONTROL,
+                                  nstep=1, state=np.zeros((b - a, 1, state.shape[1])),
+                                  sensordata=sensordata[a:b], skip_checks=True)  # fmt: skip
+        return state, sensordata[:, 0], rejected
+
+    def _set_rows(self, ids: np.ndarray, state: np.ndarray, sensordata: np.ndarray, rejected: np.ndarray) -> None:
+        """Envs ``ids`` take the state vectors and sensor data of ``sense``."""
+        nq = self.model.nq
         self._state[ids] = state
         r = self._raw
         r.qpos[ids], r.qvel[ids] = state[:, 1 : 1 + nq], state[:, 1 + nq :]
-        r.sensordata[ids] = sensordata[:, 0]
+        r.sensordata[ids] = sensordata
         r.unstable[ids] = self._rejected[ids] = rejected
 
     def step(self, ctrl: np.ndarray, wrench: np.ndarray, wrench_update=None, updates: int = 1) -> SimFrame:

@@ -42,6 +42,10 @@ def resolve_qp_device(qp_device: str, backend: str) -> str:
     return "host"
 
 
+# the reference states' sensor data is kept up to this size (about 8 kB per frame)
+_SENSOR_CACHE_BYTES = 512 * 2**20
+
+
 @dataclass
 class StepResult:
     """What one policy step gives (E envs).
@@ -196,6 +200,7 @@ class ImitationEnv:
         qv[:, 26:29] = r.object_vel[:, :3]
         qv[:, 29:32] = np.einsum("fji,fj->fi", self.ref_object_rot, r.object_vel[:, 3:])
         self.ref_qvel = qv
+        self._sensed = None  # sensor data of the reference states (``_reference_sensors``)
         # the velocity the PD targets lead along (pd_lead): the root's includes its acceleration,
         # so that lead * v_lead = kv/kp v + M/kp a (damping and inertia of the root servo)
         self.ref_lead_vel = r.hand_vel.copy()
@@ -244,10 +249,30 @@ class ImitationEnv:
         """Put envs ``env_ids`` into the reference state (pose and velocity) of ``frames``."""
         ids = np.asarray(env_ids, np.int64)
         f = np.asarray(frames, np.int64)
-        self.sim.set_state(ids, self.ref_qpos[f], self.ref_qvel[f])
+        self.sim.set_state(ids, self.ref_qpos[f], self.ref_qvel[f], self._reference_sensors(f))
         self.frame_idx[ids] = f
         self.episode_length[ids] = 0
         self.wrench[ids] = 0.0
+
+    def _reference_sensors(self, frames: np.ndarray):
+        """``BatchSim.sense`` of the reference states at ``frames``, each computed once (a random
+        start then costs no read-out step); None where the stepper does not take it, or where the
+        reference is too long to keep its sensor data."""
+        if self.sim.stepper != "rollout":
+            return None
+        if self._sensed is None:
+            F, m = self.ref.num_frames, self.model
+            nstate = 1 + m.nq + m.nv
+            if F * (m.nsensordata + nstate) * 8 > _SENSOR_CACHE_BYTES:
+                return None
+            # np.empty: pages of frames never drawn are never touched
+            self._sensed = (np.empty((F, nstate)), np.empty((F, m.nsensordata)), np.zeros(F, bool), np.zeros(F, bool))
+        state, sensordata, rejected, done = self._sensed
+        new = np.unique(frames[~done[frames]])
+        if new.size:
+            state[new], sensordata[new], rejected[new] = self.sim.sense(self.ref_qpos[new], self.ref_qvel[new])
+            done[new] = True
+        return state[frames], sensordata[frames], rejected[frames]
 
     # ---------------------------------------------------------------------------------- step
     def step(self, actions: np.ndarray) -> StepResult:

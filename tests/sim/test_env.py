@@ -372,6 +372,27 @@ def test_readout_sensors_are_mujocos_own_state(ref, stepper):
     assert seen_contacts > 0  # the clip's grasp and the table: contacts were compared
 
 
+def test_a_start_from_a_reference_frame_seen_before_reads_that_frames_state(ref):
+    """Random starts take the reference states' sensor data from the first read-out of each frame:
+    envs put on frames seen before (in other envs, in another order) read exactly what a read-out
+    step of those states gives, and their own steps go on from there."""
+    env, fresh = make(ref, 3), make(ref, 3)
+    env.reset_to([0, 1, 2], [4, 9, 15])
+    env.step(np.zeros((3, 32)))
+    reads = []
+    sense = env.sim.sense
+    env.sim.sense = lambda q, v: reads.append(len(q)) or sense(q, v)
+    env.reset_to([2, 0], [4, 9])  # frames read before, now in other envs: no read-out step
+    assert reads == []
+    fresh.sim.set_state([2, 0], env.ref_qpos[[4, 9]], env.ref_qvel[[4, 9]])  # a read-out step
+    for e in (0, 2):
+        for name in ("qpos", "qvel", "body_pos", "body_rot", "body_vel", "object_cvel", "contact_pos",
+                     "contact_valid", "contact_hand_body"):  # fmt: skip
+            np.testing.assert_array_equal(getattr(env.frame, name)[e], getattr(fresh.frame, name)[e], err_msg=name)
+    # env 1 was not reset: it keeps its stepped state
+    assert not np.array_equal(env.frame.qpos[1], env.ref_qpos[9])
+
+
 def test_steppers_agree_on_interpolated_targets(ref):
     """With pd_interpolate the second step ramps from the first step's targets to its own, in both
     steppers alike; the first step after a reset holds its targets (nothing to ramp from)."""
