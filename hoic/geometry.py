@@ -73,7 +73,8 @@ def _map(name: str, kernel, core_out: tuple, *args) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _cross_1(a, b, out):
+def cross_1(a, b, out):
+    """a x b of single 3-vectors into ``out``, for compiled callers (numpy's formula)."""
     out[0] = a[1] * b[2] - a[2] * b[1]
     out[1] = a[2] * b[0] - a[0] * b[2]
     out[2] = a[0] * b[1] - a[1] * b[0]
@@ -82,7 +83,7 @@ def _cross_1(a, b, out):
 @numba.njit(cache=True)
 def _cross_n(a, b, out):
     for i in range(out.shape[0]):
-        _cross_1(a[i], b[i], out[i])
+        cross_1(a[i], b[i], out[i])
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:

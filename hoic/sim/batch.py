@@ -41,7 +41,7 @@ import mujoco
 import numba
 import numpy as np
 
-from hoic.geometry import cross
+from hoic.geometry import cross, cross_1
 from hoic.sim.scene import CONTACT_SLOT_SIZE, SceneIndex
 
 _BAD = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
@@ -140,15 +140,11 @@ class SimFrame:
         """For the contacts (env ``e``, slot ``k``) (flat index arrays, n,): velocity of the
         object's material point minus the other body's at the contact point (n, 3) and the
         object's angular velocity minus the other body's (n, 3), world frame."""
-        p = self.contact_pos[e, k]
-        moving = (~self.contact_support[e, k])[:, None]
-        b = self.contact_hand_body[e, k]
-        cv = self.body_vel[e, b]
-        v_other = np.where(moving, cv[:, 3:] + cross(cv[:, :3], p - self.body_pos[e, b]), 0.0)
-        w_other = np.where(moving, cv[:, :3], 0.0)
-        oc = self.object_cvel[e]
-        v_obj = oc[:, 3:] + cross(oc[:, :3], p - self.object_com[e])
-        return v_obj - v_other, oc[:, :3] - w_other
+        e, k = np.asarray(e, np.int64), np.asarray(k, np.int64)
+        v, w = np.empty((len(e), 3)), np.empty((len(e), 3))
+        _relative_velocity(e, k, self.contact_pos, self.contact_support, self.contact_hand_body, self.body_vel,
+                           self.body_pos, self.object_cvel, self.object_com, v, w)  # fmt: skip
+        return v, w
 
     def object_point_velocity(self, points: np.ndarray) -> np.ndarray:
         """World velocity (E, K, 3) of the object's material points ``points`` (E, K, 3)."""
@@ -393,12 +389,10 @@ class BatchSim:
         state[:, 1 + nq :] = np.where(rejected[:, None], 0.0, qvel)
         sensordata = np.zeros((n, 1, m.nsensordata))
         # the read-out model's discarded step: sensors of the state it starts from (_step_rollout)
-        for a in range(0, n, self.num_envs):  # the read-out model list holds num_envs entries
-            b = min(a + self.num_envs, n)
-            self._rollout.rollout(self._readout_list[: b - a], self._readout_datas, state[a:b],
-                                  np.zeros((b - a, 1, self._control.shape[2])), control_spec=_CONTROL,
-                                  nstep=1, state=np.zeros((b - a, 1, state.shape[1])),
-                                  sensordata=sensordata[a:b], skip_checks=True)  # fmt: skip
+        models = self._readout_list[:n] if n <= self.num_envs else [self._readout_model] * n
+        self._rollout.rollout(models, self._readout_datas, state, np.zeros((n, 1, self._control.shape[2])),
+                              control_spec=_CONTROL, nstep=1, state=np.zeros((n, 1, state.shape[1])),
+                              sensordata=sensordata, skip_checks=True)  # fmt: skip
         return state, sensordata[:, 0], rejected
 
     def _set_rows(self, ids: np.ndarray, state: np.ndarray, sensordata: np.ndarray, rejected: np.ndarray) -> None:
@@ -555,6 +549,32 @@ class BatchSim:
         _decode_contacts(slots, ro.contact_body, ro.first_slots, ro.slots_per_sensor, K, rows,
                          f.contact_valid, f.contact_dist, f.contact_pos, f.contact_normal,
                          f.contact_hand_body, f.contact_support, f.contact_overflow)  # fmt: skip
+
+
+# Why compiled: a dozen gathers, cross products and masks per step whose fixed cost per call, at tens
+# of envs, was a tenth of the reward wiring's time.
+@numba.njit(cache=True)
+def _relative_velocity(e, k, pos, support, hand_body, body_vel, body_pos, object_cvel, object_com, v, w):
+    """v, w (n, 3): ``SimFrame.contact_relative_velocity`` of the contacts (e[i], k[i]): the object's
+    point velocity cvel_lin + w_obj x (p - com) less the hand body's cv_lin + w_b x (p - origin)
+    (nothing for the table), and w_obj less w_b."""
+    d, c = np.empty(3), np.empty(3)
+    for i in range(e.shape[0]):
+        a, s = e[i], k[i]
+        for m in range(3):
+            d[m] = pos[a, s, m] - object_com[a, m]
+        cross_1(object_cvel[a, :3], d, c)
+        for m in range(3):
+            v[i, m] = object_cvel[a, 3 + m] + c[m]
+            w[i, m] = object_cvel[a, m]
+        if not support[a, s]:
+            b = hand_body[a, s]
+            for m in range(3):
+                d[m] = pos[a, s, m] - body_pos[a, b, m]
+            cross_1(body_vel[a, b, :3], d, c)
+            for m in range(3):
+                v[i, m] -= body_vel[a, b, 3 + m] + c[m]
+                w[i, m] -= body_vel[a, b, m]
 
 
 # Why compiled: the selection below is a dozen small array operations (sort, gathers, masks) per

@@ -255,24 +255,18 @@ class ImitationEnv:
         self.wrench[ids] = 0.0
 
     def _reference_sensors(self, frames: np.ndarray):
-        """``BatchSim.sense`` of the reference states at ``frames``, each computed once (a random
-        start then costs no read-out step); None where the stepper does not take it, or where the
-        reference is too long to keep its sensor data."""
+        """``BatchSim.sense`` of the reference states at ``frames``, read for every frame of the
+        reference at the first reset (one read-out step of them all in MuJoCo's threads), so that
+        a random start costs no read-out step of its own; None where the stepper does not take it,
+        or where the reference is too long to keep its sensor data."""
         if self.sim.stepper != "rollout":
             return None
         if self._sensed is None:
-            F, m = self.ref.num_frames, self.model
-            nstate = 1 + m.nq + m.nv
-            if F * (m.nsensordata + nstate) * 8 > _SENSOR_CACHE_BYTES:
+            m = self.model
+            if self.ref.num_frames * (m.nsensordata + 1 + m.nq + m.nv) * 8 > _SENSOR_CACHE_BYTES:
                 return None
-            # np.empty: pages of frames never drawn are never touched
-            self._sensed = (np.empty((F, nstate)), np.empty((F, m.nsensordata)), np.zeros(F, bool), np.zeros(F, bool))
-        state, sensordata, rejected, done = self._sensed
-        new = np.unique(frames[~done[frames]])
-        if new.size:
-            state[new], sensordata[new], rejected[new] = self.sim.sense(self.ref_qpos[new], self.ref_qvel[new])
-            done[new] = True
-        return state[frames], sensordata[frames], rejected[frames]
+            self._sensed = self.sim.sense(self.ref_qpos, self.ref_qvel)
+        return tuple(x[frames] for x in self._sensed)
 
     # ---------------------------------------------------------------------------------- step
     def step(self, actions: np.ndarray) -> StepResult:

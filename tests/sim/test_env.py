@@ -372,19 +372,19 @@ def test_readout_sensors_are_mujocos_own_state(ref, stepper):
     assert seen_contacts > 0  # the clip's grasp and the table: contacts were compared
 
 
-def test_a_start_from_a_reference_frame_seen_before_reads_that_frames_state(ref):
-    """Random starts take the reference states' sensor data from the first read-out of each frame:
-    envs put on frames seen before (in other envs, in another order) read exactly what a read-out
-    step of those states gives, and their own steps go on from there."""
+def test_a_random_start_reads_the_sensor_data_of_its_reference_frame_read_at_the_first_reset(ref):
+    """Random starts take the reference states' sensor data from one read-out of every reference
+    frame at the first reset: envs put on any frame later run no read-out step, and read exactly
+    what a read-out step of that state gives; their own steps go on from there."""
     env, fresh = make(ref, 3), make(ref, 3)
     env.reset_to([0, 1, 2], [4, 9, 15])
     env.step(np.zeros((3, 32)))
     reads = []
     sense = env.sim.sense
     env.sim.sense = lambda q, v: reads.append(len(q)) or sense(q, v)
-    env.reset_to([2, 0], [4, 9])  # frames read before, now in other envs: no read-out step
+    env.reset_to([2, 0], [11, 3])
     assert reads == []
-    fresh.sim.set_state([2, 0], env.ref_qpos[[4, 9]], env.ref_qvel[[4, 9]])  # a read-out step
+    fresh.sim.set_state([2, 0], env.ref_qpos[[11, 3]], env.ref_qvel[[11, 3]])  # a read-out step
     for e in (0, 2):
         for name in ("qpos", "qvel", "body_pos", "body_rot", "body_vel", "object_cvel", "contact_pos",
                      "contact_valid", "contact_hand_body"):  # fmt: skip
