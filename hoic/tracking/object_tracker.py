@@ -126,7 +126,6 @@ class ObjectTracker:
         self.grip_tol = float(grip_tol_m)  # the grip's model centre this far from the fit's: not held
         self.weak_rotations = 0  # of the last fit (``follow_grip``); -1: not measured
         self.grip_followed = False  # the last fit's weak rotations were taken from the grip
-        self.grip_rested = False  # ... taken from where the object was: it stayed while the palm moved
         self.rng = np.random.default_rng(seed)
         self.world_from_object: np.ndarray | None = None
         self._prev: np.ndarray | None = None
@@ -171,17 +170,14 @@ class ObjectTracker:
         mask: np.ndarray,
         hold: np.ndarray | None = None,
         grip: np.ndarray | None = None,
-        grip_start: np.ndarray | None = None,
     ) -> ObjectFit:
         """Track one frame: depth (H, W) m and the object mask (H, W) at processing resolution;
         ``hold``: the last pose moved with the palm, when a palm is near (None otherwise): the pose
         the fit keeps along the directions it does not constrain (``hold_degenerate``; None: the
         last pose) and the hand's motion of ``explained_pose``; ``grip``: the pose of the last fit
         that constrained every rotation, moved with the palm since (None: no palm holds the object):
-        the rotations the fit does not constrain follow it (``follow_grip``; ``grip_start``: that
-        fit's pose as it was)."""
-        self.weak_rotations, self.grip_agrees = -1, True
-        self.grip_followed = self.grip_rested = False
+        the rotations the fit does not constrain follow it (``follow_grip``)."""
+        self.weak_rotations, self.grip_followed, self.grip_agrees = -1, False, True
         pts = self._points(depth, mask)
         n = len(pts)
         self._depth = depth
@@ -229,7 +225,7 @@ class ObjectTracker:
         if self.degenerate_ratio > 0.0:
             T = self.hold_degenerate(np.asarray(src.points), res, T, hold)
         if self.grip_ratio > 0.0:
-            T = self.follow_grip(np.asarray(src.points), res, T, grip, grip_start)
+            T = self.follow_grip(np.asarray(src.points), res, T, grip)
         if self.still_tol > 0.0:
             T = self.explained_pose(src, res, T, hold)
         self._prev, self.world_from_object = self.world_from_object, T
@@ -341,18 +337,11 @@ class ObjectTracker:
         return max(self._model_radius, 1e-3)
 
     def follow_grip(
-        self,
-        pts: np.ndarray,
-        res,
-        world_from_object: np.ndarray,
-        grip: np.ndarray | None,
-        grip_start: np.ndarray | None = None,
+        self, pts: np.ndarray, res, world_from_object: np.ndarray, grip: np.ndarray | None
     ) -> np.ndarray:
         """The fitted pose with its rotation about the axes the fit does not constrain taken from
-        the grip, ``grip`` (world_from_object: the last fit that constrained every rotation, moved
-        with the palm since; None: the fit as it is), if the object moves with the palm, else from
-        ``grip_start`` (the grip where it was taken) or the last pose if the object stayed; sets
-        ``weak_rotations`` to the number of such axes.
+        ``grip`` (world_from_object: the last fit that constrained every rotation, moved with the
+        palm since; None: the fit as it is); sets ``weak_rotations`` to the number of such axes.
 
         A mug's body is a surface of revolution: while the fingers hide its handle, nothing the
         camera sees fixes its spin, and the tracker's model, which holds only the side seen so far,
@@ -361,20 +350,12 @@ class ObjectTracker:
         with the translation free (the Schur complement S = H_rr - H_rt H_tt^-1 H_tr of H = sum
         J^T J, J = [p x n, n] per inlier, model frame, rotations scaled by the model's radius) has
         an eigenvalue below ``grip_ratio`` times H's largest along such an axis. About each such
-        axis u the fit's rotation relative to the grip is undone, about the pivot the fit's own
+        axis u the fit's rotation relative to ``grip`` is undone, about the pivot the fit's own
         compensating translation gives (v = -H_tt^-1 H_tr u, pivot = u x v / |u|^2: the mug's axis,
-        not its frame origin), so the surface the points see stays where the fit put it.
-
-        Which: of ``grip`` and ``grip_start``, the pose that puts the model's centre nearer the
-        so-turned fit's; neither within ``grip_tol_m``: the last pose, if within it. The fit fixes
-        the translation, so this tells an object carried by the palm since the grip
-        (``grip_followed``) from one that stayed while the palm moved (``grip_rested``: a hand
-        closing on a still sphere, a palm letting go of a mug it set down). Against the last pose
-        alone, a carried object's motion over one frame is smaller than the grip's accumulated
-        error, and the palm's turn is lost (the mug's spin 36-39 degrees off while carried). None
-        within it: the fit as it is (the palm passes by, or the object turned in the fingers)."""
-        self.grip_followed = self.grip_rested = False
-        self.grip_agrees = True
+        not its frame origin), so the surface the points see stays where the fit put it. A grip that
+        so turned puts the model's centre more than ``grip_tol_m`` from the fit's is not followed
+        (``grip_followed`` False: the palm passes by, or the object turned in the fingers)."""
+        self.grip_followed, self.grip_agrees = False, True
         J = self._fit_jacobian(pts, res)
         if J is None:
             return world_from_object
@@ -389,32 +370,10 @@ class ObjectTracker:
         self.weak_rotations = int(weak.sum())
         if not weak.any() or grip is None:
             return world_from_object
-        centre = self._model_pts.mean(axis=0)
-
-        def nearest(candidates):  # (centre distance, carried, pose, grip) of the nearest candidate
-            best = (np.inf, False, world_from_object, None)
-            for carried, g in candidates:
-                if g is not None:
-                    g = np.asarray(g, float)
-                    T = self._turned_onto(world_from_object, g, U[:, weak], G)
-                    off = float(np.linalg.norm(g[:3, :3] @ centre + g[:3, 3] - (T[:3, :3] @ centre + T[:3, 3])))
-                    best = min(best, (off, carried, T, g), key=lambda b: b[0])
-            return best
-
-        off, carried, T, g = nearest(((True, grip), (False, grip_start)))
-        if off > self.grip_tol:
-            off, carried, T, g = nearest(((False, self.world_from_object),))
-        if off > self.grip_tol:
-            return world_from_object
-        self.grip_followed, self.grip_rested = carried, not carried
-        self.grip_agrees = np.degrees(geometry.rot_angle_between(g[:3, :3], T[:3, :3])) <= self.grip_fuse_deg
-        return T
-
-    def _turned_onto(self, world_from_object: np.ndarray, grip: np.ndarray, Uw: np.ndarray, G: np.ndarray):
-        """``world_from_object`` with its rotation relative to ``grip`` about the axes ``Uw`` (3, k)
-        undone, about the pivot of the fit's compensating translation (``follow_grip``; G = H_tt^-1 H_tr)."""
+        grip = np.asarray(grip, float)
         D = np.linalg.inv(grip) @ world_from_object  # the fit relative to the grip, model frame
         phi = geometry.mat_to_rotvec(D[:3, :3])
+        Uw = U[:, weak]
         a = Uw @ (Uw.T @ phi)  # the fit's rotation about the weak axes (rad)
         if np.linalg.norm(a) < 1e-9:
             return world_from_object
@@ -424,7 +383,16 @@ class ObjectTracker:
         C = np.eye(4)  # rotation by -a about the axis through c (model frame)
         C[:3, :3] = geometry.rotvec_to_mat(-a)
         C[:3, 3] = c - C[:3, :3] @ c
-        return world_from_object @ C
+        T = world_from_object @ C
+        # the object moves with the palm: the pose so turned puts the model's centre where the grip
+        # does (else the palm only passes by, or the object turned in the fingers)
+        centre = self._model_pts.mean(axis=0)
+        if np.linalg.norm((grip[:3, :3] - T[:3, :3]) @ centre + grip[:3, 3] - T[:3, 3]) > self.grip_tol:
+            return world_from_object
+        self.grip_followed = True
+        off_deg = np.degrees(geometry.rot_angle_between(grip[:3, :3], T[:3, :3]))
+        self.grip_agrees = off_deg <= self.grip_fuse_deg
+        return T
 
     def carry(self, world_from_object: np.ndarray) -> None:
         """Take ``world_from_object`` as this frame's pose (the hand carried the object here): the

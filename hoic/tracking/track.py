@@ -217,7 +217,7 @@ class FrameTracker:
         uses_hand = self.obj.degenerate_ratio > 0.0 or self.obj.still_tol > 0.0
         hold = self._hand_carried(pose, hand_lost) if uses_hand else None
         grip = self._gripped(pose, hand_lost) if self.obj.grip_ratio > 0.0 else None
-        of = self.obj.step(depth, s.object, hold, grip, None if grip is None else self._grip[1])
+        of = self.obj.step(depth, s.object, hold, grip)
         started = self.obj.started
         hidden = False
         if self.carry["enabled"] and started:
@@ -263,20 +263,17 @@ class FrameTracker:
         return W_hand @ np.linalg.inv(self._grip[0]) @ self._grip[1]
 
     def _regrip(self, hand_pose, hand_lost: bool, of, grip) -> None:
-        """The grip after this frame: this frame's palm and object pose after a fit that constrained
-        every rotation, where no palm is near the object, or where the object stayed while the palm
-        moved (``ObjectTracker.follow_grip``); else the grip as it was (the object moved with it,
-        the fit agreed with neither, or it had no fit)."""
+        """The grip after this frame: kept while the object's pose came from it (its weak rotations
+        followed the palm) or the object had no fit of its own (hidden, lost); else this frame's palm
+        and object pose (a fit that constrained every rotation, or an object the palm does not hold)."""
         if self.obj.weak_rotations >= 0:  # a frame without a fit (hidden, lost) keeps what the last one said
             self._held = self.obj.grip_followed
         if hand_pose is None or hand_lost or not self.obj.started:
             self._grip, self._held = None, False
         else:
-            # a new grip from a fit that fixed every rotation, where no palm is near, or where the
-            # object stayed while the palm moved (its pose, weak rotations from where it was); a
-            # fit off both keeps it (taken from such a fit, a grasp's first frames reset it onto a
-            # spun pose)
-            if self._grip is None or self.obj.weak_rotations == 0 or grip is None or self.obj.grip_rested:
+            w = self.obj.weak_rotations
+            keep = self.obj.grip_followed or w < 0
+            if self._grip is None or not keep:
                 self._grip = (_world_from_palm(hand_pose), of.world_from_object.copy())
 
     def _carry(self, hand_pose, hand_lost: bool, of) -> bool:

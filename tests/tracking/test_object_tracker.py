@@ -345,9 +345,7 @@ def test_a_turn_the_fit_does_not_constrain_follows_the_grip_about_the_objects_ax
     for ratio in (0.0, 0.01):
         tr = ObjectTracker(np.eye(3), 1, 1, np.eye(4), grip_ratio=ratio)  # camera frame = world
         tr.use_model(_cloud(pts, normals))
-        # last frame the object was 40 mm lower: it moves (with the palm), it did not stay
         tr.world_from_object = np.eye(4)
-        tr.world_from_object[2, 3] = -0.04
         res = tr._icp(src, start, tr.max_dist)
         fit = tr._pose(res)
         spin = np.degrees(geometry.mat_to_rotvec(fit[:3, :3])[2])
@@ -357,7 +355,7 @@ def test_a_turn_the_fit_does_not_constrain_follows_the_grip_about_the_objects_ax
         grip = _spin_about(axis, np.radians(5.0))  # the palm turned the held object by 5 degrees
         T = tr.follow_grip(seen, res, fit, grip)
         # the spin (and the patch's weak turn about its normal)
-        assert tr.weak_rotations >= 1 and tr.grip_followed and not tr.grip_rested
+        assert tr.weak_rotations >= 1 and tr.grip_followed
         np.testing.assert_allclose(np.degrees(geometry.mat_to_rotvec(T[:3, :3])), [0.0, 0.0, 5.0], atol=1.0)
         # turned about the body's axis: the axis stays where the fit put it (about the origin it
         # would have moved 10 mm)
@@ -373,33 +371,6 @@ def test_a_turn_the_fit_does_not_constrain_follows_the_grip_about_the_objects_ax
         away[:3, 3] += [0.0, 0.05, 0.0]
         np.testing.assert_allclose(tr.follow_grip(seen, res, fit, away), fit)
         assert not tr.grip_followed
-
-
-def test_an_object_that_stayed_while_the_palm_moved_keeps_its_last_turn():
-    """A hand closing on a still mug (or letting go of one it set down): the palm's grip moved the
-    object 20 mm and turned it 5 degrees, but the fit, which fixes the translation, finds it where
-    it was; the spin the fit does not fix is then the one it had, not the grip's."""
-    import open3d as o3d
-
-    rng = np.random.default_rng(0)
-    axis = (0.02, 0.0)
-    pts, normals = _side_of_an_upright_cylinder(4000, (0.0, 2 * np.pi), rng, axis)
-    seen, _ = _side_of_an_upright_cylinder(400, (-2.0, -1.0), rng, axis, height=(-0.03, 0.03))
-    src = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(seen))
-    tr = ObjectTracker(np.eye(3), 1, 1, np.eye(4), grip_ratio=0.01)
-    tr.use_model(_cloud(pts, normals))
-    last = _spin_about(axis, np.radians(-10.0))  # where the object was last frame
-    tr.world_from_object = last
-    res = tr._icp(src, _spin_about(axis, np.radians(30.0)), tr.max_dist)  # ICP drifts in the spin
-    fit = tr._pose(res)
-    # the grip was taken there; the palm has since lifted by 20 mm (within grip_tol_m of the fit)
-    # and turned 5 degrees
-    grip = _spin_about(axis, np.radians(5.0))
-    grip[2, 3] += 0.02
-    T = tr.follow_grip(seen, res, fit, grip, last)
-    assert tr.grip_rested and not tr.grip_followed
-    np.testing.assert_allclose(np.degrees(geometry.mat_to_rotvec(T[:3, :3])), [0.0, 0.0, -10.0], atol=1.0)
-    np.testing.assert_allclose(T[:3, 3], last[:3, 3], atol=2e-3)
 
 
 def test_a_fit_that_fixes_every_rotation_ignores_the_grip():
