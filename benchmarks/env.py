@@ -7,8 +7,9 @@ Keys written to benchmarks/out/env.json:
                                  resets, observation), all threads
     env_samples_per_s_per_core   the same divided by the stepping threads (= cores)
     raw_policy_steps_per_s       bare mj_step x 15 on the same model, same threads: the env
-                                 block's start states and PD targets / wrenches replayed (so the
-                                 same contacts), by the faster of the two bare steppers below
+                                 block's start states and each substep's PD targets (ramped, as
+                                 the env applies them) and wrenches replayed (so the same
+                                 contacts), by the faster of the two bare steppers below
     env_vs_raw_ratio             env_samples_per_s / raw_policy_steps_per_s (wall clock)
     env_cpu_us_per_sample / raw_cpu_us_per_sample / env_vs_raw_cpu_ratio
                                  the same in CPU time of this process (all threads): not
@@ -20,6 +21,9 @@ Keys written to benchmarks/out/env.json:
                                  thread) doing the same 15 substeps
     thread_pool_vs_rollout       thread pool / rollout speed (> 1: the thread pool is faster);
                                  the env's ``stepper`` config picks the faster (rollout here)
+    rollout_held_targets_policy_steps_per_s   rollout replaying each step's final PD targets held
+                                 over its substeps (how raw_policy_steps_per_s was measured before
+                                 the ramped targets were replayed: not the env's physics)
     qp_median_us_100vars         contact-model QP (hoic.sim.qp.solve) at 100 variables
     osqp_median_us_100vars       OSQP on the same problems (from benchmarks/qp.py when present)
     qp_share_of_step             time in the contact model / time of the env step
@@ -275,7 +279,7 @@ def main() -> None:
     contacts = []
 
     start_states: list[np.ndarray] = []
-    controls: list[np.ndarray] = []  # (E, ncontrol) of every env step of the last env block
+    controls: list[np.ndarray] = []  # (E, substeps, ncontrol) of every env step of the last env block
 
     def env_block() -> np.ndarray:
         start_states.clear()
@@ -288,15 +292,16 @@ def main() -> None:
             vec.step(a)
             dt += _clock() - t0
             contacts.append(env.frame.contact_valid.sum(axis=1).mean())
-            controls.append(env.sim.control_vector())
+            controls.append(env.sim.control_sequence())
         cm.surface_contact_model_batch = orig
         return dt
 
     def run(job):
         ch, ctrl = job
-        for d, c in zip(ch, ctrl, strict=True):
-            mujoco.mj_setState(m, d, c, cspec)
-            mujoco.mj_step(m, d, n_sub)
+        for d, seq in zip(ch, ctrl, strict=True):
+            for c in seq:  # the substeps' controls
+                mujoco.mj_setState(m, d, c, cspec)
+                mujoco.mj_step(m, d)
 
     def raw_block(pool) -> np.ndarray:
         """Bare mj_step x n_substeps: the env block's start states and controls replayed."""
@@ -310,13 +315,14 @@ def main() -> None:
             dt += _clock() - t0
         return dt
 
-    def rollout_block(ro, rd) -> np.ndarray:
-        """The same with mujoco.rollout (ctrl + xfrc_applied as the control vector)."""
+    def rollout_block(ro, rd, held: bool = False) -> np.ndarray:
+        """The same with mujoco.rollout (ctrl + xfrc_applied as the control vector); ``held``: each
+        step's last substep's controls held over all its substeps."""
         state = np.stack(start_states)
         out = None
         dt = np.zeros(2)
         for c in controls:
-            ctrl = np.repeat(c[:, None], n_sub, axis=1)
+            ctrl = np.repeat(c[:, -1:], n_sub, axis=1) if held else c
             t0 = _clock()
             out, _ = ro.rollout(m, rd, state, ctrl, control_spec=cspec, state=out)
             dt += _clock() - t0
@@ -327,15 +333,16 @@ def main() -> None:
     for a in acts[:5]:
         vec.step(a)
     rounds = 2 if args.quick else 5
-    t_env, t_raw, t_roll = [], [], []
+    t_env, t_raw, t_roll, t_held = [], [], [], []
     with ThreadPoolExecutor(threads) as pool, rollout.Rollout(nthread=threads) as ro:
         rd = [mujoco.MjData(m) for _ in range(threads)]
         for _ in range(rounds):
             t_env.append(env_block())
             t_raw.append(raw_block(pool))
             t_roll.append(rollout_block(ro, rd))
+            t_held.append(rollout_block(ro, rd, held=True))
     c_env, c_raw, c_roll = (np.asarray(x)[:, 1] for x in (t_env, t_raw, t_roll))  # CPU seconds
-    t_env, t_raw, t_roll = (np.asarray(x)[:, 0] for x in (t_env, t_raw, t_roll))  # wall seconds
+    t_env, t_raw, t_roll, t_held = (np.asarray(x)[:, 0] for x in (t_env, t_raw, t_roll, t_held))  # wall s
     n = steps * args.envs
     env_sps = float(np.median(n / t_env))
     pool_sps = float(np.median(n / t_raw))
@@ -360,6 +367,7 @@ def main() -> None:
         "raw_thread_pool_policy_steps_per_s": pool_sps,
         "rollout_policy_steps_per_s": roll_sps,
         "thread_pool_vs_rollout": pool_vs_roll,
+        "rollout_held_targets_policy_steps_per_s": float(np.median(n / t_held)),
         "qp_median_us_100vars": qp_us,
         "osqp_median_us_100vars": osqp_us,
         "qp_share_of_step": qp_time[0] / float(t_env.sum()),

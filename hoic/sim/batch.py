@@ -337,6 +337,19 @@ class BatchSim:
         c[:, w0 : w0 + 6] = self._wrench
         return c
 
+    def control_sequence(self) -> np.ndarray:
+        """(E, n_substeps, n) the last step's ctrl + xfrc_applied at each of its substeps (the PD
+        targets as ``interpolate`` ramped them, the wrench of each update; ``control_vector``'s
+        layout): what a replay of the step applies."""
+        if self._rollout is not None:
+            return self._control.copy()
+        n, nu = self.index.n_substeps, self.model.nu
+        c = np.repeat(self.control_vector()[:, None], n, axis=1)
+        if self.interpolate:
+            p = self._prev_ctrl[:, None]
+            c[:, :, :nu] = p + self._ramp[None, :, None] * (self._ctrl[:, None] - p)
+        return c
+
     def _load(self, e: int, d: mujoco.MjData) -> None:
         mujoco.mj_setState(self.model, d, self._state[e], _STATE)
         d.ctrl[:] = self._ctrl[e]

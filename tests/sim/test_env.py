@@ -335,6 +335,14 @@ def test_rollout_and_thread_steppers_agree(ref):
     c = np.empty(mujoco.mj_stateSize(envs[1].model, spec))
     mujoco.mj_getState(envs[1].model, d, c, spec)
     np.testing.assert_array_equal(envs[0].sim.control_vector()[2], c)
+    # both say alike what each substep applied (a replay of the step): targets ramped from the last
+    # step's to the new ones
+    for env in envs:
+        env.step(-a)
+    seq = [env.sim.control_sequence() for env in envs]
+    np.testing.assert_array_equal(seq[0], seq[1])
+    np.testing.assert_allclose(seq[0][:, -1], envs[0].sim.control_vector(), atol=1e-12)
+    assert np.abs(seq[0][:, 0] - seq[0][:, -1]).max() > 1e-3
 
 
 @pytest.mark.parametrize("stepper", ["rollout", "threads"])
