@@ -16,7 +16,8 @@ Keys written to benchmarks/out/env.json:
                                  disturbed by other processes on a shared machine, but blind to
                                  a core idling while Python runs serially
     load_average_1min            how busy the machine was (os.getloadavg) when measured
-    raw_thread_pool_policy_steps_per_s   Python thread pool of mj_step(m, d, 15)
+    raw_thread_pool_policy_steps_per_s   Python thread pool of mj_step per substep with that
+                                 substep's controls set (as the env's threads stepper ramps them)
     rollout_policy_steps_per_s   mujoco.rollout (ctrl + xfrc_applied, persistent MjData per
                                  thread) doing the same 15 substeps
     thread_pool_vs_rollout       thread pool / rollout speed (> 1: the thread pool is faster);

@@ -402,10 +402,10 @@ class BatchSim:
         state[:, 1 + nq :] = np.where(rejected[:, None], 0.0, qvel)
         sensordata = np.zeros((n, 1, m.nsensordata))
         # the read-out model's discarded step: sensors of the state it starts from (_step_rollout)
-        models = self._readout_list[:n] if n <= self.num_envs else [self._readout_model] * n
-        self._rollout.rollout(models, self._readout_datas, state, np.zeros((n, 1, self._control.shape[2])),
-                              control_spec=_CONTROL, nstep=1, state=np.zeros((n, 1, state.shape[1])),
-                              sensordata=sensordata, skip_checks=True)  # fmt: skip
+        self._rollout.rollout([self._readout_model] * n, self._readout_datas, state,
+                              np.zeros((n, 1, self._control.shape[2])), control_spec=_CONTROL, nstep=1,
+                              state=np.zeros((n, 1, state.shape[1])), sensordata=sensordata,
+                              skip_checks=True)  # fmt: skip
         return state, sensordata[:, 0], rejected
 
     def _set_rows(self, ids: np.ndarray, state: np.ndarray, sensordata: np.ndarray, rejected: np.ndarray) -> None:

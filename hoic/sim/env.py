@@ -42,7 +42,7 @@ def resolve_qp_device(qp_device: str, backend: str) -> str:
     return "host"
 
 
-# the reference states' sensor data is kept up to this size (about 8 kB per frame)
+# the reference states' sensor data (``ImitationEnv._reference_sensors``) is kept up to this size
 _SENSOR_CACHE_BYTES = 512 * 2**20
 
 
