@@ -343,12 +343,16 @@ class BatchSim:
         layout): what a replay of the step applies."""
         if self._rollout is not None:
             return self._control.copy()
-        n, nu = self.index.n_substeps, self.model.nu
-        c = np.repeat(self.control_vector()[:, None], n, axis=1)
+        c = np.repeat(self.control_vector()[:, None], self.index.n_substeps, axis=1)
         if self.interpolate:
-            p = self._prev_ctrl[:, None]
-            c[:, :, :nu] = p + self._ramp[None, :, None] * (self._ctrl[:, None] - p)
+            c[:, :, : self.model.nu] = self._ramped_ctrl()
         return c
+
+    def _ramped_ctrl(self) -> np.ndarray:
+        """(E, n_substeps or 1, nu) the PD targets of each substep: ``_ramp`` of the way from the
+        step's starting targets to the new ones."""
+        p = self._prev_ctrl[:, None]
+        return p + self._ramp[None, :, None] * (self._ctrl[:, None] - p)
 
     def _load(self, e: int, d: mujoco.MjData) -> None:
         mujoco.mj_setState(self.model, d, self._state[e], _STATE)
@@ -451,8 +455,7 @@ class BatchSim:
     def _step_rollout(self, wrench_update=None, updates: int = 1) -> None:
         m, n, nu = self.model, self.index.n_substeps, self.model.nu
         c = self._control
-        p = self._prev_ctrl[:, None]
-        c[:, :, :nu] = p + self._ramp[None, :, None] * (self._ctrl[:, None] - p)
+        c[:, :, :nu] = self._ramped_ctrl()
         w0 = nu + 6 * self._obj  # xfrc_applied rows follow ctrl in the control vector
         c[:, :, w0 : w0 + 6] = self._wrench[:, None]
         t0 = self._state[:, 0].copy()
@@ -492,8 +495,7 @@ class BatchSim:
         r.unstable[:] = reset | self._rejected
 
     def _step_warp(self) -> None:
-        p = self._prev_ctrl[None]
-        ramp = p + self._ramp[:, None, None] * (self._ctrl[None] - p)  # (n or 1, E, nu)
+        ramp = np.ascontiguousarray(self._ramped_ctrl().swapaxes(0, 1))  # (n or 1, E, nu)
         qpos, qvel, sensordata, overflowed = self._warp.step(ramp, self._wrench)
         r, nq = self._raw, self.model.nq
         r.qpos[:], r.qvel[:], r.sensordata[:] = qpos, qvel, sensordata
