@@ -460,3 +460,31 @@ def test_alignment_to_the_true_mesh_is_the_closest_not_the_most_covering(tmp_pat
     handle = pts[pts[:, 0] > true.bounds[0, 0] + 2e-3 * shapes.MUG_R + 3e-3]
     d = 1e3 * surface_distance(handle @ T[:3, :3].T + T[:3, 3], rec)
     assert np.median(d) < 12.0  # the covering candidate: 25 mm
+
+
+def test_alignment_to_the_true_mesh_does_not_depend_on_the_order_of_the_mesh_file(tmp_path):
+    """The same reconstruction with its vertices and faces in another order (as another run of the
+    object stage writes it) must be reported at the same Chamfer distance: feature matching (FPFH +
+    RANSAC) took another of the cup's local optima from some orders (2.8 against 3.3 mm here)."""
+    import trimesh
+
+    from hoic.eval.tracking import align_to_true, chamfer_mm
+    from hoic.synth.objects import write_true_mesh
+    from hoic.testing import shapes
+
+    with np.load(Path(__file__).parent / "data" / "mug_reconstruction.npz") as z:
+        rec = trimesh.Trimesh(z["vertices"].astype(float), z["faces"], process=False)
+    entry = shapes.write_mesh_object(tmp_path, "mug", test_capture="clip", mass=0.05)
+    write_true_mesh(tmp_path / "mug" / "mesh.obj", entry)
+    true = trimesh.load(tmp_path / "mug" / "mesh.obj", force="mesh")
+    distances = []
+    for k in range(3):
+        rng = np.random.default_rng(k)
+        order = rng.permutation(len(rec.vertices))
+        faces = np.argsort(order)[rec.faces][rng.permutation(len(rec.faces))]
+        copy = trimesh.Trimesh(rec.vertices[order], faces, process=False)
+        T, _ = align_to_true(copy, true)
+        aligned = true.copy()
+        aligned.apply_transform(T)
+        distances.append(chamfer_mm(copy, aligned))
+    assert max(distances) - min(distances) < 0.1, distances

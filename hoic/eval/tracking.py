@@ -17,7 +17,7 @@ import numpy as np
 import trimesh
 
 from hoic.capture import write_json
-from hoic.object.canonical import registration_candidates
+from hoic.object.canonical import downsampled_cloud, principal_axis_frames
 
 
 def surface_points(mesh: trimesh.Trimesh, n: int, seed: int = 0) -> np.ndarray:
@@ -27,27 +27,65 @@ def surface_points(mesh: trimesh.Trimesh, n: int, seed: int = 0) -> np.ndarray:
 
 
 def align_to_true(
-    mesh: trimesh.Trimesh, true_mesh: trimesh.Trimesh, *, voxel_m: float = 0.003, seed: int = 0
+    mesh: trimesh.Trimesh,
+    true_mesh: trimesh.Trimesh,
+    *,
+    voxel_m: float = 0.003,
+    seed: int = 0,
+    turn_step_deg: float = 30.0,
+    refine: int = 6,
 ) -> tuple[np.ndarray, float]:
-    """object_from_true (4, 4) and the registration fitness: of the registration candidates
-    (``registration_candidates``), the one with the smallest Chamfer distance between the meshes.
-    Not the highest fitness (true points within 2 voxels, 6 mm): a reconstructed mug with its
-    cup's inside filled got more of them with the handle turned to the wrong side of the cup
-    (docs/benchmarks.md), and every pose error is measured through this alignment."""
+    """object_from_true (4, 4) and the registration fitness (true points within 2 voxels): the
+    alignment with the smallest Chamfer distance between the meshes, searched from a grid of starts.
+
+    Each start pairs the principal axes of both surfaces (the 4 proper sign choices of the
+    reconstruction's) turned about one of the reconstruction's axes in ``turn_step_deg`` steps, and
+    is refined by point-to-plane ICP on 2-voxel clouds; the ``refine`` best by a sampled Chamfer
+    distance are refined again on ``voxel_m`` clouds and the closest by the exact one wins. Why a
+    grid and not feature matching (FPFH + RANSAC): a cup's near-degenerate axes leave several
+    local optima, and RANSAC's pick among them changed with float noise in the mesh file, so the
+    same reconstruction was reported at two Chamfer distances. Why not the highest fitness: a
+    reconstructed mug with its cup's inside filled covered more true points with the handle on the
+    wrong side of the cup (docs/benchmarks.md), and every pose error is measured through this."""
+    import open3d as o3d
+    from scipy.spatial import cKDTree
+
+    reg = o3d.pipelines.registration
     src = surface_points(true_mesh, 20000, seed)
     tgt = surface_points(mesh, 20000, seed + 1)
-    best = (np.eye(4), 0.0, np.inf)
-    seen: list[np.ndarray] = []
-    for T, fit, _ in registration_candidates(src, tgt, voxel_m=voxel_m, seed=seed):
-        if any(np.abs(T - S).max() < 1e-6 for S in seen):  # candidates that ICP took to one optimum
-            continue
-        seen.append(T)
+
+    def icp(s, t, T0, dist):
+        est, stop = reg.TransformationEstimationPointToPlane(), reg.ICPConvergenceCriteria(max_iteration=30)
+        return np.asarray(reg.registration_icp(s, t, dist, T0, est, stop).transformation)
+
+    coarse_s, coarse_t = downsampled_cloud(src, None, 2 * voxel_m), downsampled_cloud(tgt, None, 2 * voxel_m)
+    fine_s, fine_t = downsampled_cloud(src, None, voxel_m), downsampled_cloud(tgt, None, voxel_m)
+    Fs = principal_axis_frames(np.asarray(coarse_s.points))[0]
+    turns = np.concatenate([_axis_rotations(a, turn_step_deg) for a in range(3)])
+    starts = []
+    for Ft in principal_axis_frames(np.asarray(coarse_t.points)):
+        for R in turns:
+            T = np.eye(4)
+            T[:3, :3] = R
+            starts.append(Ft @ T @ np.linalg.inv(Fs))
+    coarse = [icp(coarse_s, coarse_t, icp(coarse_s, coarse_t, T0, 8 * voxel_m), 4 * voxel_m) for T0 in starts]
+    a_pts, b_pts = src[::4], tgt[::4]
+    b_tree = cKDTree(b_pts)
+
+    def sampled_chamfer(T):
+        p = a_pts @ T[:3, :3].T + T[:3, 3]
+        return b_tree.query(p)[0].mean() + cKDTree(p).query(b_pts)[0].mean()
+
+    best = (np.eye(4), np.inf)
+    for i in np.argsort([sampled_chamfer(T) for T in coarse])[:refine]:
+        T = icp(fine_s, fine_t, coarse[i], 2 * voxel_m)
         aligned = true_mesh.copy()
         aligned.apply_transform(T)
         d = chamfer_mm(mesh, aligned, n=5000, seed=seed)
-        if d < best[2]:
-            best = (T, fit, d)
-    return best[0], best[1]
+        if d < best[1]:
+            best = (T, d)
+    fit = reg.evaluate_registration(fine_s, fine_t, 2 * voxel_m, best[0]).fitness
+    return best[0], float(fit)
 
 
 def _cube_rotations() -> np.ndarray:

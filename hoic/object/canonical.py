@@ -52,7 +52,7 @@ log = logging.getLogger(__name__)
 
 
 # ------------------------------------------------------------------------------------ registration
-def _cloud(points: np.ndarray, normals: np.ndarray | None, voxel: float) -> o3d.geometry.PointCloud:
+def downsampled_cloud(points: np.ndarray, normals: np.ndarray | None, voxel: float) -> o3d.geometry.PointCloud:
     pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, float)))
     if normals is not None and len(normals) == len(points):
         pc.normals = o3d.utility.Vector3dVector(np.asarray(normals, float))
@@ -62,7 +62,7 @@ def _cloud(points: np.ndarray, normals: np.ndarray | None, voxel: float) -> o3d.
     return pc
 
 
-def _pca_frames(pts: np.ndarray) -> list[np.ndarray]:
+def principal_axis_frames(pts: np.ndarray) -> list[np.ndarray]:
     """Candidate frames (4, 4) from principal axes: the 4 proper sign choices of the eigenvectors."""
     c = pts.mean(axis=0)
     _, V = np.linalg.eigh(np.cov((pts - c).T))
@@ -104,8 +104,8 @@ def registration_candidates(
     feature matching with RANSAC (``ransac_trials`` seeds) and the 4 x 4 pairings of principal-axis
     frames, each refined by point-to-plane ICP (4 then 2 voxels). Deterministic for a given seed."""
     reg = o3d.pipelines.registration
-    src = _cloud(src_pts, src_normals, voxel_m)
-    tgt = _cloud(tgt_pts, tgt_normals, voxel_m)
+    src = downsampled_cloud(src_pts, src_normals, voxel_m)
+    tgt = downsampled_cloud(tgt_pts, tgt_normals, voxel_m)
     if len(src.points) < 10 or len(tgt.points) < 10:
         raise ValueError("too few points to register")
     feat = o3d.geometry.KDTreeSearchParamHybrid(radius=5 * voxel_m, max_nn=100)
@@ -131,8 +131,8 @@ def registration_candidates(
         )
         cands.append(np.asarray(r.transformation))
     s_pts, t_pts = np.asarray(src.points), np.asarray(tgt.points)
-    for Fs in _pca_frames(s_pts):
-        for Ft in _pca_frames(t_pts):
+    for Fs in principal_axis_frames(s_pts):
+        for Ft in principal_axis_frames(t_pts):
             cands.append(Ft @ np.linalg.inv(Fs))
     out = []
     for T0 in cands:
@@ -391,8 +391,8 @@ def build_object(
     canon_from_local, final_fit = {}, {}
     for c, f in usable.items():
         T0 = canon_from_ref @ ref_from_local[c]
-        src = _cloud(f["cloud_points"], f["cloud_normals"], registration_voxel_m)
-        tgt = _cloud(surf, None, registration_voxel_m)
+        src = downsampled_cloud(f["cloud_points"], f["cloud_normals"], registration_voxel_m)
+        tgt = downsampled_cloud(surf, None, registration_voxel_m)
         r = o3d.pipelines.registration.registration_icp(
             src,
             tgt,
