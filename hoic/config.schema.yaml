@@ -186,7 +186,7 @@ properties:
       reference_candidates: {type: integer, minimum: 1, default: 4, description: "the largest capture surfaces tried as the reference; the one most captures register to wins"}
       keyframe_max_err_m: {type: number, exclusiveMinimum: 0, default: 0.004, description: "key frames whose object points lie farther (median, m) from the first fused surface are left out of the carved fusion"}
       support_gap_m: {type: number, minimum: 0, default: 0.0, description: "a key frame whose lowest fused surface point lies within this distance (m) of the table plane rests on it; the carved fusion closes the never-seen underside down to each such plane (the observed surface's convex hull extruded onto it) instead of at the hull (0 = off)"}
-      carve_edge_px: {type: integer, minimum: 0, default: 0, description: "non-object pixels within this many pixels (processing resolution) of the object's mask are no evidence of free space in the carved fusion (an edge voxel projects beside the mask about half the time: 0 carves the edges away)"}
+      carve_edge_px: {type: integer, minimum: 0, default: 0, description: "non-object pixels within this many pixels (processing resolution) of the object's mask are no evidence of free space in the carved fusion (an edge voxel projects beside the mask about half the time: 0 carves the edges away), and an object pixel is evidence of free space in front of its surface only where no pixel this close is nearer (depth edges inside the mask)"}
   tracking:
     type: object
     description: kinematic estimator (rule track, hoic/tracking/track.py)

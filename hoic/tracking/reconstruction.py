@@ -109,14 +109,16 @@ class CarvedVolume:
     The tracker's TSDF sees object pixels only, so whatever the camera never saw of the object (its
     underside, sides always covered by the hand) stays open, and truncation bands at grazing views
     leave flares. Here each voxel also counts the key frames that see *through* it (a measured
-    non-object surface more than ``carve_margin_m`` behind it: free space) and those that see an
+    surface more than ``carve_margin_m`` behind it: free space) and those that see an
     object surface in front of it (hidden). At extraction a voxel is free when enough frames saw
-    through it, compared with those it was hidden in (a few badly tracked frames must not carve the
-    object's inside); else it keeps its TSDF where the object's surface was measured; else it is
-    inside when it lies inside the convex hull of the observed surface and was hidden behind the
-    object in some frames. The mesh thus closes where the object was never seen (a box's underside)
-    without growing into space the hand always covered, while observed free space keeps
-    concavities (the inside of a banana's curve) open.
+    through it, compared with those it was hidden in or measured on (a few badly tracked frames must
+    not carve the object's inside, nor a surface measured in many more frames: fingers over a mug's
+    rim, seen through it in a few frames, cut a notch into the rim that 40 frames had measured);
+    else it keeps its TSDF where the object's surface was measured; else it is inside when it lies
+    inside the convex hull of the observed surface and was hidden behind the object in some frames.
+    The mesh thus closes where the object was never seen (a box's underside) without growing into
+    space the hand always covered, while observed free space keeps concavities (the inside of a
+    banana's curve, of a cup) open.
 
     The table is solid: a voxel that lies below the table plane (``table``: the plane in the camera
     frame) in half the key frames is outside the object, and so is one without a measured surface
@@ -128,12 +130,13 @@ class CarvedVolume:
 
     Args:
         lo, hi: (3,) corners of the box (object frame, m); voxel_m, sdf_trunc_m as ``ObjectVolume``;
-        carve_margin_m: how far in front of a non-object surface a voxel must be to count as seen
+        carve_margin_m: how far in front of a measured surface a voxel must be to count as seen
             through (beyond pose and depth noise).
         table_margin_m: how far below the table plane a voxel must be to count as below it.
         edge_px: pixels this close to the object's mask are no evidence of free space (a voxel at the
             object's edge projects, rounded, beside the mask about half the time: counted as seen
-            through, the edges would be carved away all round).
+            through, the edges would be carved away all round); an object pixel sees through a
+            voxel only if no pixel this close is nearer than the margin (depth edges in the mask).
         support: (k, 4) planes n . x + d = 0 of the object frame that the object rested on
             (``support_planes``): the observed surface projected onto each joins its convex hull, so
             an underside never seen closes down to the table it stood on, not at the hull's chord.
@@ -195,11 +198,17 @@ class CarvedVolume:
         self.tsdf[i] = (self.tsdf[i] * wgt + sdf[surf] / self.trunc) / (wgt + 1.0)
         self.weight[i] = wgt + 1.0
         free = ~M
+        # an object pixel sees through the voxels well in front of its surface too (a cup's inside,
+        # in front of its far wall), but only where no pixel beside it is nearer: at a depth edge
+        # inside the mask (the rim before the far wall) a rim voxel rounds onto the far pixel
+        nearest = depth[v[idx], u[idx]]
         if self.edge_px > 0:
-            k = 2 * self.edge_px + 1
-            near = cv2.dilate(mask.astype(np.uint8), np.ones((k, k), np.uint8)).astype(bool)
+            k = np.ones((2 * self.edge_px + 1,) * 2, np.uint8)
+            near = cv2.dilate(mask.astype(np.uint8), k).astype(bool)
             free = ~near[v[idx], u[idx]]
-        self.seen_through[idx[free & valid & (sdf > self.margin)]] += 1.0
+            nearest = cv2.erode(np.where(depth > 0, depth, np.inf).astype(np.float32), k)[v[idx], u[idx]]
+        through = (free & valid & (sdf > self.margin)) | (M & valid & (nearest - z[idx] > self.margin))
+        self.seen_through[idx[through]] += 1.0
         self.hidden[idx[M & valid & (sdf < -self.trunc)]] += 1.0
         self.frames += 1
 
@@ -216,7 +225,8 @@ class CarvedVolume:
             pts = np.vstack([pts] + [geometry.project_to_plane(pts, pl) for pl in self.support])
         eq = ConvexHull(pts).equations
         inside_hull = np.all(self.points @ eq[:, :3].T + eq[:, 3] <= 0.5 * self.voxel, axis=1)
-        free = (self.seen_through >= min_seen_through) & (self.seen_through >= hidden_ratio * self.hidden)
+        against = self.hidden + self.weight  # frames whose object surface lay at or in front of the voxel
+        free = (self.seen_through >= min_seen_through) & (self.seen_through >= hidden_ratio * against)
         # a voxel under the table in most key frames is outside whatever was measured there (the
         # slab of a box resting most of the time); one without a measured surface needs only a
         # share (mis-tracked frames put measured parts, a banana's curved ends, under the table)

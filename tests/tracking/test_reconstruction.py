@@ -140,6 +140,32 @@ def test_carved_volume_table_rule_frees_the_never_seen_slab_under_the_table():
     assert np.all(f2[band] == field[band])  # the measured cube is untouched
 
 
+def test_carved_volume_a_surface_measured_in_many_frames_outweighs_a_few_that_see_through_it():
+    """The decision rule on hand-set evidence: a 4 cm cube's measured surface band (40 frames each),
+    part of which a few frames (4: fingers over a mug's rim, or a mis-tracked stretch) see through.
+    That part stays the measured surface; space seen through in many frames and never measured
+    stays free."""
+    from hoic.tracking.reconstruction import CarvedVolume
+
+    vol = CarvedVolume(np.array([-0.03, -0.03, -0.03]), np.array([0.03, 0.03, 0.05]))
+    P = vol.points
+    inner = np.all(np.abs(P[:, :2]) < 0.02, axis=1) & (P[:, 2] > 0.0) & (P[:, 2] < 0.04)
+    d = np.minimum(0.02 - np.abs(P[:, :2]).max(axis=1), np.minimum(P[:, 2], 0.04 - P[:, 2]))
+    band = inner & (d < 0.004)
+    vol.tsdf[band], vol.weight[band] = -d[band] / vol.trunc, 40.0
+    vol.hidden[inner & ~band] = 10.0
+    notch = band & (P[:, 0] > 0.01) & (P[:, 2] > 0.03)
+    vol.seen_through[notch], vol.hidden[notch] = 4.0, 2.0
+    outside = ~inner & (P[:, 2] > 0.045)
+    vol.seen_through[outside] = 20.0
+    vol.frames = 100
+    field = vol.field()
+    assert notch.sum() > 50
+    assert np.all(field[notch] == vol.tsdf[notch])  # the measured surface, not carved
+    assert np.all(field[outside] > 0)
+    assert np.all(field[inner & ~band] < 0)
+
+
 def _turn_on_table(true, height_m: float, frames: int, step_deg: float, integrate) -> None:
     """Render ``true`` turning about the vertical at ``height_m`` above the table; its object pixels
     less than 8 mm above the table count as table (segmentation's table_margin_m). Each frame goes
@@ -238,6 +264,28 @@ def test_carved_volume_support_plane_closes_a_lying_cylinder_down_to_the_table()
     assert low["hull"] > 0.003 and back["hull"] > 0.005, (ratio, back, low)  # the gap the plane closes
     assert -0.0025 < low["support"] < 0.002 and back["support"] < 0.004, (ratio, back, low)
     assert abs(ratio["support"] - 1) < 0.15, ratio  # the wedges by the table the camera never sees fill
+
+
+def test_carved_volume_opens_a_cup_where_the_camera_sees_into_it():
+    """A mug turning upright on the table, seen obliquely from above: the camera sees the upper
+    part of the far inner wall through the opening. Object pixels see through the space in front
+    of their surface, so that part of the cup's inside is free (with non-object pixels only it
+    closed as inside); the walls stay inside."""
+    from hoic.testing import shapes
+    from hoic.tracking.reconstruction import CarvedVolume
+
+    mug, _ = shapes.mug()
+    mug.apply_scale(1e-3)
+    vol = CarvedVolume(mug.bounds[0] - 0.01, mug.bounds[1] + 0.01, edge_px=1)
+    _turn_on_table(mug, 0.0, 12, 30.0, vol.integrate)
+    field = vol.field()
+    P = vol.points * 1e3
+    r = np.hypot(P[:, 0], P[:, 1])
+    top = (r < shapes.MUG_R - shapes.MUG_T - 3) & (np.abs(P[:, 2] - (shapes.MUG_H - 15)) < 5)
+    wall = (r > shapes.MUG_R - shapes.MUG_T + 1.5) & (r < shapes.MUG_R - 1.5) & (P[:, 2] > 12)
+    wall &= P[:, 2] < shapes.MUG_H - 3
+    assert np.mean(field[top] > 0) > 0.7, np.mean(field[top] > 0)  # non-object pixels only: 0.25
+    assert np.mean(field[wall] < 0) > 0.99, np.mean(field[wall] < 0)
 
 
 def test_carved_volume_edge_pixels_are_no_evidence_of_free_space():
