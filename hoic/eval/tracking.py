@@ -61,7 +61,8 @@ def align_to_true(
     coarse_s, coarse_t = downsampled_cloud(src, None, 2 * voxel_m), downsampled_cloud(tgt, None, 2 * voxel_m)
     fine_s, fine_t = downsampled_cloud(src, None, voxel_m), downsampled_cloud(tgt, None, voxel_m)
     Fs = principal_axis_frames(np.asarray(coarse_s.points))[0]
-    turns = np.concatenate([_axis_rotations(a, turn_step_deg) for a in range(3)])
+    # the identity once, then each axis's other turns
+    turns = np.concatenate([np.eye(3)[None]] + [_axis_rotations(a, turn_step_deg)[1:] for a in range(3)])
     starts = []
     for Ft in principal_axis_frames(np.asarray(coarse_t.points)):
         for R in turns:
@@ -70,11 +71,11 @@ def align_to_true(
             starts.append(Ft @ T @ np.linalg.inv(Fs))
     coarse = [icp(coarse_s, coarse_t, icp(coarse_s, coarse_t, T0, 8 * voxel_m), 4 * voxel_m) for T0 in starts]
     a_pts, b_pts = src[::4], tgt[::4]
-    b_tree = cKDTree(b_pts)
+    a_tree, b_tree = cKDTree(a_pts), cKDTree(b_pts)
 
-    def sampled_chamfer(T):
-        p = a_pts @ T[:3, :3].T + T[:3, 3]
-        return b_tree.query(p)[0].mean() + cKDTree(p).query(b_pts)[0].mean()
+    def sampled_chamfer(T):  # each direction in its own cloud's frame: two trees for every candidate
+        R, t = T[:3, :3], T[:3, 3]
+        return b_tree.query(a_pts @ R.T + t)[0].mean() + a_tree.query((b_pts - t) @ R)[0].mean()
 
     best = (np.eye(4), np.inf)
     for i in np.argsort([sampled_chamfer(T) for T in coarse])[:refine]:
