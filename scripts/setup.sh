@@ -21,6 +21,9 @@ if ! "$PY" -c "import ensurepip" >/dev/null 2>&1; then
 fi
 [ -d .venv ] || "$PY" -m venv .venv
 . .venv/bin/activate
+# No wheel cache: the venv alone is several GB, and a cache would hold every wheel a second time
+# on machines whose disk is short.
+export PIP_NO_CACHE_DIR=1
 python -m pip install -q --upgrade pip
 # torch first and pinned: the CPU wheel, never the multi-GB CUDA build an unpinned torch pulls.
 python -m pip install -q "torch==2.13.0"
