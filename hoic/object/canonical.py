@@ -44,6 +44,7 @@ from hoic.tracking.reconstruction import (
     clean_mesh,
     decimate,
     largest_component,
+    seen_through_share,
     support_planes,
 )
 from hoic.tracking.segmentation import table_plane_from_world
@@ -52,7 +53,8 @@ log = logging.getLogger(__name__)
 
 
 # ------------------------------------------------------------------------------------ registration
-def downsampled_cloud(points: np.ndarray, normals: np.ndarray | None, voxel: float) -> o3d.geometry.PointCloud:
+def downsampled_cloud(points: np.ndarray, normals: np.ndarray | None,
+                      voxel: float) -> o3d.geometry.PointCloud:
     pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, float)))
     if normals is not None and len(normals) == len(points):
         pc.normals = o3d.utility.Vector3dVector(np.asarray(normals, float))
@@ -292,6 +294,8 @@ def build_object(
     protrusion_quantile: float = 0.95,
     support_gap_m: float = 0.0,
     carve_edge_px: int = 0,
+    keyframe_max_seen_through: float = 1.0,
+    keyframe_min_measured: int = 5,
 ) -> dict:
     """Canonical mesh + collision model + MJCF of one object (module docstring) into ``out_dir``.
 
@@ -341,7 +345,7 @@ def build_object(
     #    capture) are left out, or they would carve through the object
     ref_from_canon = np.linalg.inv(canon_from_ref)
     tree = cKDTree(first.sample(20000, seed=seed))
-    rejected, keyframes = {}, []
+    rejected, keyframes, kf_capture = {}, [], []
     for c in fused:
         f = usable[c]
         local_from_canon = np.linalg.inv(ref_from_local[c]) @ ref_from_canon
@@ -353,6 +357,7 @@ def build_object(
                 rejected[c] += 1
                 continue
             keyframes.append((d, m, cam_from_canon, table))
+            kf_capture.append(c)
         if rejected[c]:
             log.info("%s: %s: %d of %d key frames disagree with the fused surface, left out", meta["name"], c,
                      rejected[c], len(f["frames"]))
@@ -365,11 +370,39 @@ def build_object(
         lo, hi = np.minimum(lo, foot.min(axis=0) - 0.01), np.maximum(hi, foot.max(axis=0) + 0.01)
     if len(support):
         log.info("%s: rested on %d table plane(s) in the canonical frame", meta["name"], len(support))
-    carved = CarvedVolume(
-        lo, hi, voxel_m=voxel_m, sdf_trunc_m=sdf_trunc_m, support=support, edge_px=carve_edge_px
-    )
-    for d, m, cam_from_canon, table in keyframes:
-        carved.integrate(d.astype(np.float64) * 1e-3, m, K, cam_from_canon, table)
+    def carve(frames: list) -> CarvedVolume:
+        vol = CarvedVolume(lo, hi, voxel_m=voxel_m, sdf_trunc_m=sdf_trunc_m, support=support,
+                           edge_px=carve_edge_px)
+        for d, m, cam_from_canon, table in frames:
+            vol.integrate(d.astype(np.float64) * 1e-3, m, K, cam_from_canon, table)
+        return vol
+
+    carved = carve(keyframes)
+    seen_through = {c: 0 for c in fused}
+    # 2b) key frames that see through the carved model where they saw the table, at their tracked
+    #     pose, carve again without them: a spin gone wrong while the body still fits the depth (a
+    #     mug's handle hidden by the hand) puts the handle where the frame saw the table, passes
+    #     the surface test above, and cuts the rim and handle
+    if keyframe_max_seen_through < 1.0 and len(keyframes):
+        try:
+            pts = carved.mesh().sample(5000, seed=seed)
+        except (ValueError, RuntimeError):  # nothing left to test against: the error below names it
+            pts = np.zeros((0, 3))
+        # only the model's measured surface is evidence against a frame: where the model was closed
+        # without being seen (an underside at the hull), a frame that sees through it is right
+        pts = pts[carved.measured(pts, min_frames=keyframe_min_measured)]
+        if len(pts) >= 50:
+            share = np.array([seen_through_share(pts, d * 1e-3, m, K, T, edge_px=carve_edge_px)
+                              for d, m, T, _ in keyframes])
+            good = share <= keyframe_max_seen_through
+            if 0 < good.sum() < len(keyframes):
+                for c, g in zip(kf_capture, good, strict=True):
+                    seen_through[c] += int(not g)
+                log.info("%s: %d of %d key frames see through more than %.0f %% of the carved model, "
+                         "left out", meta["name"], len(keyframes) - good.sum(), len(keyframes),
+                         100 * keyframe_max_seen_through)
+                keyframes = [k for k, g in zip(keyframes, good, strict=True) if g]
+                carved = carve(keyframes)
     n_frames = carved.frames
     try:
         mesh = clean_mesh(carved.mesh(), max_faces=max_faces, smooth_iterations=smooth_iterations)
@@ -414,6 +447,7 @@ def build_object(
     frames = {
         "reference": ref,
         "rejected_key_frames": rejected,
+        "seen_through_key_frames": seen_through,
         "canonical_from_local": {c: T.tolist() for c, T in canon_from_local.items()},
         "registration_fitness": final_fit,
         "fused_frames": n_frames,

@@ -23,6 +23,8 @@ from hoic.camera import to_pixels
 
 log = logging.getLogger(__name__)
 
+CARVE_MARGIN_M = 0.008  # how far behind a point a measured surface must lie to see through it
+
 
 class ObjectVolume:
     """TSDF of one object in its object frame.
@@ -143,7 +145,7 @@ class CarvedVolume:
     """
 
     def __init__(self, lo: np.ndarray, hi: np.ndarray, *, voxel_m: float = 0.002, sdf_trunc_m: float = 0.005,
-                 carve_margin_m: float = 0.008, table_margin_m: float = 0.001,
+                 carve_margin_m: float = CARVE_MARGIN_M, table_margin_m: float = 0.001,
                  support: np.ndarray | None = None, edge_px: int = 0):
         import open3d.core as o3c
 
@@ -182,33 +184,18 @@ class CarvedVolume:
         if table is not None:
             pl = np.asarray(table, float)
             self.below_table[c @ pl[:3] + pl[3] < -self.table_margin] += 1.0
-        z = c[:, 2]
-        h, w = depth.shape
-        ok = z > 1e-3
-        u, v = np.round(np.nan_to_num(to_pixels(c, K), nan=-1.0)).astype(np.int64).T  # NaN: behind
-        ok &= (u >= 0) & (u < w) & (v >= 0) & (v < h)
-        idx = np.flatnonzero(ok)
-        D = depth[v[idx], u[idx]]
-        M = mask[v[idx], u[idx]]
-        sdf = D - z[idx]
+        idx, u, v = _in_view(c, K, depth.shape)
+        z = c[idx, 2]
+        D = depth[v, u]
+        M = mask[v, u]
+        sdf = D - z
         valid = D > 0
         surf = M & valid & (np.abs(sdf) < self.trunc)
         i = idx[surf]
         wgt = self.weight[i]
         self.tsdf[i] = (self.tsdf[i] * wgt + sdf[surf] / self.trunc) / (wgt + 1.0)
         self.weight[i] = wgt + 1.0
-        free = ~M
-        # an object pixel sees through the voxels well in front of its surface too (a cup's inside,
-        # in front of its far wall), but only where no pixel beside it is nearer: at a depth edge
-        # inside the mask (the rim before the far wall) a rim voxel rounds onto the far pixel
-        nearest = depth[v[idx], u[idx]]
-        if self.edge_px > 0:
-            k = np.ones((2 * self.edge_px + 1,) * 2, np.uint8)
-            near = cv2.dilate(mask.astype(np.uint8), k).astype(bool)
-            free = ~near[v[idx], u[idx]]
-            nearest = cv2.erode(np.where(depth > 0, depth, np.inf).astype(np.float32), k)[v[idx], u[idx]]
-        through = (free & valid & (sdf > self.margin)) | (M & valid & (nearest - z[idx] > self.margin))
-        self.seen_through[idx[through]] += 1.0
+        self.seen_through[idx[_sees_through(depth, mask, u, v, z, self.margin, self.edge_px)]] += 1.0
         self.hidden[idx[M & valid & (sdf < -self.trunc)]] += 1.0
         self.frames += 1
 
@@ -236,6 +223,14 @@ class CarvedVolume:
         inside = inside_hull & (self.hidden >= min_weight)  # never measured: behind the object, in its hull
         return np.where(free, 1.0, np.where(surf, self.tsdf, np.where(inside, -1.0, 1.0))).astype(np.float32)
 
+    def measured(self, pts: np.ndarray, min_frames: int) -> np.ndarray:
+        """Whether points (N, 3), object frame, lie at a voxel whose surface was measured in at
+        least ``min_frames`` key frames (its TSDF weight)."""
+        from scipy.spatial import cKDTree
+
+        _, j = cKDTree(self.points).query(np.asarray(pts, float))
+        return self.weight[j] >= min_frames
+
     def _largest_cluster(self, pts: np.ndarray) -> np.ndarray:
         """The largest 26-connected cluster of voxel positions: stray surface specks (a few
         mis-segmented or mis-posed pixels) must not widen the hull."""
@@ -261,6 +256,56 @@ class CarvedVolume:
         wt[self.index] = 1.0
         m = self.grid.extract_triangle_mesh(weight_threshold=0.5).to_legacy()
         return trimesh.Trimesh(np.asarray(m.vertices), np.asarray(m.triangles), process=True)
+
+
+def _in_view(c: np.ndarray, K: np.ndarray, shape: tuple[int, int]
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Points (N, 3) of the camera frame that project, rounded, into an image of ``shape``: their
+    indices and pixel columns and rows."""
+    h, w = shape
+    ok = c[:, 2] > 1e-3
+    u, v = np.round(np.nan_to_num(to_pixels(c, K), nan=-1.0)).astype(np.int64).T  # NaN: behind
+    ok &= (u >= 0) & (u < w) & (v >= 0) & (v < h)
+    idx = np.flatnonzero(ok)
+    return idx, u[idx], v[idx]
+
+
+def _sees_through(depth: np.ndarray, mask: np.ndarray, u: np.ndarray, v: np.ndarray, z: np.ndarray,
+                  margin: float, edge_px: int) -> np.ndarray:
+    """Whether a frame sees through points at depth z (m) that project onto pixels (u, v): its
+    measured surface there lies more than ``margin`` behind them (free space), at a non-object pixel
+    farther than ``edge_px`` from the object's mask, or at an object pixel with no pixel that close
+    nearer (``CarvedVolume``)."""
+    D = depth[v, u]
+    M = mask[v, u]
+    valid = D > 0
+    free = ~M
+    # an object pixel sees through the voxels well in front of its surface too (a cup's inside,
+    # in front of its far wall), but only where no pixel beside it is nearer: at a depth edge
+    # inside the mask (the rim before the far wall) a rim voxel rounds onto the far pixel
+    nearest = D
+    if edge_px > 0:
+        k = np.ones((2 * edge_px + 1,) * 2, np.uint8)
+        near = cv2.dilate(mask.astype(np.uint8), k).astype(bool)
+        free = ~near[v, u]
+        nearest = cv2.erode(np.where(depth > 0, depth, np.inf).astype(np.float32), k)[v, u]
+    return (free & valid & (D - z > margin)) | (M & valid & (nearest - z > margin))
+
+
+def seen_through_share(points: np.ndarray, depth: np.ndarray, mask: np.ndarray, K: np.ndarray,
+                       camera_from_object: np.ndarray, *, margin_m: float = CARVE_MARGIN_M,
+                       edge_px: int = 0) -> float:
+    """The share of an object's surface points (N, 3), object frame, that a key frame at
+    ``camera_from_object`` sees through (``_sees_through``), of those in its view. At the right
+    pose it is the few edge points that round beside the mask; at a wrong one the parts of the
+    surface that stand where the frame saw the table (a mug's handle at a spin the tracker got
+    wrong, while its body still fits the depth)."""
+    T = np.asarray(camera_from_object, float)
+    c = np.asarray(points, float) @ T[:3, :3].T + T[:3, 3]
+    idx, u, v = _in_view(c, K, depth.shape)
+    if len(idx) == 0:
+        return 1.0
+    return float(np.mean(_sees_through(depth, mask, u, v, c[idx, 2], margin_m, edge_px)))
 
 
 def largest_component(mesh: trimesh.Trimesh) -> trimesh.Trimesh:

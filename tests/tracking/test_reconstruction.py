@@ -8,6 +8,7 @@ from clips import BOX_RGB, camera
 
 from hoic import geometry
 from hoic.synth.objects import make_mesh
+from hoic.testing import shapes
 from hoic.testing.render import SceneRenderer, add_sensor_noise
 from hoic.tracking.reconstruction import ObjectVolume, boundary_loops, clean_mesh, close_holes, decimate
 
@@ -271,7 +272,6 @@ def test_carved_volume_opens_a_cup_where_the_camera_sees_into_it():
     part of the far inner wall through the opening. Object pixels see through the space in front
     of their surface, so that part of the cup's inside is free (with non-object pixels only it
     closed as inside); the walls stay inside."""
-    from hoic.testing import shapes
     from hoic.tracking.reconstruction import CarvedVolume
 
     mug, _ = shapes.mug()
@@ -319,3 +319,38 @@ def test_carved_volume_edge_pixels_are_no_evidence_of_free_space():
     assert beside.sum() > 20 and np.all(counts[0][beside] == 1) and np.all(counts[1][beside] == 0)
     np.testing.assert_array_equal(counts[1][far], counts[0][far])
     assert np.all(counts[0][far] == 1)
+
+
+def test_seen_through_share_tells_a_wrong_spin_that_still_fits_the_depth():
+    """A mug seen at rest: at its true pose a key frame sees through almost none of the mug's
+    surface; at the pose turned 60 degrees about its axis (the tracker's spin lost while the hand
+    hid the handle) the body still fits the depth to the noise, but the handle stands where the
+    frame saw the table. ``build_object`` leaves such key frames out of the carving
+    (``object_model.keyframe_max_seen_through``); before, they cut a notch where the handle is."""
+    from scipy.spatial import cKDTree
+
+    from hoic.object.canonical import _keyframe_error
+    from hoic.tracking.reconstruction import seen_through_share
+
+    mug, _ = shapes.mug()
+    mug.apply_scale(1e-3)
+    intr = camera()
+    r = SceneRenderer(intr, mug, object_rgb=BOX_RGB)
+    K = intr.K.copy()
+    K[:2] /= 2
+    T = np.eye(4)
+    T[:3, :3] = geometry.rotvec_to_mat(np.array([0.0, 0.0, np.radians(-60.0)]))  # handle seen from the side
+    f = r.render(None, geometry.mat_to_pose(T))
+    r.close()
+    d = add_sensor_noise(f.depth, np.random.default_rng(0))[::2, ::2]
+    mask = f.object[::2, ::2]
+    cam_from_obj = np.linalg.inv(intr.world_from_camera) @ T
+    spun = np.eye(4)
+    spun[:3, :3] = geometry.rotvec_to_mat(np.array([0.0, 0.0, np.radians(60.0)]))
+    pts = mug.sample(5000, seed=0)
+    share = {k: seen_through_share(pts, d, mask, K, cam_from_obj @ S, edge_px=1)
+             for k, S in (("true", np.eye(4)), ("spun", spun))}
+    assert share["true"] < 0.01 and share["spun"] > 0.03, share
+    # what the key frame check had before: the spun pose's object points still lie on the surface
+    err = _keyframe_error((d * 1e3).astype(np.uint16), mask, K, cam_from_obj @ spun, cKDTree(pts))
+    assert err < 0.004, err
