@@ -195,8 +195,9 @@ object_model:
                                   # references (0.5 fused the banana's two mis-tracked captures: docs/tracking.md)
   reference_candidates: 4         # the largest capture surfaces tried as the reference (each: one registration per capture)
   keyframe_max_err_m: 0.004       # key frames farther (median) from the first fused surface are left out
-  keyframe_max_seen_through: 0.03 # key frames seeing through more of the carved model's measured surface are left out and
-                                  # the rest carved again (a wrong spin: the mug's handle where the frame saw the table)
+  keyframe_max_seen_through: 0.03 # key frames seeing through more of the carved model's measured surface (and over 3x the
+                                  # median frame's share) are left out and the rest carved again (a wrong spin: the mug's
+                                  # handle where the frame saw the table)
   keyframe_min_measured: 5        # voxels measured in this many key frames are the measured surface (not closed unseen)
   support_gap_m: 0.015            # a key frame whose lowest fused surface point is this close to the table rests on it:
                                   # the never-seen underside closes down to that plane (0 = off: closes at the hull)

@@ -394,13 +394,15 @@ def build_object(
         if len(pts) >= 50:
             share = np.array([seen_through_share(pts, d * 1e-3, m, K, T, edge_px=carve_edge_px)
                               for d, m, T, _ in keyframes])
-            good = share <= keyframe_max_seen_through
+            # an outlier among the fusion's key frames, too: with many captures the typical frame
+            # sees through more (each capture is registered to the reference only to a millimetre)
+            limit = max(keyframe_max_seen_through, 3.0 * float(np.median(share)))
+            good = share <= limit
             if 0 < good.sum() < len(keyframes):
                 for c, g in zip(kf_capture, good, strict=True):
                     seen_through[c] += int(not g)
-                log.info("%s: %d of %d key frames see through more than %.0f %% of the carved model, "
-                         "left out", meta["name"], len(keyframes) - good.sum(), len(keyframes),
-                         100 * keyframe_max_seen_through)
+                log.info("%s: %d of %d key frames see through more than %.1f %% of the carved model, "
+                         "left out", meta["name"], len(keyframes) - good.sum(), len(keyframes), 100 * limit)
                 keyframes = [k for k, g in zip(keyframes, good, strict=True) if g]
                 carved = carve(keyframes)
     n_frames = carved.frames
