@@ -12,7 +12,9 @@ points, world-aligned axes). ``build_object``:
    surface puts the canonical frame on the object's principal axes with the origin at its
    bounding-box centre (``principal_frame``);
 3. fuses the key frames again in the canonical frame with free-space carving
-   (``reconstruction.CarvedVolume``: closed where the object was never seen), cleans the mesh
+   (``reconstruction.CarvedVolume``: closed where the object was never seen), leaves out the key
+   frames that see through the carved model's measured surface (a wrong tracked pose that still
+   fits the depth) and carves again without them, cleans the mesh
    (``reconstruction.clean_mesh``), re-centres the frame on it and re-registers each capture's
    surface to the final mesh by ICP;
 4. builds the CoACD collision model inside the mesh and the object MJCF
