@@ -394,13 +394,13 @@ def build_object(
         # without being seen (an underside at the hull), a frame that sees through it is right
         pts = pts[carved.measured(pts, min_frames=keyframe_min_measured)]
         if len(pts) >= 50:
-            share = np.array([seen_through_share(pts, d * 1e-3, m, K, T, edge_px=carve_edge_px)
-                              for d, m, T, _ in keyframes])
+            share = np.array([seen_through_share(pts, d * 1e-3, m, K, T, margin_m=carved.margin,
+                                                 edge_px=carved.edge_px) for d, m, T, _ in keyframes])
             # an outlier among the fusion's key frames, too: with many captures the typical frame
             # sees through more (each capture is registered to the reference only to a millimetre)
             limit = max(keyframe_max_seen_through, 3.0 * float(np.median(share)))
-            good = share <= limit
-            if 0 < good.sum() < len(keyframes):
+            good = share <= limit  # at least the half at or below the median
+            if not good.all():
                 for c, g in zip(kf_capture, good, strict=True):
                     seen_through[c] += int(not g)
                 log.info("%s: %d of %d key frames see through more than %.1f %% of the carved model, "
