@@ -111,6 +111,8 @@ tracking:
     object_floor_m: 0.002 # ... except object-coloured ones above this that touch the object: its base, for the
                           # object model's shape (not the fit's points; docs/tracking.md)
     min_blob_px: 20       # smaller connected components are noise
+    open_px: 3            # side of a morphological opening of each mask before that (<= 1: none; 3 removed the mug's
+                          # handle and 15-30 % of textured objects' pixels: docs/tracking.md, "Segmentation")
     adapt_rate: 0.05      # per-frame update of the colour models towards confident pixels
   hand:
     num_points: 256       # observed hand points per frame (random subset)
@@ -203,6 +205,23 @@ object_model:
                                   # the never-seen underside closes down to that plane (0 = off: closes at the hull)
   carve_edge_px: 1                # non-object pixels this close to the object's mask do not carve (the edge voxels
                                   # that land beside the mask; 0: the edges carved away, 1-2 mm all round)
+
+# Kinematic output (rule kinematic): each capture's tracked object poses in the canonical frame, refit
+# to the finished object model (hoic/tracking/refit.py; docs/tracking.md, "Refit to the object model").
+kinematic:
+  enabled: true           # false: the tracker's poses as they are (what `hoic live` gives)
+  model_points: 4000      # points sampled evenly on the object model's surface (with its normals)
+  num_points: 500         # observed object points per frame (random subset)
+  icp_max_dist_m: 0.01
+  icp_iterations: 10
+  tukey_m: 0.005
+  free_space_margin_m: 0.01
+  min_points: 40          # frames with fewer object pixels keep the tracker's motion
+  min_fitness: 0.3
+  spin_hypotheses: 12     # turns about the vertical tried when a fit sees through the model (<= 1: none)
+  spin_free_space: 0.05   # ... more than this share of it
+  spin_fitness_tol: 0.02  # a start or turn fitting this much worse (ICP fitness) is not taken
+  window: 31              # frames over which the correction to the tracker's poses is smoothed (1: none)
 
 # Surface contact model (Sec. 3.2) behind the physics reward; mu is the simulator's (one mu
 # everywhere), so it is not set here.

@@ -96,7 +96,8 @@ def bench_object(obj: str, cfg: dict, work: Path | None, tmp: Path, max_frames: 
     t0 = time.perf_counter()
     model = build_object(fusion, meta, out / "object", seed=cfg["seed"], **cfg["object_model"])
     reconstruct_s = time.perf_counter() - t0
-    write_kinematic(out / cap_name / "track.npz", out / "object", cap_name, out / cap_name / "kinematic.npz")
+    write_kinematic(out / cap_name / "track.npz", out / "object", cap_name, out / cap_name / "kinematic.npz",
+                    capture_dir=cap_dir, refit=cfg["kinematic"], seed=cfg["seed"])
     # evaluation only from here: the true mesh aligns the canonical frame for the 3-D errors
     align = write_alignment(out / "object", raw / meta.get("mesh", "mesh.obj"), out / "object" / "align.json")
     capture = Capture.open(cap_dir)

@@ -88,7 +88,8 @@ def cmd_object(args) -> int:
     s = build_object(fusion, meta, work / "object", seed=cfg["seed"], **cfg["object_model"])
     print(f"{work / 'object'}: {s['parts']} parts, {s['faces']} faces, {s['reconstruct_s']:.1f} s")
     for c in fusion:
-        write_kinematic(work / c / "track.npz", work / "object", c, work / c / "kinematic.npz")
+        write_kinematic(work / c / "track.npz", work / "object", c, work / c / "kinematic.npz",
+                        capture_dir=Path(args.object_dir) / c, refit=cfg["kinematic"], seed=cfg["seed"])
         print(f"{work / c / 'kinematic.npz'}")
     return 0
 

@@ -219,6 +219,7 @@ properties:
           table_margin_m: {type: number, minimum: 0, default: 0.008, description: "pixels lower than this above the table are table (m)"}
           object_floor_m: {type: number, minimum: 0, default: 0.008, description: "object-coloured pixels between this height (m) and table_margin_m that touch the object mask are the object's base (>= table_margin_m: off)"}
           min_blob_px: {type: integer, minimum: 1, default: 20, description: "connected components smaller than this are dropped"}
+          open_px: {type: integer, minimum: 0, default: 0, description: "side (px) of the morphological opening of each class's mask before the blob filter; <= 1 = none (3 removed a mug's handle)"}
           adapt_rate: {type: number, minimum: 0, default: 0.05, description: "per-frame update of the colour models (0 = fixed hints)"}
       hand:
         type: object
@@ -273,6 +274,25 @@ properties:
           fuse_free_space: {type: number, minimum: 0, maximum: 1, default: 1.0, description: "a fit with more than this share of the model in free space is tracked but not fused into the model; 1 = off"}
           free_space_margin_m: {type: number, exclusiveMinimum: 0, default: 0.01, description: "a model point counts as in free space when the observed surface at its pixel is farther than this behind it"}
           fuse_fitness: {type: number, minimum: 0, maximum: 1, default: 0.8, description: "ICP fitness below which a tracked frame is not fused into the model"}
+  kinematic:
+    type: object
+    description: kinematic output (rule kinematic, hoic/tracking/refit.py) - the tracked object poses in the canonical frame, refit to the finished object model
+    additionalProperties: false
+    default: {}
+    properties:
+      enabled: {type: boolean, default: true, description: "refit the poses (false: the tracker's, as hoic live gives them)"}
+      model_points: {type: integer, minimum: 100, default: 4000, description: "points sampled evenly on the object model's surface"}
+      num_points: {type: integer, minimum: 10, default: 500, description: "observed object points per frame (random subset)"}
+      icp_max_dist_m: {type: number, exclusiveMinimum: 0, default: 0.01, description: "ICP correspondence distance (m)"}
+      icp_iterations: {type: integer, minimum: 1, default: 10, description: "ICP iterations per start"}
+      tukey_m: {type: number, exclusiveMinimum: 0, default: 0.005, description: "Tukey kernel width (m)"}
+      free_space_margin_m: {type: number, minimum: 0, default: 0.01, description: "a model point this far (m) in front of the observed surface at its pixel is where the camera sees through"}
+      min_points: {type: integer, minimum: 6, default: 40, description: "frames with fewer object pixels keep the tracker's motion with the last correction"}
+      min_fitness: {type: number, minimum: 0, maximum: 1, default: 0.3, description: "ICP fits below this fitness are no fit"}
+      spin_hypotheses: {type: integer, minimum: 0, default: 12, description: "turns about the vertical tried from a fit that sees through more than spin_free_space of the model (<= 1 = none)"}
+      spin_free_space: {type: number, minimum: 0, maximum: 1, default: 0.05, description: "share of the model seen through above which the spin search runs"}
+      spin_fitness_tol: {type: number, minimum: 0, maximum: 1, default: 0.02, description: "a start or turn whose fitness is this much below the best is not taken"}
+      window: {type: integer, minimum: 1, default: 31, description: "frames (centred) over which the correction to the tracker's poses is smoothed; 1 = none"}
   contact_model:
     type: object
     description: surface contact model behind the physics reward (hoic/sim/contact_model.py)

@@ -1,7 +1,7 @@
 # Rules: kinematic estimator and object model.
 # DAG: track (per capture: hand + object in the capture's own object frame, key frames for fusion)
 # -> object (per object: captures registered to one canonical frame, fused mesh, CoACD, MJCF)
-# -> kinematic (per capture: object poses in the canonical mesh frame).
+# -> kinematic (per capture: object poses in the canonical mesh frame, refit to the object model).
 rule track:
     input:
         intrinsics="raw/{obj}/{cap}/intrinsics.json",
@@ -53,8 +53,13 @@ rule kinematic:
     input:
         track="work/{obj}/{cap}/track.npz",
         frames="work/{obj}/object/frames.json",
+        mesh="work/{obj}/object/mesh.obj",
+        intrinsics="raw/{obj}/{cap}/intrinsics.json",  # the capture's depth: the refit's observations
     output:
         "work/{obj}/{cap}/kinematic.npz",
+    params:
+        kinematic=config["kinematic"],
+        seed=config["seed"],
     resources:
         **rule_resources("kinematic", config),
     log:

@@ -500,9 +500,18 @@ def canonical_object_pose(object_pose_local: np.ndarray, local_from_canon: np.nd
 
 
 def write_kinematic(
-    track_npz: str | os.PathLike, frames_json_dir: str | os.PathLike, capture: str, out: str | os.PathLike
+    track_npz: str | os.PathLike,
+    frames_json_dir: str | os.PathLike,
+    capture: str,
+    out: str | os.PathLike,
+    *,
+    capture_dir: str | os.PathLike | None = None,
+    refit: dict | None = None,
+    seed: int = 0,
 ) -> dict:
-    """kinematic.npz of one capture: the track with object_pose in the canonical object frame.
+    """kinematic.npz of one capture: the track with object_pose in the canonical object frame,
+    refit to the object model (``frames_json_dir``/mesh.obj) from the raw capture ``capture_dir``
+    when ``refit`` (config ``kinematic``) is enabled (``hoic.tracking.refit``).
 
     Keys: hand_pose (T, 26), object_pose (T, 7) (canonical mesh frame in world), fit_residual (T,),
     lost (T,) bool, timestamps (T,), fps, K (3, 3), width, height, world_from_camera (4, 4); also
@@ -519,10 +528,25 @@ def write_kinematic(
             ]
         )
     local_from_canon = np.linalg.inv(np.asarray(frames["canonical_from_local"][capture], float))
-    out_arrays = {k: v for k, v in tr.items() if k != "object_pose_local"}
+    per_frame = ("object_pose_local", "object_mask_bits", "process_shape", "process_stride")
+    out_arrays = {k: v for k, v in tr.items() if k not in per_frame}
     out_arrays["object_pose"] = canonical_object_pose(tr["object_pose_local"], local_from_canon)
+    summary = {"capture": capture, "frames": len(tr["hand_pose"]), "lost_pct": 100 * float(tr["lost"].mean())}
+    opts = dict(refit or {})
+    if opts.pop("enabled", False):
+        from hoic.tracking.refit import refit_capture
+
+        if "object_mask_bits" not in tr:
+            raise CaptureError([f"{track_npz}: no object masks (object_mask_bits) to refit the poses from; "
+                                f"it was made by an older tracker: track the capture again"])
+        if capture_dir is None:
+            raise ValueError("write_kinematic: refit needs the raw capture (capture_dir)")
+        out_arrays["object_pose"], s = refit_capture(
+            tr, out_arrays["object_pose"], mesh_from_dir(frames_json_dir), capture_dir, seed=seed, **opts
+        )
+        summary.update(s)
     save_npz(out, **out_arrays)
-    return {"capture": capture, "frames": len(tr["hand_pose"]), "lost_pct": 100 * float(tr["lost"].mean())}
+    return summary
 
 
 def mesh_from_dir(object_dir: str | os.PathLike) -> trimesh.Trimesh:

@@ -146,6 +146,17 @@ class ObjectTracker:
             v, u = v[pick], u[pick]
         return from_pixels(u, v, depth[v, u].astype(float), self.K)
 
+    def observe(self, depth: np.ndarray, mask: np.ndarray) -> o3d.geometry.PointCloud:
+        """This frame's object points (camera frame, a random subset of ``num_points``) as ICP's
+        source; the frame's depth is the free-space test's (``free_space``) from now on."""
+        self._depth = depth
+        return o3d.geometry.PointCloud(o3d.utility.Vector3dVector(self._points(depth, mask)))
+
+    def fit(self, src: o3d.geometry.PointCloud, start: np.ndarray):
+        """(world_from_object, ICP result) of ``src`` to the model from the pose ``start``."""
+        res = self._icp(src, start, self.max_dist)
+        return self._pose(res), res
+
     def _refresh_model(self) -> None:
         pc = self.volume.point_cloud()
         if len(pc.points) < self.min_points:

@@ -111,6 +111,9 @@ class Segmenter:
         object_floor_m: object-coloured pixels between this height and ``table_margin_m`` that
             touch the object's mask are the object's (its base); >= ``table_margin_m``: off.
         min_blob_px: connected components smaller than this are dropped.
+        open_px: side of the square morphological opening of each class's mask before the blob
+            filter (<= 1: none). An opening removes what is thinner than its side: at 3 px on a
+            320-pixel-wide image it removed a mug's handle and speckled a textured body.
         adapt_rate: weight of each frame's confident pixels in the colour models (0 = fixed hints).
     """
 
@@ -126,6 +129,7 @@ class Segmenter:
         table_margin_m: float = 0.008,
         object_floor_m: float = 0.008,
         min_blob_px: int = 20,
+        open_px: int = 0,
         adapt_rate: float = 0.05,
     ):
         self.c_obj = chroma(object_rgb)
@@ -139,7 +143,7 @@ class Segmenter:
         self.floor = object_floor_m
         self.min_blob = min_blob_px
         self.rate = adapt_rate
-        self._kernel = np.ones((3, 3), np.uint8)
+        self._kernel = np.ones((open_px, open_px), np.uint8) if open_px > 1 else None
 
     def __call__(self, color: np.ndarray, depth: np.ndarray) -> Segmentation:
         h, w = depth.shape
@@ -194,7 +198,9 @@ class Segmenter:
         return ch, d_obj, np.sqrt(((ch - self.c_hand) ** 2).sum(axis=1))
 
     def _clean(self, mask: np.ndarray) -> np.ndarray:
-        m = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_OPEN, self._kernel)
+        m = mask.astype(np.uint8)
+        if self._kernel is not None:
+            m = cv2.morphologyEx(m, cv2.MORPH_OPEN, self._kernel)
         n, lab, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
         if n <= 1:
             return m.astype(bool)

@@ -357,6 +357,9 @@ def track_capture(
     hand_lost = np.ones(T, bool)
     obj_lost = np.ones(T, bool)
     hidden = np.zeros(T, bool)
+    # the object's fit mask per frame, bit-packed: the kinematic rule refits the poses to the
+    # finished object model from these pixels (hoic/tracking/refit.py)
+    mask_bits = np.zeros((T, (hp * wp + 7) // 8), np.uint8)
     zero_depth: list[int] = []
     fus_depth, fus_mask, fus_pose, fus_frames = [], [], [], []
     t_proc = c_proc = 0.0
@@ -368,6 +371,8 @@ def track_capture(
         r = ft.step(color, depth)
         if r.segmentation is None:
             zero_depth.append(i)
+        else:
+            mask_bits[i] = np.packbits(r.segmentation.object)
         if r.hand_pose is not None:
             hand_pose[i] = r.hand_pose
             residual[i] = r.fit_residual
@@ -458,6 +463,9 @@ def track_capture(
         world_estimated=np.bool_(ft.world_estimated),
         track_fps=np.float64(track_fps),
         track_fps_wall=np.float64(T / max(t_proc, 1e-9)),
+        object_mask_bits=mask_bits,
+        process_shape=np.array([hp, wp], np.int64),
+        process_stride=np.int64(ft.stride),
     )
     summary = {
         "capture": name,

@@ -81,6 +81,23 @@ def test_build_object_and_kinematic_from_a_tracked_clip(tracked_clip, tmp_path):
 
     d = cKDTree(true_world.sample(20000, seed=0)).query(est_world.sample(5000, seed=1))[0]
     assert np.percentile(d, 50) < 0.003
+    # refit to the object model from the clip's depth (config kinematic): the well-tracked box stays
+    # where the tracker had it, to the model's accuracy, and its surface still lies on the true one
+    refit = config.load("config.yaml")["kinematic"]
+    s = write_kinematic(tracked_clip["track"], out, cap.name, tmp_path / "refit.npz", capture_dir=cap, refit=refit)
+    ref = dict(np.load(tmp_path / "refit.npz"))
+    assert s["refit_frames"] >= 0.9 * len(ref["object_pose"]) and "object_mask_bits" not in ref
+    shift = np.linalg.norm(ref["object_pose"][:, :3] - kin["object_pose"][:, :3], axis=1)
+    assert np.median(shift) < 0.003, shift
+    est_world = mesh.copy()
+    est_world.apply_transform(geometry.pose_to_mat(ref["object_pose"][0]))
+    d = cKDTree(true_world.sample(20000, seed=0)).query(est_world.sample(5000, seed=1))[0]
+    assert np.percentile(d, 50) < 0.003
+    # a track without the object masks (an older tracker's) is refused by name
+    tr.pop("object_mask_bits")
+    np.savez(tmp_path / "old_track.npz", **tr)
+    with pytest.raises(CaptureError, match="old_track.npz: no object masks"):
+        write_kinematic(tmp_path / "old_track.npz", out, cap.name, tmp_path / "k.npz", capture_dir=cap, refit=refit)
 
 
 def test_chamfer_of_identical_and_shifted_meshes():

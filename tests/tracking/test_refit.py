@@ -1,0 +1,79 @@
+"""The kinematic rule's refit of the tracked object poses to the finished object model
+(``hoic.tracking.refit``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import open3d as o3d
+import pytest
+from clips import BOX_RGB, camera
+
+from hoic import geometry
+from hoic.testing import shapes
+from hoic.testing.render import SceneRenderer, add_sensor_noise
+from hoic.tracking.refit import refit_poses
+
+
+def _turn(deg: float) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = geometry.rotvec_to_mat(np.array([0.0, 0.0, np.radians(deg)]))
+    return T
+
+
+@pytest.fixture(scope="module")
+def mug_at_rest():
+    """A mug resting on the table with its handle seen from the side: three noisy frames at
+    processing resolution (depth, mask), the true pose, intrinsics and the model's points."""
+    import trimesh
+
+    mug, _ = shapes.mug()
+    mug.apply_scale(1e-3)
+    intr = camera()
+    true = _turn(-60.0)
+    r = SceneRenderer(intr, mug, object_rgb=BOX_RGB)
+    f = r.render(None, geometry.mat_to_pose(true))
+    r.close()
+    rng = np.random.default_rng(0)
+    frames = [(add_sensor_noise(f.depth, rng)[::2, ::2], f.object[::2, ::2]) for _ in range(3)]
+    K = intr.K.copy()
+    K[:2] /= 2
+    pts, face = trimesh.sample.sample_surface_even(mug, 4000, seed=0)
+    model = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+    model.normals = o3d.utility.Vector3dVector(mug.face_normals[face])
+    return {"frames": frames, "true": true, "K": K, "shape": frames[0][0].shape, "W": intr.world_from_camera,
+            "model": model}
+
+
+def _spin_error_deg(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.degrees(geometry.rot_angle_between(a[:3, :3], b[:3, :3])))
+
+
+def test_refit_turns_a_lost_spin_back_where_the_handle_is_seen(mug_at_rest):
+    """The tracker's pose turned 60 degrees about the mug's axis (its spin lost in the hand; set
+    down, the body still fits the depth): the refit finds the true spin, since at the wrong one
+    the handle stands where the camera sees the table. ICP alone from the wrong spin does not."""
+    m = mug_at_rest
+    tracked = np.repeat((m["true"] @ _turn(60.0))[None], 3, axis=0)
+    lost = np.zeros(3, bool)
+    args = (tracked, lost, m["frames"], m["K"], m["shape"], m["W"], m["model"])
+    refit, s = refit_poses(*args, window=1)
+    assert s["spin_corrections"] >= 1 and s["refit_frames"] == 3
+    for W in refit:
+        assert _spin_error_deg(W, m["true"]) < 3.0
+        assert np.linalg.norm(W[:3, 3] - m["true"][:3, 3]) < 0.003
+    icp_only, _ = refit_poses(*args, window=1, spin_hypotheses=0)
+    assert min(_spin_error_deg(W, m["true"]) for W in icp_only) > 30.0
+
+
+def test_refit_keeps_the_tracker_motion_through_lost_frames(mug_at_rest):
+    """A frame the tracker lost keeps the tracker's motion with the last correction: corrected in
+    frame 0, still corrected in frame 1 though nothing was fitted there, and the tracker's turn
+    between frames 1 and 2 (here none) is kept."""
+    m = mug_at_rest
+    tracked = np.repeat((m["true"] @ _turn(60.0))[None], 3, axis=0)
+    lost = np.array([False, True, True])
+    refit, s = refit_poses(tracked, lost, m["frames"], m["K"], m["shape"], m["W"], m["model"], window=1)
+    assert s["refit_frames"] == 1
+    np.testing.assert_allclose(refit[1], refit[0], atol=1e-12)
+    np.testing.assert_allclose(refit[2], refit[0], atol=1e-12)
+    assert _spin_error_deg(refit[2], m["true"]) < 3.0
