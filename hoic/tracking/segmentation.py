@@ -34,13 +34,16 @@ class Segmentation:
     """Masks (H, W) bool at processing resolution: ``valid`` depth inside the range and above the
     table, ``hand``, ``object`` (subsets of ``valid``); ``hand_no_depth``: pixels without depth whose
     colour is the hand's (depth dropouts on the hand: unknown, not free space); ``object_shape``:
-    ``object`` and its base below the table margin (module docstring), for the object's fusion."""
+    ``object`` and its base below the table margin (module docstring), for the object's fusion;
+    ``object_unopened``: the object's pixels without the opening (its thin parts: a mug's handle),
+    what the refit to the finished object model fits (``hoic.tracking.refit``)."""
 
     valid: np.ndarray
     hand: np.ndarray
     object: np.ndarray
     hand_no_depth: np.ndarray
     object_shape: np.ndarray
+    object_unopened: np.ndarray | None = None
 
 
 def backproject(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
@@ -159,6 +162,7 @@ class Segmenter:
         hnd = np.zeros(h * w, bool)
         obj[idx] = (d_obj < self.tol) & (d_obj < d_hand)
         hnd[idx] = (d_hand < self.tol) & (d_hand <= d_obj)
+        unopened = self._clean(obj.reshape(h, w), opening=False) if self._kernel is not None else None
         obj = self._clean(obj.reshape(h, w))
         hnd = self._clean(hnd.reshape(h, w))
         self._adapt(ch, obj.ravel()[idx], hnd.ravel()[idx], d_obj, d_hand)
@@ -169,7 +173,7 @@ class Segmenter:
         hole = np.flatnonzero(depth.ravel() <= 0)
         nd = np.zeros(h * w, bool)
         nd[hole] = np.sqrt(((chroma(color.reshape(-1, 3)[hole]) - self.c_hand) ** 2).sum(axis=1)) < self.tol
-        return Segmentation(valid, hnd, obj, nd.reshape(h, w), shape)
+        return Segmentation(valid, hnd, obj, nd.reshape(h, w), shape, obj if unopened is None else unopened)
 
     def _with_base(
         self, obj: np.ndarray, color: np.ndarray, depth: np.ndarray, height: np.ndarray
@@ -197,9 +201,9 @@ class Segmenter:
         d_obj = np.sqrt(((ch - self.c_obj) ** 2).sum(axis=1))
         return ch, d_obj, np.sqrt(((ch - self.c_hand) ** 2).sum(axis=1))
 
-    def _clean(self, mask: np.ndarray) -> np.ndarray:
+    def _clean(self, mask: np.ndarray, opening: bool = True) -> np.ndarray:
         m = mask.astype(np.uint8)
-        if self._kernel is not None:
+        if opening and self._kernel is not None:
             m = cv2.morphologyEx(m, cv2.MORPH_OPEN, self._kernel)
         n, lab, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
         if n <= 1:

@@ -357,8 +357,8 @@ def track_capture(
     hand_lost = np.ones(T, bool)
     obj_lost = np.ones(T, bool)
     hidden = np.zeros(T, bool)
-    # the object's fit mask per frame, bit-packed: the kinematic rule refits the poses to the
-    # finished object model from these pixels (hoic/tracking/refit.py)
+    # the object's pixels per frame without the segmentation's opening (a mug's handle), bit-packed:
+    # the kinematic rule refits the poses to the finished object model from them (hoic/tracking/refit.py)
     mask_bits = np.zeros((T, (hp * wp + 7) // 8), np.uint8)
     zero_depth: list[int] = []
     fus_depth, fus_mask, fus_pose, fus_frames = [], [], [], []
@@ -372,7 +372,7 @@ def track_capture(
         if r.segmentation is None:
             zero_depth.append(i)
         else:
-            mask_bits[i] = np.packbits(r.segmentation.object)
+            mask_bits[i] = np.packbits(r.segmentation.object_unopened)
         if r.hand_pose is not None:
             hand_pose[i] = r.hand_pose
             residual[i] = r.fit_residual
