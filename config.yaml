@@ -209,7 +209,9 @@ object_model:
 # Kinematic output (rule kinematic): each capture's tracked object poses in the canonical frame, refit
 # to the finished object model (hoic/tracking/refit.py; docs/tracking.md, "Refit to the object model").
 kinematic:
-  enabled: true           # false: the tracker's poses as they are (what `hoic live` gives)
+  enabled: false          # true: refit (the mug's set-down spin right again, but the demo box's test capture 1.7 mm
+                          # farther from the truth, a constant bias: docs/tracking.md); false: the tracker's poses as
+                          # they are (what `hoic live` gives)
   model_points: 4000      # points sampled evenly on the object model's surface (with its normals)
   num_points: 500         # observed object points per frame (random subset)
   icp_max_dist_m: 0.01

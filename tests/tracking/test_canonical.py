@@ -83,7 +83,7 @@ def test_build_object_and_kinematic_from_a_tracked_clip(tracked_clip, tmp_path):
     assert np.percentile(d, 50) < 0.003
     # refit to the object model from the clip's depth (config kinematic): the well-tracked box stays
     # where the tracker had it, to the model's accuracy, and its surface still lies on the true one
-    refit = config.load("config.yaml")["kinematic"]
+    refit = dict(config.load("config.yaml")["kinematic"], enabled=True)
     s = write_kinematic(tracked_clip["track"], out, cap.name, tmp_path / "refit.npz", capture_dir=cap, refit=refit)
     ref = dict(np.load(tmp_path / "refit.npz"))
     assert s["refit_frames"] >= 0.9 * len(ref["object_pose"]) and "object_mask_bits" not in ref
