@@ -1,7 +1,8 @@
 # Rules: kinematic estimator and object model.
 # DAG: track (per capture: hand + object in the capture's own object frame, key frames for fusion)
 # -> object (per object: captures registered to one canonical frame, fused mesh, CoACD, MJCF)
-# -> kinematic (per capture: object poses in the canonical mesh frame, refit to the object model).
+# -> kinematic (per capture: object poses in the canonical mesh frame; refit to the object model when
+#    kinematic.enabled).
 rule track:
     input:
         intrinsics="raw/{obj}/{cap}/intrinsics.json",
