@@ -154,12 +154,11 @@ def refit_capture(
     import trimesh
 
     from hoic.capture import Capture
-    from hoic.tracking.track import _downsample
+    from hoic.tracking.track import _downsample, _proc_intrinsics
 
     h, w = (int(x) for x in track["process_shape"])
     stride = int(track["process_stride"])
-    K = np.asarray(track["K"], float).copy()
-    K[:2] /= stride  # as the tracker's processing intrinsics
+    K = _proc_intrinsics(np.asarray(track["K"], float), stride)
     pts, face = trimesh.sample.sample_surface_even(mesh, model_points, seed=seed)
     model = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
     model.normals = o3d.utility.Vector3dVector(mesh.face_normals[face])
