@@ -209,9 +209,8 @@ object_model:
 # Kinematic output (rule kinematic): each capture's tracked object poses in the canonical frame, refit
 # to the finished object model (hoic/tracking/refit.py; docs/tracking.md, "Refit to the object model").
 kinematic:
-  enabled: false          # true: refit (the mug's set-down spin right again, but the demo box's test capture 1.7 mm
-                          # farther from the truth, a constant bias: docs/tracking.md); false: the tracker's poses as
-                          # they are (what `hoic live` gives)
+  enabled: true           # true: refit (docs/tracking.md, "Refit to the object model"); false: the tracker's poses
+                          # as they are (what `hoic live` gives)
   model_points: 4000      # points sampled evenly on the object model's surface (with its normals)
   num_points: 500         # observed object points per frame (random subset)
   icp_max_dist_m: 0.01
@@ -220,9 +219,14 @@ kinematic:
   free_space_margin_m: 0.01
   min_points: 40          # frames with fewer object pixels keep the tracker's motion
   min_fitness: 0.3
-  spin_hypotheses: 12     # turns about the vertical tried when a fit sees through the model (<= 1: none)
-  spin_free_space: 0.05   # ... more than this share of it
-  spin_fitness_tol: 0.02  # a start or turn fitting this much worse (ICP fitness) is not taken
+  explain_m: 0.004        # observed points farther than this from the model count against a fit (its score)
+  score_ratio: 0.75       # the tracker's pose, or a turn, replaces a fit only scoring below this times its score
+  spin_hypotheses: 12     # turns about the vertical tried when a fit scores worse than spin_score (<= 1: none)
+  spin_score: 0.12        # score: the share of the model seen through + the share of points unexplained
+  offset: tracker         # tracker: keep the tracker's placement, less what the refit changes (its constant
+                          # offset from the refit is the frame alignment's error or the model's surface bias,
+                          # not decidable); model: the refit's own placement
+  agree_deg: 3.0          # ... that constant measured over the frames whose rotations agree to this
   window: 31              # frames over which the correction to the tracker's poses is smoothed (1: none)
 
 # Surface contact model (Sec. 3.2) behind the physics reward; mu is the simulator's (one mu

@@ -280,7 +280,7 @@ properties:
     additionalProperties: false
     default: {}
     properties:
-      enabled: {type: boolean, default: false, description: "refit the poses (false: the tracker's, as hoic live gives them)"}
+      enabled: {type: boolean, default: true, description: "refit the poses (false: the tracker's, as hoic live gives them)"}
       model_points: {type: integer, minimum: 100, default: 4000, description: "points sampled evenly on the object model's surface"}
       num_points: {type: integer, minimum: 10, default: 500, description: "observed object points per frame (random subset)"}
       icp_max_dist_m: {type: number, exclusiveMinimum: 0, default: 0.01, description: "ICP correspondence distance (m)"}
@@ -289,9 +289,12 @@ properties:
       free_space_margin_m: {type: number, minimum: 0, default: 0.01, description: "a model point this far (m) in front of the observed surface at its pixel is where the camera sees through"}
       min_points: {type: integer, minimum: 6, default: 40, description: "frames with fewer object pixels keep the tracker's motion with the last correction"}
       min_fitness: {type: number, minimum: 0, maximum: 1, default: 0.3, description: "ICP fits below this fitness are no fit"}
-      spin_hypotheses: {type: integer, minimum: 0, default: 12, description: "turns about the vertical tried from a fit that sees through more than spin_free_space of the model (<= 1 = none)"}
-      spin_free_space: {type: number, minimum: 0, maximum: 1, default: 0.05, description: "share of the model seen through above which the spin search runs"}
-      spin_fitness_tol: {type: number, minimum: 0, maximum: 1, default: 0.02, description: "a start or turn whose fitness is this much below the best is not taken"}
+      explain_m: {type: number, exclusiveMinimum: 0, default: 0.004, description: "m: observed points farther than this from the model count against a fit's score"}
+      score_ratio: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.75, description: "the tracker's pose or a turn replaces a fit only scoring below this times its score"}
+      spin_hypotheses: {type: integer, minimum: 0, default: 12, description: "turns about the vertical tried from a fit scoring above spin_score (<= 1 = none)"}
+      spin_score: {type: number, minimum: 0, default: 0.12, description: "score (share of the model seen through + share of points unexplained) above which the spin search runs"}
+      offset: {enum: [tracker, model], default: tracker, description: "tracker: the tracker's placement kept, less what the refit changes; model: the refit's own placement"}
+      agree_deg: {type: number, minimum: 0, default: 3.0, description: "the constant offset is measured over the frames whose rotations agree to this"}
       window: {type: integer, minimum: 1, default: 31, description: "frames (centred) over which the correction to the tracker's poses is smoothed; 1 = none"}
   contact_model:
     type: object

@@ -30,7 +30,7 @@ MEASURED: dict[str, tuple[float, float, str]] = {
     "validate_raw": (1, 100, "estimate: object.yaml and the capture list, no pixels"),
     "track": (40, 599, "benchmark, 21 captures"),
     "object": (136, 4928, "benchmark, 3 objects (CoACD; the banana is the largest)"),
-    "kinematic": (40, 530, "timed by hand: the refit of a 600-frame capture, 15-36 s (36 on a busy machine)"),
+    "kinematic": (150, 530, "timed by hand: the refit of a 600-750-frame capture, 10-44 s (150 on a busy machine)"),
     "align_true": (7, 408, "timed by hand: the box"),
     "heuristic": (16, 437, "benchmark, 21 captures"),
     "ground_truth_object": (136, 4928, "estimate: CoACD on the true mesh, as rule object"),

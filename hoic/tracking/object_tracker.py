@@ -272,10 +272,15 @@ class ObjectTracker:
 
     def _rms(self, src, world_from_object: np.ndarray) -> float:
         """Truncated rms point-to-plane distance (m) of the observed points to the model at a pose,
-        the residual ICP minimises: a point with a model point within the correspondence distance
-        counts its distance to that point's tangent plane, any other point that distance. (Not the
-        point-to-point distance: a slide along a face moves each point less than the model's point
-        spacing from its nearest model point, and would pass for no motion.)"""
+        the residual ICP minimises (``residuals``)."""
+        return float(np.sqrt(np.mean(self.residuals(src, world_from_object) ** 2)))
+
+    def residuals(self, src, world_from_object: np.ndarray) -> np.ndarray:
+        """Each observed point's distance (m) to the model at a pose: a point with a model point
+        within the correspondence distance counts its distance to that point's tangent plane, any
+        other point that distance. (Not the point-to-point distance: a slide along a face moves
+        each point less than the model's point spacing from its nearest model point, and would
+        pass for no motion.)"""
         if self._model_tree is None:
             from scipy.spatial import cKDTree
 
@@ -287,7 +292,7 @@ class ObjectTracker:
         r = np.full(len(p), self.max_dist)
         n = np.asarray(self.model.normals)[j[near]]
         r[near] = np.abs(np.einsum("ij,ij->i", p[near] - self._model_pts[j[near]], n))
-        return float(np.sqrt(np.mean(r**2)))
+        return r
 
     def _wider(self, src, starts, res, wide):
         """(res, wide): the best of ``res`` and, from each start pose, a 3x wider ICP pass then the

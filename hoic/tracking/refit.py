@@ -10,14 +10,22 @@ handle included. This pass fits each frame's object points (the tracker's segmen
 
 1. Start from the last refit pose moved by the tracker's motion since (so a correction persists)
    and from the tracker's own pose; ICP (``ObjectTracker.fit``: the tracker's own point-to-plane
-   ICP with its Tukey kernel) from each. The tracker's pose wins only if it fits about as well
-   (fitness within ``spin_fitness_tol``) and sees through less than half as much of the model
-   (``ObjectTracker.free_space``).
-2. A fit that still sees through more than ``spin_free_space`` of the model is searched again
-   from ``spin_hypotheses`` turns about the vertical through the model's centre (an object resting
-   on the table turns about the vertical only), the same way: a wrong spin puts the handle where
-   the camera sees the table behind it.
-3. Per-frame ICP jitters; the tracker's motion does not, so what is smoothed is the *correction*
+   ICP with its Tukey kernel) from each. A fit is judged by its *score* (``_score``): the share of
+   the model the camera sees through (``ObjectTracker.free_space``) plus the share of observed
+   points farther than ``explain_m`` from the model. A wrong spin either puts the handle where
+   the camera sees the table behind (the first) or leaves the observed handle unexplained (the
+   second: fitness alone does not see it, the handle lies within ICP's reach of the body). The
+   tracker's pose wins only with a score below ``score_ratio`` times the other's.
+2. A fit scoring above ``spin_score`` is searched again from ``spin_hypotheses`` turns about the
+   vertical through the model's centre (an object resting on the table turns about the vertical
+   only); a turn wins the same way.
+3. The refit's placement is offset from the tracker's by a constant wherever the two agree on the
+   rotation: the tracker's frame alignment's error, or the model's surface bias (a model thicker
+   than the object moves a fit of its visible side away from the camera). The captures cannot tell
+   which, so with ``offset: tracker`` that constant (the median over the frames agreeing within
+   ``agree_deg``, world frame) is removed and only what the refit changes about it is kept
+   (``_keep_offset``); ``offset: model`` keeps the refit's own placement.
+4. Per-frame ICP jitters; the tracker's motion does not, so what is smoothed is the *correction*
    (the refit pose relative to the tracker's, in the object frame) over ``window`` frames (a
    rotation mean and a translation median), and the pose is the tracker's with it applied.
 
@@ -57,9 +65,12 @@ def refit_poses(
     free_space_margin_m: float = 0.01,
     min_points: int = 40,
     min_fitness: float = 0.3,
+    explain_m: float = 0.004,
+    score_ratio: float = 0.75,
     spin_hypotheses: int = 12,
-    spin_free_space: float = 0.05,
-    spin_fitness_tol: float = 0.02,
+    spin_score: float = 0.12,
+    offset: str = "tracker",
+    agree_deg: float = 3.0,
     window: int = 31,
     seed: int = 0,
 ) -> tuple[np.ndarray, dict]:
@@ -67,6 +78,8 @@ def refit_poses(
     the model's frame (T, 4, 4); ``lost`` (T,) frames without a fit of their own; ``frames``: per
     frame (depth m, object mask) at processing resolution, intrinsics ``K`` and image ``shape``
     (h, w); ``model``: the object model's surface points with normals, object frame."""
+    if offset not in ("tracker", "model"):
+        raise ValueError(f"kinematic.offset: {offset!r} is not one of tracker, model")
     T1 = np.asarray(world_from_object, float)
     tracker = ObjectTracker(
         K, shape[1], shape[0], world_from_camera, num_points=num_points, icp_max_dist_m=icp_max_dist_m,
@@ -75,7 +88,9 @@ def refit_poses(
     tracker.use_model(model)
     centre = np.asarray(model.points).mean(axis=0)
     T2 = T1.copy()
-    fitted = spins = 0
+    fitted = np.zeros(len(T1), bool)
+    spins = searched = 0
+    scores = []
     t0 = time.perf_counter()
     for t, (depth, mask) in enumerate(frames):
         if t >= len(T1):
@@ -88,45 +103,77 @@ def refit_poses(
         if lost[t] or np.count_nonzero(mask & (depth > 0)) < min_points:
             continue
         src = tracker.observe(depth, mask)
-        best = None  # (fitness, free space, pose)
+        best = None  # (score, pose)
         for s in (start, T1[t]):
             W, res = tracker.fit(src, s)
             if res.fitness < min_fitness:
                 continue
-            c = (res.fitness, tracker.free_space(W), W)
-            if best is None or (c[0] >= best[0] - spin_fitness_tol and c[1] < 0.5 * best[1]):
+            c = (_score(tracker, src, W, explain_m), W)
+            if best is None or c[0] < score_ratio * best[0]:
                 best = c
         if best is None:
             continue
-        if spin_hypotheses > 1 and best[1] > spin_free_space:
-            turned = _spin_search(tracker, src, best, centre, spin_hypotheses, spin_fitness_tol)
-            spins += turned is not best
-            best = turned
-        T2[t] = best[2]
-        fitted += 1
+        scores.append(best[0])
+        if spin_hypotheses > 1 and best[0] > spin_score:
+            searched += 1
+            turned = _spin_search(tracker, src, best[1], centre, spin_hypotheses, min_fitness, explain_m)
+            if turned is not None and turned[0] < score_ratio * best[0]:
+                best = turned
+                spins += 1
+        T2[t] = best[1]
+        fitted[t] = True
+    D = np.linalg.inv(T1) @ T2
+    off = np.zeros(3)
+    if offset == "tracker":
+        D, off = _keep_offset(D, T1, centre, fitted, agree_deg)
     if window > 1:
-        T2 = T1 @ _smooth(np.linalg.inv(T1) @ T2, window)
-    return T2, {"frames": len(T1), "refit_frames": fitted, "spin_corrections": spins}
+        D = _smooth(D, window)
+    summary = {
+        "frames": len(T1), "refit_frames": int(fitted.sum()), "spin_searches": searched, "spin_corrections": spins,
+        "score_median": float(np.median(scores)) if scores else None, "offset_removed_mm": (off * 1e3).round(2).tolist(),
+    }  # fmt: skip
+    return T1 @ D, summary
 
 
-def _spin_search(tracker: ObjectTracker, src, best: tuple, centre: np.ndarray, n: int, tol: float) -> tuple:
-    """The best of ICP from ``n`` turns of ``best``'s pose about the vertical through the model's
-    centre: the one seeing through the least of the model among those fitting about as well
-    (fitness within ``tol``); ``best`` itself unless that sees through less than half as much."""
-    fit0, fs0, W0 = best
+def _score(tracker: ObjectTracker, src, W: np.ndarray, explain_m: float) -> float:
+    """Lower is better: the share of the model the camera sees through at pose ``W`` plus the
+    share of the observed points ``src`` farther than ``explain_m`` from it."""
+    return tracker.free_space(W) + float(np.mean(tracker.residuals(src, W) > explain_m))
+
+
+def _spin_search(tracker: ObjectTracker, src, W0: np.ndarray, centre: np.ndarray, n: int, min_fitness: float,
+                 explain_m: float) -> tuple | None:  # fmt: skip
+    """(score, pose) of the best-scoring ICP fit from the ``n - 1`` turns of ``W0`` about the
+    vertical through the model's centre (None if none fits)."""
     c = geometry.transform_points(W0, centre[None])[0]
-    found = best
+    found = None
     for k in range(1, n):
         Rz = np.eye(4)
         Rz[:3, :3] = geometry.rotvec_to_mat(np.array([0.0, 0.0, 2.0 * np.pi * k / n]))
         Rz[:3, 3] = c - Rz[:3, :3] @ c
         W, res = tracker.fit(src, Rz @ W0)
-        if res.fitness < fit0 - tol:
+        if res.fitness < min_fitness:
             continue
-        fs = tracker.free_space(W)
-        if fs < found[1]:
-            found = (res.fitness, fs, W)
-    return found if found[1] < 0.5 * fs0 else best
+        sc = _score(tracker, src, W, explain_m)
+        if found is None or sc < found[0]:
+            found = (sc, W)
+    return found
+
+
+def _keep_offset(D: np.ndarray, T1: np.ndarray, centre: np.ndarray, fitted: np.ndarray, agree_deg: float):
+    """(corrections D with the tracker's placement kept, the offset removed (3,) m, world frame).
+    ``D`` (T, 4, 4): the refit poses relative to the tracker's ``T1``, object frame. Each one's
+    translation is split into the turn about the model's centre and a residual shift; the median
+    shift (world frame) over the refit frames whose rotation agrees within ``agree_deg`` is the
+    constant offset between the two placements, and is removed from every frame."""
+    R = D[:, :3, :3]
+    turn = centre - R @ centre
+    shift_w = np.einsum("tij,tj->ti", T1[:, :3, :3], D[:, :3, 3] - turn)
+    agree = fitted & (geometry.rot_angle_between(np.eye(3), R) < np.radians(agree_deg))
+    off = np.median(shift_w[agree], axis=0) if agree.any() else np.zeros(3)
+    out = D.copy()
+    out[:, :3, 3] = turn + np.einsum("tji,tj->ti", T1[:, :3, :3], shift_w - off)
+    return out, off
 
 
 def _smooth(D: np.ndarray, window: int) -> np.ndarray:

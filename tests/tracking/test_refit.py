@@ -77,3 +77,40 @@ def test_refit_keeps_the_tracker_motion_through_lost_frames(mug_at_rest):
     np.testing.assert_allclose(refit[1], refit[0], atol=1e-12)
     np.testing.assert_allclose(refit[2], refit[0], atol=1e-12)
     assert _spin_error_deg(refit[2], m["true"]) < 3.0
+
+
+def test_refit_sees_the_handle_it_cannot_explain(mug_at_rest):
+    """Turned 180 degrees, the model's handle hides behind the body: the camera sees through
+    nothing, and the observed handle lies beyond ICP's reach, so fitness and free space both
+    pass the wrong spin. The score's unexplained share (points farther than ``explain_m`` from
+    the model) fails it, and the spin search turns it back; without that share it stays."""
+    m = mug_at_rest
+    tracked = np.repeat((m["true"] @ _turn(180.0))[None], 3, axis=0)
+    args = (tracked, np.zeros(3, bool), m["frames"], m["K"], m["shape"], m["W"], m["model"])
+    # a clean render scores lower than a real capture's frames; spin_score is lowered to match
+    refit, s = refit_poses(*args, window=1, spin_score=0.05)
+    assert s["spin_corrections"] >= 1
+    assert max(_spin_error_deg(W, m["true"]) for W in refit) < 3.0
+    blind, _ = refit_poses(*args, window=1, spin_score=0.05, explain_m=1.0)
+    assert min(_spin_error_deg(W, m["true"]) for W in blind) > 90.0
+
+
+def test_refit_offset_tracker_keeps_the_tracker_placement(mug_at_rest):
+    """The tracker's poses are 4 mm off the truth in every frame (its frame alignment, or a
+    model whose surface is offset; the captures cannot tell which), and in the last two frames
+    also 60 degrees off in spin. ``offset: tracker`` turns the spin back but keeps the 4 mm,
+    the constant measured where the two agree on rotation; ``offset: model`` takes the refit's
+    own placement, here the truth."""
+    m = mug_at_rest
+    shift = np.eye(4)
+    shift[:3, 3] = [0.004, 0.0, 0.0]
+    tracked = np.stack([shift @ m["true"]] * 2 + [shift @ m["true"] @ _turn(60.0)] * 2)
+    frames = m["frames"] + m["frames"][:1]
+    args = (tracked, np.zeros(4, bool), frames, m["K"], m["shape"], m["W"], m["model"])
+    kept, s = refit_poses(*args, window=1)
+    assert np.linalg.norm(np.asarray(s["offset_removed_mm"]) - [-4.0, 0.0, 0.0]) < 1.0
+    own, _ = refit_poses(*args, window=1, offset="model")
+    for Wk, Wo in zip(kept, own):
+        assert _spin_error_deg(Wk, m["true"]) < 3.0
+        assert np.linalg.norm(Wk[:3, 3] - shift[:3, 3] - m["true"][:3, 3]) < 0.001
+        assert np.linalg.norm(Wo[:3, 3] - m["true"][:3, 3]) < 0.001
