@@ -209,8 +209,9 @@ object_model:
 # Kinematic output (rule kinematic): each capture's tracked object poses in the canonical frame, refit
 # to the finished object model (hoic/tracking/refit.py; docs/tracking.md, "Refit to the object model").
 kinematic:
-  enabled: true           # true: refit (docs/tracking.md, "Refit to the object model"); false: the tracker's poses
-                          # as they are (what `hoic live` gives)
+  enabled: false          # true: refit (docs/tracking.md, "Refit to the object model": the mug's IoU target met, but
+                          # the demo box's hoic row 92.45 -> 87.08 % in one A/B, not yet told from training spread);
+                          # false: the tracker's poses as they are (what `hoic live` gives)
   model_points: 4000      # points sampled evenly on the object model's surface (with its normals)
   num_points: 500         # observed object points per frame (random subset)
   icp_max_dist_m: 0.01

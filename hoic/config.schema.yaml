@@ -280,7 +280,7 @@ properties:
     additionalProperties: false
     default: {}
     properties:
-      enabled: {type: boolean, default: true, description: "refit the poses (false: the tracker's, as hoic live gives them)"}
+      enabled: {type: boolean, default: false, description: "refit the poses (false: the tracker's, as hoic live gives them)"}
       model_points: {type: integer, minimum: 100, default: 4000, description: "points sampled evenly on the object model's surface"}
       num_points: {type: integer, minimum: 10, default: 500, description: "observed object points per frame (random subset)"}
       icp_max_dist_m: {type: number, exclusiveMinimum: 0, default: 0.01, description: "ICP correspondence distance (m)"}
