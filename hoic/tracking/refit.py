@@ -165,7 +165,9 @@ def _keep_offset(D: np.ndarray, T1: np.ndarray, centre: np.ndarray, fitted: np.n
     ``D`` (T, 4, 4): the refit poses relative to the tracker's ``T1``, object frame. Each one's
     translation is split into the turn about the model's centre and a residual shift; the median
     shift (world frame) over the refit frames whose rotation agrees within ``agree_deg`` is the
-    constant offset between the two placements, and is removed from every frame."""
+    constant offset between the two placements, and is removed from every frame. With no such frame
+    (the tracker's rotation wrong throughout) nothing is removed: the refit's own placement, as
+    ``offset: model``; the summary's ``offset_removed_mm`` is then zero."""
     R = D[:, :3, :3]
     turn = centre - R @ centre
     shift_w = np.einsum("tij,tj->ti", T1[:, :3, :3], D[:, :3, 3] - turn)
