@@ -330,6 +330,7 @@ package:
 # PPO training (rule train, hoic/learn/train.py) with rsl-rl's OnPolicyRunner.
 train:
   profile: demo               # demo (about 15 min on 2 cores) | paper (200 M samples)
+  seed: null                  # PPO's own seed; null: the top-level seed (a change re-trains only: training spread, see ablation)
   profiles:
     demo:  {num_envs: 64,  num_steps_per_env: 24, samples: 750000, curriculum_iterations: 300}
     paper: {num_envs: 512, num_steps_per_env: 32, samples: 200000000}
@@ -399,9 +400,10 @@ record:
   video_crop_to_hand: true    # the panels show the image region where the hands and objects move, zoomed
 
 # Ablations (target results/<obj>/ablation.csv, not part of the default targets; paper Tables 1
-# and 3): one policy per variant, config overrides of env / contact_model / rewards on top of this
-# file, trained with the same train profile (budget) as the main policy. A variant whose merged
-# configuration equals this file is the main policy itself (no second training).
+# and 3): one policy per variant, config overrides of env / contact_model / rewards / train on top of
+# this file, trained with the same train profile (budget) as the main policy. A variant whose merged
+# configuration trains what this file trains is the main policy itself (no second training). The
+# seed_* variants are the main policy retrained with other seeds: the spread a difference must beat.
 ablation:
   variants:
     no_compensation: {label: "w/o compensation", overrides: {env: {compensation: false, object_controller: {enabled: false}}}}
@@ -412,3 +414,5 @@ ablation:
     n5:     {label: "N = 5", overrides: {env: {future_frames: 5}}}
     n10:    {label: "N = 10", overrides: {env: {future_frames: 10}}}
     no_base_controller: {label: "learned compensation only (base controller off)", overrides: {env: {compensation: true, object_controller: {enabled: false}}}}
+    seed_1: {label: "main, train seed 1", overrides: {train: {seed: 1}}}
+    seed_2: {label: "main, train seed 2", overrides: {train: {seed: 2}}}

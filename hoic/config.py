@@ -202,6 +202,8 @@ TRAIN_SECTIONS = ("seed", "env", "rewards", "contact_model", "train")
 def train_config(config: dict) -> dict:
     """The part of a validated pipeline configuration that training reads (a new dict)."""
     out = {k: copy.deepcopy(config[k]) for k in TRAIN_SECTIONS if k in config}
+    if out["train"].get("seed") is None:  # resolved, so that null and the same number are one run
+        out["train"]["seed"] = out.get("seed", 0)
     profile = out["train"]["profile"]
     out["train"]["profiles"] = {profile: out["train"]["profiles"][profile]}
     return out

@@ -472,6 +472,7 @@ properties:
     default: {}
     properties:
       profile: {type: string, default: demo, description: "training profile (a key of profiles)"}
+      seed: {type: [integer, "null"], minimum: 0, default: null, description: "PPO's seed (network initialisation, episode starts, action noise); null: the top-level seed. Changing it re-trains on the same captures, so training spread can be told from an effect"}
       profiles:
         type: object
         description: "sample budgets: name -> num_envs, num_steps_per_env, samples"
@@ -589,9 +590,15 @@ properties:
             label: {type: string, description: "row name in ablation.csv (the paper's: w/o compensation, w/o CM, PCM, SCM, N = 1 ...)"}
             overrides:
               type: object
-              description: "partial sections merged onto the configuration (env, contact_model, rewards only: the budget stays the main one's)"
+              description: "partial sections merged onto the configuration (env, contact_model, rewards, and of train the seed only: the budget stays the main one's)"
               additionalProperties: false
               properties:
                 env: {type: object, description: "env keys to override"}
                 contact_model: {type: object, description: "contact_model keys to override"}
                 rewards: {type: object, description: "rewards keys to override"}
+                train:
+                  type: object
+                  description: "train keys to override: the seed only (the main policy retrained: training spread)"
+                  additionalProperties: false
+                  properties:
+                    seed: {type: integer, minimum: 0}

@@ -56,11 +56,11 @@ def test_bad_config_names_the_key(tmp_path):
 
 
 def test_ablation_target_trains_only_the_variants_that_differ(tmp_path):
-    """results/<obj>/ablation.csv: 8 variants, 6 trainings (SCM and N = 5 are the main policy)."""
+    """results/<obj>/ablation.csv: 10 variants, 8 trainings (SCM and N = 5 are the main policy)."""
     wd = snakemake_workdir(tmp_path)
     jobs = _jobs(_run(wd, "-n", "results/box/ablation.csv"))
-    assert jobs["train"] == 1 and jobs["train_ablation"] == 6 and jobs["refine_ablation"] == 6, jobs
-    assert jobs["evaluate"] == 7 and jobs["ablation"] == 1, jobs  # 6 variants + hoic, one test capture
+    assert jobs["train"] == 1 and jobs["train_ablation"] == 8 and jobs["refine_ablation"] == 8, jobs
+    assert jobs["evaluate"] == 9 and jobs["ablation"] == 1, jobs  # 8 variants + hoic, one test capture
     default = _jobs(_run(wd, "-n", "results/box/metrics.csv"))
     assert "train_ablation" not in default and "ablation" not in default  # not part of the main target
 

@@ -147,6 +147,25 @@ def test_load_checkpoint_restores_what_rsl_rl_load_restores(tiny):
     _assert_same(ck["actor_state_dict"], ours.alg.save()["actor_state_dict"])
 
 
+def test_train_seed_is_the_training_runs_own(tiny):
+    """train.seed re-draws the training alone; null means the top-level seed (the same run as its number)."""
+    root, cfg = tiny
+
+    def first_weights(name, seed):
+        c = copy.deepcopy(cfg)
+        c["train"]["profiles"]["tiny"]["samples"] = 4 * 8  # one iteration
+        c["train"]["seed"] = seed
+        train(root / "dataset.npz", root / name, config=c, threads=1)
+        return torch.load(root / name / "model_0.pt", weights_only=True)["actor_state_dict"]
+
+    default, same, other = first_weights("s_null", None), first_weights("s_0", 0), first_weights("s_3", 3)
+    _assert_same(default, same)
+    assert not torch.equal(default["mlp.0.weight"], other["mlp.0.weight"])
+    # the pipeline's section gives training the resolved seed (its rule re-runs on a change, not synth's)
+    assert config_mod.train_config({**cfg, "seed": 4})["train"]["seed"] == 4
+    assert config_mod.train_config({**cfg, "train": {**cfg["train"], "seed": 2}})["train"]["seed"] == 2
+
+
 def test_rsl_rl_config_matches_the_sections():
     cfg = config_mod.section_defaults("train")
     rc = rsl_rl_config(cfg, 24)

@@ -2,7 +2,7 @@
 configuration, trained with the main policy's budget, refined and evaluated like the main one.
 
 ``config.yaml`` ``ablation.variants``: name -> {label, overrides}; the overrides (sections env,
-contact_model, rewards) are merged onto the configuration (``variant_config``, validated against
+contact_model, rewards, train) are merged onto the configuration (``variant_config``, validated against
 the schema). A variant whose merged configuration is the main one (SCM and N = 5 by default) *is*
 the main policy: it is not trained twice (``is_main``).
 
@@ -28,7 +28,6 @@ from hoic.eval import table
 from hoic.eval.evaluate import COLUMNS as METRIC_COLUMNS
 from hoic.eval.evaluate import PAPER_METRICS
 
-SECTIONS = ("env", "contact_model", "rewards")
 TEXT_COLUMNS = ("variant", "label", "capture")
 # resets is one of the metric columns too: kept in its place here, from the variant's refined.npz
 COLUMNS = (
@@ -72,9 +71,9 @@ def variant_config(config: dict, name: str) -> dict:
 
 
 def is_main(config: dict, name: str) -> bool:
-    """True when variant ``name`` trains exactly the main policy (same env, contact model, rewards)."""
-    v = variant_config(config, name)
-    return all(v[s] == config[s] for s in SECTIONS)
+    """True when variant ``name`` trains exactly the main policy (all that training reads is the same:
+    env, contact model, rewards, train, the seed)."""
+    return config_mod.train_config(variant_config(config, name)) == config_mod.train_config(config)
 
 
 def ablation_row(

@@ -131,7 +131,7 @@ def run_fingerprint(dataset_path: str | os.PathLike, config: dict, profile: str,
             h.update(block)
     tcfg = copy.deepcopy(config["train"])
     prof = {k: v for k, v in tcfg["profiles"][profile].items() if k != "samples"}
-    for k in ("profiles", "profile", "save_interval", "torch_threads"):
+    for k in ("profiles", "profile", "save_interval", "torch_threads", "seed"):  # the seed used is below
         tcfg.pop(k, None)
     # how the steps are computed, not what they compute: not part of the run's key
     env_cfg = {k: v for k, v in config["env"].items() if k not in ("num_threads", "stepper", "qp_device")}
@@ -224,7 +224,7 @@ def train(
         config: the whole validated pipeline configuration (sections env, rewards,
             contact_model, train); saved unchanged as config.yaml, rsl-rl gets a deep copy.
         profile: overrides ``train.profile`` ("demo" | "paper" | any defined).
-        seed: overrides the top-level ``seed``.
+        seed: overrides ``train.seed`` (whose null means the top-level ``seed``).
         threads: cores to use where the config says 0 (default: all of the machine's).
     """
     from rsl_rl.runners import OnPolicyRunner
@@ -241,7 +241,10 @@ def train(
     rewards_cfg = copy.deepcopy(config.get("rewards"))
     if rewards_cfg is not None and "curriculum_iterations" in prof:  # the profile's own schedule
         rewards_cfg.setdefault("curriculum", {})["iterations"] = int(prof["curriculum_iterations"])
-    seed = int(config.get("seed", 0) if seed is None else seed)
+    if seed is None:  # train.seed, else the pipeline's seed
+        seed = tcfg.get("seed")
+        seed = config.get("seed", 0) if seed is None else seed
+    seed = int(seed)
 
     # seed every random stream; threads = cores for torch, as for the simulation
     torch.manual_seed(seed)
