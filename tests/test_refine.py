@@ -247,8 +247,10 @@ def test_ablation_variants_merge_validate_and_tables(tmp_path):
     assert cfg["env"]["future_frames"] == 5  # the configuration itself is untouched
     assert ablation.is_main(cfg, "scm") and ablation.is_main(cfg, "n5") and not ablation.is_main(cfg, "pcm")
     # a training seed is all that differs: a policy of its own (training spread), the captures unchanged
-    assert not ablation.is_main(cfg, "seed_1") and ablation.variant_config(cfg, "seed_1")["seed"] == cfg["seed"]
-    same_seed = {**cfg, "ablation": {"variants": {"s": {"label": "s", "overrides": {"train": {"seed": cfg["seed"]}}}}}}
+    assert not ablation.is_main(cfg, "seed_1")
+    assert ablation.variant_config(cfg, "seed_1")["seed"] == cfg["seed"]
+    same = {"s": {"label": "s", "overrides": {"train": {"seed": cfg["seed"]}}}}
+    same_seed = {**cfg, "ablation": {"variants": same}}
     assert ablation.is_main(same_seed, "s")  # null means the top-level seed: the same run
     bad = {**cfg, "ablation": {"variants": {"x": {"label": "x", "overrides": {"env": {"future_frame": 2}}}}}}
     with pytest.raises(config_mod.ConfigError, match=r"ablation\.variants\.x\.overrides: .*future_frame"):

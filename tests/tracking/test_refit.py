@@ -110,7 +110,7 @@ def test_refit_offset_tracker_keeps_the_tracker_placement(mug_at_rest):
     kept, s = refit_poses(*args, window=1)
     assert np.linalg.norm(np.asarray(s["offset_removed_mm"]) - [-4.0, 0.0, 0.0]) < 1.0
     own, _ = refit_poses(*args, window=1, offset="model")
-    for Wk, Wo in zip(kept, own):
+    for Wk, Wo in zip(kept, own, strict=True):
         assert _spin_error_deg(Wk, m["true"]) < 3.0
         assert np.linalg.norm(Wk[:3, 3] - shift[:3, 3] - m["true"][:3, 3]) < 0.001
         assert np.linalg.norm(Wo[:3, 3] - m["true"][:3, 3]) < 0.001
