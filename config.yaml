@@ -1,6 +1,7 @@
 # HOIC pipeline configuration. Every key is described (type, default) in hoic/config.schema.yaml;
 # the Snakefile validates this file against it before any rule runs.
-# Reproducibility: every stage derives its random streams from `seed` plus its own sub-seed.
+# Reproducibility: every stage derives its random streams from `seed` plus its own sub-seed;
+# `train.seed` re-draws the training alone (the captures stay).
 
 seed: 0
 
@@ -213,6 +214,7 @@ kinematic:
                           # the demo box's hoic row 92.45 -> 87.08 % in one A/B, not yet told from training spread);
                           # false: the tracker's poses as they are (what `hoic live` gives)
   model_points: 4000      # points sampled evenly on the object model's surface (with its normals)
+  symmetry_tol_mm: 1.5    # the model's self-matching turns to this (a box's half turns): a fit is kept in the equivalent nearest its start
   num_points: 500         # observed object points per frame (random subset)
   icp_max_dist_m: 0.01
   icp_iterations: 10

@@ -19,6 +19,10 @@ handle included. This pass fits each frame's object points (the tracker's segmen
 2. A fit scoring above ``spin_score`` is searched again from ``spin_hypotheses`` turns about the
    vertical through the model's centre (an object resting on the table turns about the vertical
    only); a turn wins the same way.
+   Where the model maps onto itself under a turn (a box's half turns; ``symmetries``), every fit
+   is taken in its equivalent closest to the pose it started from (``_nearest_equivalent``): the
+   data cannot tell the turned fit from the unturned one, and a reference whose box flips half a
+   turn between two frames asks the policy (and the object controller) to spin a held box.
 3. The refit's placement is offset from the tracker's by a constant wherever the two agree on the
    rotation: the tracker's frame alignment's error, or the model's surface bias (a model thicker
    than the object moves a fit of its visible side away from the camera). The captures cannot tell
@@ -73,11 +77,14 @@ def refit_poses(
     agree_deg: float = 3.0,
     window: int = 31,
     seed: int = 0,
+    symmetries: np.ndarray | None = None,
 ) -> tuple[np.ndarray, dict]:
     """(world_from_object (T, 4, 4) refit, summary). ``world_from_object``: the tracker's poses in
     the model's frame (T, 4, 4); ``lost`` (T,) frames without a fit of their own; ``frames``: per
     frame (depth m, object mask) at processing resolution, intrinsics ``K`` and image ``shape``
-    (h, w); ``model``: the object model's surface points with normals, object frame."""
+    (h, w); ``model``: the object model's surface points with normals, object frame;
+    ``symmetries`` (K, 4, 4): the turns about its centre of mass that map it onto itself, object
+    frame (``hoic.eval.tracking.symmetry_group``; None: the identity alone)."""
     if offset not in ("tracker", "model"):
         raise ValueError(f"kinematic.offset: {offset!r} is not one of tracker, model")
     T1 = np.asarray(world_from_object, float)
@@ -89,7 +96,7 @@ def refit_poses(
     centre = np.asarray(model.points).mean(axis=0)
     T2 = T1.copy()
     fitted = np.zeros(len(T1), bool)
-    spins = searched = 0
+    spins = searched = flips = 0
     scores = []
     t0 = time.perf_counter()
     for t, (depth, mask) in enumerate(frames):
@@ -120,7 +127,8 @@ def refit_poses(
             if turned is not None and turned[0] < score_ratio * best[0]:
                 best = turned
                 spins += 1
-        T2[t] = best[1]
+        T2[t], k = _nearest_equivalent(best[1], start, symmetries)
+        flips += k > 0
         fitted[t] = True
     D = np.linalg.inv(T1) @ T2
     off = np.zeros(3)
@@ -130,9 +138,20 @@ def refit_poses(
         D = _smooth(D, window)
     summary = {
         "frames": len(T1), "refit_frames": int(fitted.sum()), "spin_searches": searched, "spin_corrections": spins,
+        "symmetric_turns": flips,
         "score_median": float(np.median(scores)) if scores else None, "offset_removed_mm": (off * 1e3).round(2).tolist(),
     }  # fmt: skip
     return T1 @ D, summary
+
+
+def _nearest_equivalent(W: np.ndarray, anchor: np.ndarray, symmetries: np.ndarray | None) -> tuple[np.ndarray, int]:
+    """(W @ S, k): of the poses equivalent to ``W`` under the model's symmetries S_k (object
+    frame, identity first), the one whose rotation is closest to ``anchor``'s, and its index."""
+    if symmetries is None or len(symmetries) < 2:
+        return W, 0
+    M = anchor[:3, :3].T @ W[:3, :3]
+    k = int(np.argmax(np.einsum("ij,kji->k", M, symmetries[:, :3, :3])))  # the largest trace(M S_k)
+    return W @ symmetries[k], k
 
 
 def _score(tracker: ObjectTracker, src, W: np.ndarray, explain_m: float) -> float:
@@ -195,14 +214,24 @@ def _smooth(D: np.ndarray, window: int) -> np.ndarray:
 
 
 def refit_capture(
-    track: dict, object_pose: np.ndarray, mesh, capture_dir, *, model_points: int = 4000, seed: int = 0, **kw
+    track: dict,
+    object_pose: np.ndarray,
+    mesh,
+    capture_dir,
+    *,
+    model_points: int = 4000,
+    symmetry_tol_mm: float = 1.5,
+    seed: int = 0,
+    **kw,
 ) -> tuple[np.ndarray, dict]:
     """(object_pose (T, 7) refit, summary) of one capture: ``track`` is its ``track.npz`` (with the
     fit masks), ``object_pose`` its poses in the frame of ``mesh`` (trimesh, the object model),
-    ``capture_dir`` the raw capture (its depth); ``kw``: ``refit_poses``'s options."""
+    ``capture_dir`` the raw capture (its depth); the model's symmetries are decided to
+    ``symmetry_tol_mm``; ``kw``: ``refit_poses``'s options."""
     import trimesh
 
     from hoic.capture import Capture
+    from hoic.eval.tracking import symmetry_group
     from hoic.tracking.track import _downsample, _proc_intrinsics
 
     h, w = (int(x) for x in track["process_shape"])
@@ -221,5 +250,10 @@ def refit_capture(
 
     W = np.array([geometry.pose_to_mat(p) for p in object_pose])
     lost = np.asarray(track["object_lost"], bool) | np.asarray(track["object_hidden"], bool)
-    W2, summary = refit_poses(W, lost, frames(), K, (h, w), track["world_from_camera"], model, seed=seed, **kw)
+    # the grid's turns within the tolerance, a body of revolution's included (any_rotation=False)
+    syms, _ = symmetry_group(mesh, tol_mm=symmetry_tol_mm, seed=seed, any_rotation=False)
+    W2, summary = refit_poses(
+        W, lost, frames(), K, (h, w), track["world_from_camera"], model, seed=seed, symmetries=syms, **kw
+    )
+    summary["symmetries"] = len(syms)
     return np.array([geometry.mat_to_pose(x) for x in W2]), summary

@@ -114,3 +114,44 @@ def test_refit_offset_tracker_keeps_the_tracker_placement(mug_at_rest):
         assert _spin_error_deg(Wk, m["true"]) < 3.0
         assert np.linalg.norm(Wk[:3, 3] - shift[:3, 3] - m["true"][:3, 3]) < 0.001
         assert np.linalg.norm(Wo[:3, 3] - m["true"][:3, 3]) < 0.001
+
+
+def test_a_turn_that_maps_the_model_onto_itself_is_not_taken():
+    """A box model with a bump at one end, the real box's at the other (a model's surface error): the
+    spin search finds that half a turn explains the bump. The model matches itself under that turn
+    to its accuracy, so the refit keeps the equivalent nearest its start (the tracker's pose),
+    instead of a reference whose held box flips half a turn between frames."""
+    import trimesh
+
+    from hoic.eval.tracking import symmetry_group
+
+    def bumped(x):
+        body = trimesh.creation.box((0.10, 0.06, 0.04))
+        bump = trimesh.creation.box((0.03, 0.03, 0.006))
+        bump.apply_translation((x, 0.0, 0.023))
+        m = trimesh.util.concatenate([body, bump])
+        m.apply_translation((0.0, 0.0, 0.02))  # resting on the table, its centre on the world's z axis
+        return m
+
+    model_mesh, seen = bumped(0.03), bumped(-0.03)
+    intr = camera()
+    r = SceneRenderer(intr, seen, object_rgb=BOX_RGB)
+    f = r.render(None, geometry.mat_to_pose(np.eye(4)))
+    r.close()
+    rng = np.random.default_rng(0)
+    frames = [(add_sensor_noise(f.depth, rng)[::2, ::2], f.object[::2, ::2]) for _ in range(3)]
+    K = intr.K.copy()
+    K[:2] /= 2
+    pts, face = trimesh.sample.sample_surface_even(model_mesh, 4000, seed=0)
+    model = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+    model.normals = o3d.utility.Vector3dVector(model_mesh.face_normals[face])
+    syms, _ = symmetry_group(model_mesh, tol_mm=1.5, any_rotation=False)
+    assert len(syms) >= 2
+    tracked = np.repeat(np.eye(4)[None], 3, axis=0)
+    args = (tracked, np.zeros(3, bool), frames, K, frames[0][0].shape, intr.world_from_camera, model)
+    turned, s = refit_poses(*args, window=1, spin_score=0.0)
+    assert s["spin_corrections"] >= 1 and min(_spin_error_deg(W, np.eye(4)) for W in turned) > 170.0
+    kept, s = refit_poses(*args, window=1, spin_score=0.0, symmetries=syms)
+    assert s["symmetric_turns"] >= 1
+    for W in kept:
+        assert _spin_error_deg(W, np.eye(4)) < 3.0 and np.linalg.norm(W[:3, 3]) < 0.003
