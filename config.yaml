@@ -210,8 +210,7 @@ object_model:
 # Kinematic output (rule kinematic): each capture's tracked object poses in the canonical frame, refit
 # to the finished object model (hoic/tracking/refit.py; docs/tracking.md, "Refit to the object model").
 kinematic:
-  enabled: false          # true: refit (docs/tracking.md, "Refit to the object model": the mug's IoU target met, but
-                          # the demo box's hoic row 92.45 -> 87.08 % in one A/B, not yet told from training spread);
+  enabled: true           # true: refit (docs/tracking.md, "Refit to the object model");
                           # false: the tracker's poses as they are (what `hoic live` gives)
   model_points: 4000      # points sampled evenly on the object model's surface (with its normals)
   symmetry_tol_mm: 1.5    # the model's self-matching turns to this (a box's half turns): a fit is kept in the equivalent nearest its start

@@ -280,7 +280,7 @@ properties:
     additionalProperties: false
     default: {}
     properties:
-      enabled: {type: boolean, default: false, description: "refit the poses (false: the tracker's, as hoic live gives them)"}
+      enabled: {type: boolean, default: true, description: "refit the poses (false: the tracker's, as hoic live gives them)"}
       model_points: {type: integer, minimum: 100, default: 4000, description: "points sampled evenly on the object model's surface"}
       symmetry_tol_mm: {type: number, exclusiveMinimum: 0, default: 1.5, description: "turns of the object model about its centre of mass that map it onto itself to this mean distance are its symmetries (hoic.eval.tracking.symmetry_group); a refit pose is taken in its equivalent closest to the pose its fit started from"}
       num_points: {type: integer, minimum: 10, default: 500, description: "observed object points per frame (random subset)"}
