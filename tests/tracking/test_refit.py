@@ -20,28 +20,32 @@ def _turn(deg: float) -> np.ndarray:
     return T
 
 
-@pytest.fixture(scope="module")
-def mug_at_rest():
-    """A mug resting on the table with its handle seen from the side: three noisy frames at
-    processing resolution (depth, mask), the true pose, intrinsics and the model's points."""
+def _at_rest(seen, model_mesh, true: np.ndarray) -> dict:
+    """Three noisy frames at processing resolution (depth, mask) of mesh ``seen`` at pose ``true``,
+    the intrinsics, and ``model_mesh``'s surface points with normals (the refit's model)."""
     import trimesh
 
-    mug, _ = shapes.mug()
-    mug.apply_scale(1e-3)
     intr = camera()
-    true = _turn(-60.0)
-    r = SceneRenderer(intr, mug, object_rgb=BOX_RGB)
+    r = SceneRenderer(intr, seen, object_rgb=BOX_RGB)
     f = r.render(None, geometry.mat_to_pose(true))
     r.close()
     rng = np.random.default_rng(0)
     frames = [(add_sensor_noise(f.depth, rng)[::2, ::2], f.object[::2, ::2]) for _ in range(3)]
     K = intr.K.copy()
     K[:2] /= 2
-    pts, face = trimesh.sample.sample_surface_even(mug, 4000, seed=0)
+    pts, face = trimesh.sample.sample_surface_even(model_mesh, 4000, seed=0)
     model = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
-    model.normals = o3d.utility.Vector3dVector(mug.face_normals[face])
+    model.normals = o3d.utility.Vector3dVector(model_mesh.face_normals[face])
     return {"frames": frames, "true": true, "K": K, "shape": frames[0][0].shape, "W": intr.world_from_camera,
             "model": model}
+
+
+@pytest.fixture(scope="module")
+def mug_at_rest():
+    """A mug resting on the table with its handle seen from the side."""
+    mug, _ = shapes.mug()
+    mug.apply_scale(1e-3)
+    return _at_rest(mug, mug, _turn(-60.0))
 
 
 def _spin_error_deg(a: np.ndarray, b: np.ndarray) -> float:
@@ -133,22 +137,12 @@ def test_a_turn_that_maps_the_model_onto_itself_is_not_taken():
         m.apply_translation((0.0, 0.0, 0.02))  # resting on the table, its centre on the world's z axis
         return m
 
-    model_mesh, seen = bumped(0.03), bumped(-0.03)
-    intr = camera()
-    r = SceneRenderer(intr, seen, object_rgb=BOX_RGB)
-    f = r.render(None, geometry.mat_to_pose(np.eye(4)))
-    r.close()
-    rng = np.random.default_rng(0)
-    frames = [(add_sensor_noise(f.depth, rng)[::2, ::2], f.object[::2, ::2]) for _ in range(3)]
-    K = intr.K.copy()
-    K[:2] /= 2
-    pts, face = trimesh.sample.sample_surface_even(model_mesh, 4000, seed=0)
-    model = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
-    model.normals = o3d.utility.Vector3dVector(model_mesh.face_normals[face])
+    model_mesh = bumped(0.03)
+    m = _at_rest(bumped(-0.03), model_mesh, np.eye(4))
     syms, _ = symmetry_group(model_mesh, tol_mm=1.5, any_rotation=False)
     assert len(syms) >= 2
     tracked = np.repeat(np.eye(4)[None], 3, axis=0)
-    args = (tracked, np.zeros(3, bool), frames, K, frames[0][0].shape, intr.world_from_camera, model)
+    args = (tracked, np.zeros(3, bool), m["frames"], m["K"], m["shape"], m["W"], m["model"])
     turned, s = refit_poses(*args, window=1, spin_score=0.0)
     assert s["spin_corrections"] >= 1 and min(_spin_error_deg(W, np.eye(4)) for W in turned) > 170.0
     kept, s = refit_poses(*args, window=1, spin_score=0.0, symmetries=syms)
