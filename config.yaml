@@ -213,7 +213,8 @@ kinematic:
   enabled: true           # true: refit (docs/tracking.md, "Refit to the object model");
                           # false: the tracker's poses as they are (what `hoic live` gives)
   model_points: 4000      # points sampled evenly on the object model's surface (with its normals)
-  symmetry_tol_mm: 1.5    # the model's self-matching turns to this (a box's half turns): a fit is kept in the equivalent nearest its start
+  symmetry_tol_mm: 1.5    # turns mapping the model onto itself to this (a box's half turns): a fit is
+                          # taken in its equivalent nearest its start
   num_points: 500         # observed object points per frame (random subset)
   icp_max_dist_m: 0.01
   icp_iterations: 10

@@ -199,11 +199,17 @@ def with_defaults(path: str, cfg: dict | None) -> dict:
 TRAIN_SECTIONS = ("seed", "env", "rewards", "contact_model", "train")
 
 
+def train_seed(config: dict) -> int:
+    """PPO's seed: ``train.seed``, or the top-level ``seed`` where that is null or absent."""
+    seed = config.get("train", {}).get("seed")
+    return int(config.get("seed", 0) if seed is None else seed)
+
+
 def train_config(config: dict) -> dict:
-    """The part of a validated pipeline configuration that training reads (a new dict)."""
+    """The part of a validated pipeline configuration that training reads (a new dict); its
+    ``train.seed`` resolved, so that null and the same number are one run."""
     out = {k: copy.deepcopy(config[k]) for k in TRAIN_SECTIONS if k in config}
-    if out["train"].get("seed") is None:  # resolved, so that null and the same number are one run
-        out["train"]["seed"] = out.get("seed", 0)
+    out["train"]["seed"] = train_seed(config)
     profile = out["train"]["profile"]
     out["train"]["profiles"] = {profile: out["train"]["profiles"][profile]}
     return out

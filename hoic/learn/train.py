@@ -38,6 +38,7 @@ import torch
 import yaml
 
 from hoic import atomic, hand
+from hoic import config as config_mod
 from hoic.capture import CaptureError, write_json
 from hoic.learn import dataset
 from hoic.sim import observation as obs_mod
@@ -241,10 +242,7 @@ def train(
     rewards_cfg = copy.deepcopy(config.get("rewards"))
     if rewards_cfg is not None and "curriculum_iterations" in prof:  # the profile's own schedule
         rewards_cfg.setdefault("curriculum", {})["iterations"] = int(prof["curriculum_iterations"])
-    if seed is None:  # train.seed, else the pipeline's seed
-        seed = tcfg.get("seed")
-        seed = config.get("seed", 0) if seed is None else seed
-    seed = int(seed)
+    seed = config_mod.train_seed(config) if seed is None else int(seed)
 
     # seed every random stream; threads = cores for torch, as for the simulation
     torch.manual_seed(seed)

@@ -250,7 +250,7 @@ def refit_capture(
 
     W = np.array([geometry.pose_to_mat(p) for p in object_pose])
     lost = np.asarray(track["object_lost"], bool) | np.asarray(track["object_hidden"], bool)
-    # the grid's turns within the tolerance, a body of revolution's included (any_rotation=False)
+    # any_rotation=False: the grid turns found, never "every turn" (the identity alone) for a round shape
     syms, _ = symmetry_group(mesh, tol_mm=symmetry_tol_mm, seed=seed, any_rotation=False)
     W2, summary = refit_poses(
         W, lost, frames(), K, (h, w), track["world_from_camera"], model, seed=seed, symmetries=syms, **kw
