@@ -112,3 +112,15 @@ def demo_mesh_source(w):
     edit of it re-runs the rule); nothing for a procedural shape."""
     entry = config["synth"]["objects"][w.demo]
     return [f"raw/{w.demo}/{entry['mesh']}"] if "mesh" in entry else []
+
+
+def synth_params(w):
+    """The synth section as one capture uses it: its object's own entry and its own duration in
+    place of every object's and capture's, so that adding an object (a user's mesh file) or a
+    capture re-makes none of the captures already there."""
+    s = config["synth"]
+    return {
+        **{k: v for k, v in s.items() if k not in ("objects", "captures")},
+        "objects": {w.demo: s["objects"][w.demo]},
+        "captures": {w.cap: s["captures"][w.cap]},
+    }

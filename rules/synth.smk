@@ -20,7 +20,8 @@ rule demo_mesh:
 
 
 # A simulated, rendered and labelled capture of a synth.objects entry (hoic/synth). The whole folder is
-# written next to its place and renamed in at the end; intrinsics.json is its last file.
+# written next to its place and renamed in at the end; intrinsics.json is its last file. params: the
+# synth settings with this object's entry and this capture's duration only (synth_params).
 rule synth:
     input:
         mesh="raw/{demo}/mesh.obj",
@@ -28,9 +29,8 @@ rule synth:
     output:
         "raw/{demo}/{cap}/intrinsics.json",
     params:
-        seconds=lambda w: config["synth"]["captures"][w.cap],
         seed=config["seed"],
-        synth=config["synth"],
+        synth=synth_params,
     resources:
         **rule_resources("synth", config),
     log:

@@ -1,4 +1,5 @@
-"""Snakemake script: one synthetic capture raw/<demo>/<cap>/ (its intrinsics.json is written last)."""
+"""Snakemake script: one synthetic capture raw/<demo>/<cap>/ (its intrinsics.json is written last);
+its duration is the one synth.captures entry in the rule's params."""
 
 from pathlib import Path
 
@@ -8,7 +9,7 @@ from hoic.synth.generate import generate_capture
 
 def synth(smk):
     out = Path(smk.output[0]).parent
-    return generate_capture(out.parent, out.name, smk.params.seconds, smk.params.seed, **smk.params.synth)
+    return generate_capture(out.parent, out.name, None, smk.params.seed, **smk.params.synth)
 
 
 run(snakemake, synth)  # noqa: F821

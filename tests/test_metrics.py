@@ -322,7 +322,7 @@ def test_symmetric_object_rotation_error_is_the_closest_symmetry():
     # a plain box (D2: identity + three half turns) and a body of revolution (turns about its axis)
     import trimesh
 
-    from hoic.eval.tracking import shape_symmetries
+    from hoic.object.symmetry import shape_symmetries
 
     box = trimesh.creation.box(extents=(0.039, 0.061, 0.106))
     sym = shape_symmetries(box)
@@ -348,7 +348,7 @@ def test_sphere_is_symmetric_under_every_rotation():
     # a sphere's rotation is undefined: no rotation is an error, the position is its centre's
     import trimesh
 
-    from hoic.eval.tracking import symmetry_group
+    from hoic.object.symmetry import symmetry_group
 
     sym, any_rotation = symmetry_group(trimesh.creation.icosphere(subdivisions=3, radius=0.035))
     assert any_rotation and len(sym) == 1
@@ -369,7 +369,7 @@ def test_symmetry_search_survives_a_tolerance_where_every_axis_is_one_of_revolut
     # symmetry search used to fail on it: no axis left to test a minimum along)
     import trimesh
 
-    from hoic.eval.tracking import symmetry_group
+    from hoic.object.symmetry import symmetry_group
 
     cyl = trimesh.creation.cylinder(radius=0.03, height=0.1, sections=32)
     sym, any_rotation = symmetry_group(cyl, tol_mm=40.0, step_deg=45.0, n=300, any_rotation=False)
@@ -404,7 +404,7 @@ def test_symmetries_of_scans_are_decided_at_the_mesh_accuracy():
     real turn never does; a scan-like cylinder keeps its axis of revolution but not a tilt."""
     import trimesh
 
-    from hoic.eval.tracking import shape_symmetries
+    from hoic.object.symmetry import shape_symmetries
 
     rng = np.random.default_rng(0)
     box = _scan_like(trimesh.creation.box(extents=(0.039, 0.061, 0.106)), rng)

@@ -148,6 +148,10 @@ def test_tiny_pipeline_demo_and_new_object_killed_and_resumed(tmp_path):
         assert rerun in jobs and "train" not in jobs, (edit, jobs)
     jobs = planned({"rewards": {"torque_weight": 5.0}})
     assert jobs.get("train") == 2, jobs
+    # a new synth object (a user's mesh file) re-makes none of the captures already there; a
+    # setting the box's captures use re-makes them
+    assert planned({"synth": {"objects": {"jar": {"mesh": "jar.stl", "mesh_units": "mm"}}}}) == {}
+    assert planned({"synth": {"motion": {"grasps": "planner"}}}).get("synth") == 2
 
     # hoic live on the demo capture with the trained policy, as fast as it goes
     r = subprocess.run(

@@ -230,12 +230,12 @@ def object_pose_errors(
     frame is world_from_true @ inv(object_from_true). NaN where the ground truth is NaN.
 
     ``object_from_true`` may also be (K, 4, 4): the alignment composed with each of the true shape's
-    symmetries (``hoic.eval.tracking.shape_symmetries``). A symmetric object's pose is only
+    symmetries (``hoic.object.symmetry.shape_symmetries``). A symmetric object's pose is only
     defined up to its symmetries (a plain box looks the same turned 180 degrees about any axis), so
     each frame takes the candidate with the smallest rotation error, as the symmetry-aware pose
     errors of the BOP benchmark do; the position error is measured with that same candidate.
     ``any_rotation``: every rotation about the centre of mass is a symmetry of the true shape (a
-    sphere, ``hoic.eval.tracking.symmetry_group``): the closest symmetric pose has the estimate's
+    sphere, ``hoic.object.symmetry.symmetry_group``): the closest symmetric pose has the estimate's
     own rotation, so the rotation error is 0 and the position error is that of the centre of mass.
     """
     est = geometry.pose_to_mat(np.asarray(est_pose, float))

@@ -75,7 +75,7 @@ class Context:
     rng: np.random.Generator
     cfg: dict  # the synth section's 'motion' settings
     log: list = field(default_factory=list)  # executed primitives for labels/synth.json
-    mesh_grasps: mesh_grasps.MeshGrasps | None = None  # the grasps of a mesh-file object
+    mesh_grasps: mesh_grasps.MeshGrasps | None = None  # the planner's grasps (a mesh file; motion.grasps)
 
     def note(self, name: str, **params) -> None:
         self.log.append({"name": name, "t": round(self.take.t, 4), **_jsonable(params)})
@@ -148,7 +148,7 @@ def plan(ctx: Context, kind: str) -> tuple[grasp_mod.Grasp, np.ndarray]:
     for _ in range(ctx.cfg["grasp_candidates"]):
         yaw = ctx.rng.uniform(lo, hi)
         fwd_world = np.array([-np.sin(yaw), np.cos(yaw), 0.0])  # the person reaches along +y
-        if ctx.shape is None:  # a mesh-file object: templates on its antipodal pairs as it lies now
+        if ctx.mesh_grasps is not None:  # templates on the antipodal pairs as it lies now
             g = mesh_grasps.plan_grasp(
                 ctx.ik, ctx.mesh_grasps, kind, R, float(T[2, 3]), R.T @ fwd_world, ctx.rng
             )

@@ -84,7 +84,7 @@ def refit_poses(
     frame (depth m, object mask) at processing resolution, intrinsics ``K`` and image ``shape``
     (h, w); ``model``: the object model's surface points with normals, object frame;
     ``symmetries`` (K, 4, 4): the turns about its centre of mass that map it onto itself, object
-    frame (``hoic.eval.tracking.symmetry_group``; None: the identity alone)."""
+    frame (``hoic.object.symmetry.symmetry_group``; None: the identity alone)."""
     if offset not in ("tracker", "model"):
         raise ValueError(f"kinematic.offset: {offset!r} is not one of tracker, model")
     T1 = np.asarray(world_from_object, float)
@@ -231,7 +231,7 @@ def refit_capture(
     import trimesh
 
     from hoic.capture import Capture
-    from hoic.eval.tracking import symmetry_group
+    from hoic.object.symmetry import symmetry_group
     from hoic.tracking.track import _downsample, _proc_intrinsics
 
     h, w = (int(x) for x in track["process_shape"])

@@ -17,7 +17,8 @@ from hoic.geometry import quat_to_mat, rotvec_to_mat
 from hoic.synth import mesh_grasps, mesh_input, programs
 from hoic.synth.generate import generate_capture, widest_view_yaw
 from hoic.synth.grasp_ik import GraspIK
-from hoic.synth.objects import write_true_mesh
+from hoic.synth.grasps import REST_ROTATION
+from hoic.synth.objects import make_mesh, write_true_mesh
 from hoic.testing import shapes
 
 # a grasp cycle starts only with programs.CYCLE_SECONDS left after the protocol's first second
@@ -67,6 +68,18 @@ def test_sphere_mesh_file_is_grasped_and_lifted(tmp_path, synth_cfg):
     assert np.linalg.norm(lab["contact_force"][touching], axis=1).max() > 0.1
 
 
+def test_a_demo_shape_takes_the_planner_when_the_config_says_so(tmp_path, synth_cfg, demo_object):
+    obj = demo_object(tmp_path, "box")
+    cfg = _small_camera(synth_cfg)
+    cfg["motion"] = {**cfg["motion"], "grasps": "planner"}
+    generate_capture(obj, "clip", SECONDS, 3, **cfg)
+    meta = json.loads((obj / "clip" / "labels" / "synth.json").read_text())
+    grasps = {p["grasp"] for p in meta["program"] if p["name"] == "approach"}
+    assert meta["shape"] == "box" and grasps and grasps <= {"mesh_pinch", "mesh_wrap"}, grasps
+    z = Capture.open(obj / "clip").labels()["object_pose"][:, 2]
+    assert (z - z[0]).max() > 0.02  # lifted
+
+
 def test_rest_rotation_keeps_a_stable_own_orientation_else_the_most_probable():
     cyl, _ = shapes.lying_cylinder()
     cyl.apply_scale(1e-3)
@@ -102,6 +115,21 @@ def test_a_mug_rests_with_its_handle_across_the_view(synth_cfg):
         assert abs(h[2]) < 0.05 and abs(h[:2] @ view) < np.sin(np.radians(10)), (to_eye, yaw, h)
 
 
+def _planned_ik_errors(mesh, R: np.ndarray, kind: str) -> list[float]:
+    """The IK error (m) of the planner's ``kind`` grasp of ``mesh`` resting with rotation R, for a
+    reach from the left and from the right (inf: no pad pair within the hand's span)."""
+    height = -(mesh.vertices @ R.T)[:, 2].min()
+    ik = GraspIK(mesh, np.concatenate([R.T @ [0, 0, 1.0], [height]]))
+    planner = mesh_grasps.MeshGrasps(mesh, samples=1000)
+    rng = np.random.default_rng(0)
+    out = []
+    for yaw in (-0.3, 0.3):
+        fwd = R.T @ np.array([-np.sin(yaw), np.cos(yaw), 0.0])
+        g = mesh_grasps.plan_grasp(ik, planner, kind, R, height, fwd, rng)
+        out.append(np.inf if g is None else g.error)
+    return out
+
+
 @pytest.mark.parametrize("name", ["mug", "l_block"])
 def test_power_grasp_of_a_mug_and_an_l_block_is_within_the_ik_limit(name, synth_cfg):
     # a palm target on the surface above the grip (the mug: the cup's floor seen through its
@@ -110,12 +138,17 @@ def test_power_grasp_of_a_mug_and_an_l_block_is_within_the_ik_limit(name, synth_
     mesh, _ = shapes.SHAPES[name]()
     mesh.apply_scale(1e-3)
     mesh = mesh_input.repair(mesh, voxels=48).mesh
-    R = mesh_grasps.rest_rotation(mesh)
-    height = -(mesh.vertices @ R.T)[:, 2].min()
-    ik = GraspIK(mesh, np.concatenate([R.T @ [0, 0, 1.0], [height]]))
-    planner = mesh_grasps.MeshGrasps(mesh, samples=1000)
-    rng = np.random.default_rng(0)
-    for yaw in (-0.3, 0.3):
-        fwd = R.T @ np.array([-np.sin(yaw), np.cos(yaw), 0.0])
-        g = mesh_grasps.plan_grasp(ik, planner, "power", R, height, fwd, rng)
-        assert g is not None and g.error < synth_cfg["motion"]["max_ik_error"]
+    errors = _planned_ik_errors(mesh, mesh_grasps.rest_rotation(mesh), "power")
+    assert max(errors) < synth_cfg["motion"]["max_ik_error"], errors
+
+
+@pytest.mark.parametrize("shape", ["box", "bottle", "banana"])
+def test_the_planner_grasps_the_demo_shapes_as_they_rest(shape, synth_cfg):
+    """synth.motion.grasps: planner - the demo shapes' grasps from the same antipodal planner as a
+    mesh file's, on the shape as it rests in the demo (the banana lying), within the IK limits
+    at which programs.plan keeps a grasp (precision: half the power grasp's)."""
+    mesh = make_mesh(shape, synth_cfg["objects"][shape]["extents_mm"])
+    limit = synth_cfg["motion"]["max_ik_error"]
+    for kind, lim in (("power", limit), ("precision", 0.5 * limit)):
+        errors = _planned_ik_errors(mesh, REST_ROTATION[shape], kind)
+        assert max(errors) < lim, (kind, errors)

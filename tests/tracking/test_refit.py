@@ -127,7 +127,7 @@ def test_a_turn_that_maps_the_model_onto_itself_is_not_taken():
     instead of a reference whose held box flips half a turn between frames."""
     import trimesh
 
-    from hoic.eval.tracking import symmetry_group
+    from hoic.object.symmetry import symmetry_group
 
     def bumped(x):
         body = trimesh.creation.box((0.10, 0.06, 0.04))
