@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hoic.synth import programs
+from hoic.synth import mesh_grasps, programs
 from hoic.synth.generate import (
     _set_contact,
     build_object_model,
@@ -49,6 +49,7 @@ def _world(tmp_path, cfg, seed=0):
         float(sc.model.body_mass[sc.object_body]),
         rng,
         {**cfg["motion"], "finger_kp": cfg["gains"]["finger_kp"]},
+        mesh_grasps.MeshGrasps(mesh),
     )
     pose = object_rest_pose(REST_ROTATION["box"], np.asarray(mesh.vertices), np.array([-0.05, 0.0]), 0.2)
     return take, ctx, pose
