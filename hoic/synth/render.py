@@ -68,3 +68,32 @@ class CameraRenderer:
                 table[g.segid + 1] = g.objid
         geom = table[np.minimum(segid, len(table) - 1)]
         return Frame(rgb, depth, geom)
+
+
+
+def object_visible_fraction(scene: Scene, data: mujoco.MjData, width: int = 160, height: int = 120) -> float:
+    """The share of the object's silhouette in the camera that the hand leaves in view: object
+    pixels with the hand drawn over those with the object drawn alone (segmentation passes at a
+    small size: the same field of view, a coarser count). 1.0 when the object is out of view."""
+    m = scene.model
+    opt = mujoco.MjvOption()
+    opt.geomgroup[:] = 0
+    for g in RENDER_GROUPS:
+        opt.geomgroup[g] = 1
+    opt.sitegroup[:] = 0
+    others = np.flatnonzero(np.isin(m.geom_group, RENDER_GROUPS) & (np.arange(m.ngeom) != scene.object_visual))
+    groups = m.geom_group[others].copy()
+    counts = []
+    with mujoco.Renderer(m, height, width) as r:
+        r.enable_segmentation_rendering()
+        try:
+            for alone in (False, True):
+                if alone:  # everything but the object out of the drawn groups
+                    m.geom_group[others] = 5
+                r.update_scene(data, scene.camera, opt)
+                seg = r.render()
+                obj = (seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM) & (seg[..., 0] == scene.object_visual)
+                counts.append(int(obj.sum()))
+        finally:
+            m.geom_group[others] = groups
+    return counts[0] / counts[1] if counts[1] else 1.0
