@@ -12,7 +12,7 @@ from hoic.hand import load_hand_model, pose_to_qpos
 from hoic.synth import scene
 from hoic.synth.generate import build_object_model, camera_intrinsics
 from hoic.synth.objects import make_mesh
-from hoic.synth.render import CameraRenderer
+from hoic.synth.render import CameraRenderer, object_visible_fraction
 
 APP = scene.Appearance(
     (0.8, 0.6, 0.5), (0.8, 0.2, 0.2), (0.1, 0.1, 0.1), (0.6, 0.5, 0.3), (0.7, 0.7, 0.7), (0.2, -0.4, -1.0), 0
@@ -101,3 +101,25 @@ def test_physical_hand_hidden_skin_massless_and_collision_free(world):
         name = hand.body(b).name
         assert m.body_mass[m.body(name).id] == pytest.approx(hand.body_mass[b])
         assert np.allclose(m.body_inertia[m.body(name).id], hand.body_inertia[b])
+
+
+def test_visible_fraction_is_the_share_of_the_object_the_hand_leaves_in_view(world, synth_cfg):
+    sc, d, intr, frame = world
+    groups = sc.model.geom_group.copy()
+    assert object_visible_fraction(sc, d) > 0.97  # the hand beside the box, not in front of it
+    # the open hand, palm to the camera, 8 cm in front of the box towards the camera and 4 cm
+    # to the side: it covers part of the box
+    eye = np.array(synth_cfg["camera"]["eye"])
+    box = d.qpos[sc.object_qpos][:3].copy()
+    q = np.zeros(26)
+    q[:3] = box + 0.08 * (eye - box) / np.linalg.norm(eye - box) + [0.04, 0, -0.03]
+    q[3:6] = [np.pi / 2, 0, 0]
+    front = mujoco.MjData(sc.model)
+    front.qpos[:] = d.qpos
+    front.qpos[:27] = pose_to_qpos(q)
+    mujoco.mj_forward(sc.model, front)
+    hidden = object_visible_fraction(sc, front)
+    with CameraRenderer(sc, intr.width, intr.height) as cam:
+        seen = (cam.render(front).geom == sc.object_visual).sum() / (frame.geom == sc.object_visual).sum()
+    assert 0.1 < hidden < 0.6 and hidden == pytest.approx(seen, abs=0.03), (hidden, seen)
+    assert np.array_equal(sc.model.geom_group, groups)  # the object-alone pass leaves the model as it was
