@@ -48,7 +48,8 @@ def _world(tmp_path, cfg, seed=0):
         REST_ROTATION["box"],
         float(sc.model.body_mass[sc.object_body]),
         rng,
-        {**cfg["motion"], "finger_kp": cfg["gains"]["finger_kp"]},
+        # the take's physics is under test, not the grasp's view of the camera
+        {**cfg["motion"], "finger_kp": cfg["gains"]["finger_kp"], "min_visible": 0.0},
         mesh_grasps.MeshGrasps(mesh),
     )
     pose = object_rest_pose(REST_ROTATION["box"], np.asarray(mesh.vertices), np.array([-0.05, 0.0]), 0.2)
