@@ -123,8 +123,9 @@ properties:
           min_squeeze_rad: {type: number, minimum: 0, default: 0.12, description: "a grasping finger's target lies at least this far past its contact angle (rad)"}
           arc_height: {type: number, minimum: 0, default: 0.05, description: "reaches to a grasp curve up by this much mid-way (m)"}
           palm_press_mm: {type: number, minimum: 0, default: 6.0, description: "power grasps: the palm moves this far towards the object while the fingers squeeze (mm)"}
-          grasp_candidates: {type: integer, minimum: 1, default: 8, description: "grasps sampled and rehearsed in a copy of the world before a take is rejected"}
-          min_visible: {type: number, minimum: 0, maximum: 1, default: 0.5, description: "a rehearsed grasp that leaves less of the held object's silhouette in the camera's view than this share is re-planned (a capture whose object the hand hides measures the occlusion, not the tracker)"}
+          grasp_candidates: {type: integer, minimum: 1, default: 4, description: "grasps sampled and rehearsed in a copy of the world before a take is rejected"}
+          min_visible: {type: number, minimum: 0, maximum: 1, default: 0.0, description: "> 0: a rehearsed grasp that leaves less of the held object's silhouette in the camera's view than this share is re-planned (a capture whose object the hand hides measures the occlusion, not the tracker)"}
+          grasps: {enum: [planner, templates], default: planner, description: "grasp candidates: planned on the object's mesh from its antipodal pad pairs (hoic/synth/mesh_grasps.py), or, for the demo shapes only, their hand-written templates (hoic/synth/grasps.py; an ablation); a mesh-file object always takes the planner"}
           max_ik_error: {type: number, exclusiveMinimum: 0, default: 0.04, description: "a power grasp the IK leaves farther off is re-planned; precision grasps: half (m)"}
           forward_yaw: {type: array, items: {type: number}, minItems: 2, maxItems: 2, default: [-0.5, 0.8], description: "range of the reach heading (rad, 0 = along +y from the person)"}
           workspace_lo: {type: array, items: {type: number}, minItems: 3, maxItems: 3, default: [-0.14, -0.10, 0.06], description: "the held object's centre stays above this corner (m)"}

@@ -1,5 +1,5 @@
-"""Shape-generic grasp candidates: antipodal pad pairs on a closed mesh (any object: the demo
-shapes and a user's mesh; ``mesh_grasps.py`` turns them into grasps).
+"""Shape-generic grasp candidates: antipodal pad pairs on a closed mesh (any object, not only the
+procedural shapes of ``grasps.py``, which this module does not replace).
 
 A candidate is two contact points a jaw-like pair of pads (thumb against fingers) closes on along
 one line: each point is the outermost surface along that line on its side (the pads come from

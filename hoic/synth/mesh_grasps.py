@@ -1,6 +1,6 @@
-"""Grasps planned on an object's mesh, for every synthesised object (the demo shapes and a user's
-mesh file): the ``grasps.Template`` built from the antipodal pad pairs of ``grasp_planner.py``;
-and the resting orientation on the table of a mesh-file object.
+"""Grasps of a mesh-file object (a ``synth.objects`` entry without a procedural shape): the
+templates of ``grasps.py`` built from the antipodal pad pairs of ``grasp_planner.py``, and the
+object's resting orientation on the table.
 
 The pairs are found on the mesh as it lies now (its rotation in the world, the table below it),
 so that the approach comes from above whatever stable pose the object rests in. One of the best
@@ -16,9 +16,9 @@ side, thumb on the near side) becomes a ``grasps.Template``:
              cylinder 22, L-block 48 across its 30 mm bar, the mug 65 with the cup's floor seen
              through its opening) against 6-15 mm without it.
 
-``plan_grasp`` solves the IK for the template (``grasps.best_of``); the caller
-(``programs.plan``) rehearses it and skips what fails. The hand-written templates per demo shape
-that came before this planner were removed once it made the demo captures with fewer rejections.
+``plan_grasp`` solves the IK for the template as ``grasps.plan_grasp`` does; the caller
+(``programs.plan``) rehearses it and skips what fails. The demo shapes come here too, unless
+``synth.motion.grasps: templates`` asks for their hand-written grasps.
 """
 
 from __future__ import annotations
@@ -28,16 +28,11 @@ import trimesh
 
 from hoic.synth import grasp_planner
 from hoic.synth.grasp_ik import GraspIK, GraspTargets
-from hoic.synth.grasps import RELAXED, Grasp, Template, best_of
+from hoic.synth.grasps import RELAXED, Grasp, Template, _unit, best_of
 
 WIDTH_M = {"precision": (0.02, 0.085), "power": (0.03, 0.105)}  # thumb-index pinch is narrower
 TOP_PAIRS = 20  # a candidate is drawn from this many of the best-suited pairs
 UPRIGHT_DEG = 10.0  # a stable pose this close to the mesh's own z-up keeps the mesh's orientation
-
-
-def _unit(v) -> np.ndarray:
-    v = np.asarray(v, float)
-    return v / np.linalg.norm(v)
 
 
 def rest_rotation(mesh: trimesh.Trimesh) -> np.ndarray:
@@ -138,7 +133,7 @@ def plan_grasp(
     tries: int = 3,
     open_m: float = 0.025,
 ) -> Grasp | None:
-    """A solved ``kind`` grasp of the object resting with rotation ``R``, origin ``height`` above
+    """``grasps.plan_grasp`` for a mesh object resting with rotation ``R``, origin ``height`` above
     the table: the best of ``tries`` templates drawn from its pairs; None if it has no pair."""
     pairs = planner.pairs(R, height)
     up = R.T @ np.array([0.0, 0, 1])

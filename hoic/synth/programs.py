@@ -69,14 +69,14 @@ class Context:
 
     take: Take
     ik: GraspIK
-    shape: str | None  # a demo shape, or None: a mesh-file object
+    shape: str | None  # None: a mesh-file object, grasped by ``mesh_grasps``
     extents: np.ndarray  # m
     rest_rotation: np.ndarray  # world-from-object rotation of the resting object (yaw 0)
     mass: float
     rng: np.random.Generator
     cfg: dict  # the synth section's 'motion' settings
-    mesh_grasps: mesh_grasps.MeshGrasps  # the grasp planner on the object's mesh
     log: list = field(default_factory=list)  # executed primitives for labels/synth.json
+    mesh_grasps: mesh_grasps.MeshGrasps | None = None  # the planner's grasps (a mesh file; motion.grasps)
 
     def note(self, name: str, **params) -> None:
         self.log.append({"name": name, "t": round(self.take.t, 4), **_jsonable(params)})
@@ -138,7 +138,7 @@ def _about(pose: np.ndarray, R: np.ndarray, centre: np.ndarray, shift: np.ndarra
 def plan(ctx: Context, kind: str) -> tuple[grasp_mod.Grasp, np.ndarray]:
     """A grasp of ``kind`` for the object as it lies now, and the object's pose matrix.
 
-    Up to ``grasp_candidates`` grasps are planned (``mesh_grasps``); the first whose IK is close enough and
+    Up to ``grasp_candidates`` templates are sampled; the first whose IK is close enough and
     whose rehearsal holds (``rehearse``) is taken, as a person picks a grip they know works."""
     take = ctx.take
     T = take.object_matrix()
@@ -149,11 +149,15 @@ def plan(ctx: Context, kind: str) -> tuple[grasp_mod.Grasp, np.ndarray]:
     for _ in range(ctx.cfg["grasp_candidates"]):
         yaw = ctx.rng.uniform(lo, hi)
         fwd_world = np.array([-np.sin(yaw), np.cos(yaw), 0.0])  # the person reaches along +y
-        # templates on the antipodal pairs as it lies now
-        g = mesh_grasps.plan_grasp(ctx.ik, ctx.mesh_grasps, kind, R, float(T[2, 3]), R.T @ fwd_world, ctx.rng)
-        if g is None:
-            why.append(f"no {kind} pad pair within the hand's span")
-            continue
+        if ctx.mesh_grasps is not None:  # templates on the antipodal pairs as it lies now
+            g = mesh_grasps.plan_grasp(
+                ctx.ik, ctx.mesh_grasps, kind, R, float(T[2, 3]), R.T @ fwd_world, ctx.rng
+            )
+            if g is None:
+                why.append(f"no {kind} pad pair within the hand's span")
+                continue
+        else:
+            g = grasp_mod.plan_grasp(ctx.ik, ctx.shape, kind, ctx.extents, R.T @ fwd_world, ctx.rng)
         # power grasps close onto the object wherever the fingers land; precision grasps need
         # their pads where the template put them
         limit = ctx.cfg["max_ik_error"] * (1.0 if kind == "power" else 0.5)
@@ -179,15 +183,7 @@ def rehearse(ctx: Context, g: grasp_mod.Grasp, T: np.ndarray) -> str | None:
     start, pre = pre_grasp(ctx, g, T)
     t.reset(start, main.object_pose())
     sub = Context(
-        t,
-        ctx.ik,
-        ctx.shape,
-        ctx.extents,
-        ctx.rest_rotation,
-        ctx.mass,
-        np.random.default_rng(0),
-        ctx.cfg,
-        ctx.mesh_grasps,
+        t, ctx.ik, ctx.shape, ctx.extents, ctx.rest_rotation, ctx.mass, np.random.default_rng(0), ctx.cfg
     )
 
     def program():

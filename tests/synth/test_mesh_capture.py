@@ -70,7 +70,7 @@ def test_sphere_mesh_file_is_grasped_and_lifted(tmp_path, synth_cfg):
 
 def test_a_demo_shape_is_grasped_by_the_planner(tmp_path, synth_cfg, demo_object):
     obj = demo_object(tmp_path, "box")
-    cfg = _small_camera(synth_cfg)
+    cfg = _small_camera(synth_cfg)  # the project's config: motion.grasps as it ships
     generate_capture(obj, "clip", SECONDS, 3, **cfg)
     meta = json.loads((obj / "clip" / "labels" / "synth.json").read_text())
     grasps = {p["grasp"] for p in meta["program"] if p["name"] == "approach"}

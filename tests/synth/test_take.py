@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hoic.synth import mesh_grasps, programs
+from hoic.synth import programs
 from hoic.synth.generate import (
     _set_contact,
     build_object_model,
@@ -48,9 +48,7 @@ def _world(tmp_path, cfg, seed=0):
         REST_ROTATION["box"],
         float(sc.model.body_mass[sc.object_body]),
         rng,
-        # the take's physics is under test, not the grasp's view of the camera
-        {**cfg["motion"], "finger_kp": cfg["gains"]["finger_kp"], "min_visible": 0.0},
-        mesh_grasps.MeshGrasps(mesh),
+        {**cfg["motion"], "finger_kp": cfg["gains"]["finger_kp"]},
     )
     pose = object_rest_pose(REST_ROTATION["box"], np.asarray(mesh.vertices), np.array([-0.05, 0.0]), 0.2)
     return take, ctx, pose
