@@ -76,8 +76,8 @@ synth:
     palm_press_mm: 6.0    # power grasps: the palm moves this far in while the fingers squeeze
     grasp_candidates: 4   # grasps sampled (IK + rehearsal in a copy of the world) before giving up
     min_visible: 0.0      # > 0: a rehearsed grasp leaving less of the held object in the camera's view is re-planned
-    grasps: planner       # grasps planned on the object's mesh (antipodal pad pairs, hoic/synth/mesh_grasps.py) for
-                          # every object; templates: the demo shapes' hand-written grasps (an ablation)
+    grasps: templates     # the demo shapes' grasps: templates (hand-written per shape) or planner (the antipodal
+                          # pad pairs of a mesh-file object, hoic/synth/mesh_grasps.py); a mesh file: always planner
     forward_yaw: [-0.5, 0.8]  # rad: heading of the reach (0 = straight from the person, +y)
     max_ik_error: 0.04    # m: a power grasp whose pads the IK leaves farther off is re-planned (precision: half)
     workspace_lo: [-0.14, -0.10, 0.06]  # m: the held object's centre stays in this box

@@ -151,7 +151,7 @@ def test_tiny_pipeline_demo_and_new_object_killed_and_resumed(tmp_path):
     # a new synth object (a user's mesh file) re-makes none of the captures already there; a
     # setting the box's captures use re-makes them
     assert planned({"synth": {"objects": {"jar": {"mesh": "jar.stl", "mesh_units": "mm"}}}}) == {}
-    assert planned({"synth": {"motion": {"grasps": "templates"}}}).get("synth") == 2
+    assert planned({"synth": {"motion": {"grasps": "planner"}}}).get("synth") == 2
 
     # hoic live on the demo capture with the trained policy, as fast as it goes
     r = subprocess.run(

@@ -320,7 +320,7 @@ def simulate_take(
         float(scene.model.body_mass[scene.object_body]),
         rng,
         {**motion, "finger_kp": gains["finger_kp"]},
-        # the antipodal planner, unless a demo shape is asked for its templates (motion.grasps)
+        # the antipodal planner for a mesh file, and for a demo shape when motion.grasps says so
         mesh_grasps=mesh_grasps.MeshGrasps(mesh) if shape is None or motion["grasps"] == "planner" else None,
     )
     streams = iter(segment_seq.spawn(10_000))

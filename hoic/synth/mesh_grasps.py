@@ -17,8 +17,8 @@ side, thumb on the near side) becomes a ``grasps.Template``:
              through its opening) against 6-15 mm without it.
 
 ``plan_grasp`` solves the IK for the template as ``grasps.plan_grasp`` does; the caller
-(``programs.plan``) rehearses it and skips what fails. The demo shapes come here too, unless
-``synth.motion.grasps: templates`` asks for their hand-written grasps.
+(``programs.plan``) rehearses it and skips what fails. The demo shapes come here with
+``synth.motion.grasps: planner`` (their default is their templates).
 """
 
 from __future__ import annotations

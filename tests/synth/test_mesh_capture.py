@@ -68,9 +68,10 @@ def test_sphere_mesh_file_is_grasped_and_lifted(tmp_path, synth_cfg):
     assert np.linalg.norm(lab["contact_force"][touching], axis=1).max() > 0.1
 
 
-def test_a_demo_shape_is_grasped_by_the_planner(tmp_path, synth_cfg, demo_object):
+def test_a_demo_shape_takes_the_planner_when_the_config_says_so(tmp_path, synth_cfg, demo_object):
     obj = demo_object(tmp_path, "box")
-    cfg = _small_camera(synth_cfg)  # the project's config: motion.grasps as it ships
+    cfg = _small_camera(synth_cfg)
+    cfg["motion"] = {**cfg["motion"], "grasps": "planner"}
     generate_capture(obj, "clip", SECONDS, 3, **cfg)
     meta = json.loads((obj / "clip" / "labels" / "synth.json").read_text())
     grasps = {p["grasp"] for p in meta["program"] if p["name"] == "approach"}
