@@ -173,10 +173,10 @@ def plan(ctx: Context, kind: str) -> tuple[grasp_mod.Grasp, np.ndarray]:
 
 def rehearse(ctx: Context, g: grasp_mod.Grasp, T: np.ndarray) -> str | None:
     """Try a grasp in a copy of the world: the hand placed at the stand-off with its pre-shape,
-    moved in, fingers closed, object lifted 5 cm and jerked up 3 cm. None if it held with at
-    least ``min_visible`` of the object's silhouette left in the camera's view, else the reason it
-    failed (a grasp from above puts the fingers on the face the camera sees: the tracker would be
-    measured on an object it cannot see)."""
+    moved in, fingers closed, object lifted 5 cm and jerked up 3 cm. None if it held (and, with
+    ``min_visible`` > 0, left at least that share of the object's silhouette in the camera's view:
+    the planner's grasps from above put the fingers on the face the camera sees), else the reason
+    it failed."""
     main = ctx.take
     t = Take(main.scene, main.intr, main.fps, main.substeps, main.max_penetration, view_margin_px=-1e9)
     t.set_object_vertices(main._vertices)
@@ -200,9 +200,10 @@ def rehearse(ctx: Context, g: grasp_mod.Grasp, T: np.ndarray) -> str | None:
         t.run(program(), int(8 * main.fps), until_done=True)
     except Rejected as e:
         return str(e)
-    visible = object_visible_fraction(t.scene, t.d)
-    if visible < ctx.cfg["min_visible"]:
-        return f"hides the object: {visible:.0%} of it in view"
+    if ctx.cfg["min_visible"] > 0:
+        visible = object_visible_fraction(t.scene, t.d)
+        if visible < ctx.cfg["min_visible"]:
+            return f"hides the object: {visible:.0%} of it in view"
     return None
 
 
