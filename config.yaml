@@ -76,6 +76,7 @@ synth:
     palm_press_mm: 6.0    # power grasps: the palm moves this far in while the fingers squeeze
     grasp_candidates: 4   # grasps sampled (IK + rehearsal in a copy of the world) before giving up
     min_visible: 0.0      # > 0: a rehearsed grasp leaving less of the held object in the camera's view is re-planned
+    grasp_view: reach     # the planner's closing lines: along the reach, or across the camera's view (docs/synth.md)
     grasps: templates     # the demo shapes' grasps: templates (hand-written per shape) or planner (the antipodal
                           # pad pairs of a mesh-file object, hoic/synth/mesh_grasps.py); a mesh file: always planner
     forward_yaw: [-0.5, 0.8]  # rad: heading of the reach (0 = straight from the person, +y)

@@ -125,6 +125,7 @@ properties:
           palm_press_mm: {type: number, minimum: 0, default: 6.0, description: "power grasps: the palm moves this far towards the object while the fingers squeeze (mm)"}
           grasp_candidates: {type: integer, minimum: 1, default: 4, description: "grasps sampled and rehearsed in a copy of the world before a take is rejected"}
           min_visible: {type: number, minimum: 0, maximum: 1, default: 0.0, description: "> 0: a rehearsed grasp that leaves less of the held object's silhouette in the camera's view than this share is re-planned (a capture whose object the hand hides measures the occlusion, not the tracker)"}
+          grasp_view: {enum: [reach, across], default: reach, description: "the planner's pad pairs: closing lines along the reach (towards the camera: the fingers on the face it sees) or across the camera's view (the object more in view)"}
           grasps: {enum: [templates, planner], default: templates, description: "the demo shapes' grasp candidates: their hand-written templates (hoic/synth/grasps.py) or the antipodal pad-pair planner of mesh-file objects (hoic/synth/mesh_grasps.py); a mesh-file object always takes the planner"}
           max_ik_error: {type: number, exclusiveMinimum: 0, default: 0.04, description: "a power grasp the IK leaves farther off is re-planned; precision grasps: half (m)"}
           forward_yaw: {type: array, items: {type: number}, minItems: 2, maxItems: 2, default: [-0.5, 0.8], description: "range of the reach heading (rad, 0 = along +y from the person)"}

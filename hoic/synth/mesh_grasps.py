@@ -69,9 +69,14 @@ class MeshGrasps:
         fwd: np.ndarray,
         up: np.ndarray,
         rng: np.random.Generator,
+        view: np.ndarray | None = None,
     ) -> Template | None:
         """A template of ``kind`` on one pair drawn from the best that suit the forward direction
-        ``fwd`` (object frame; ``up`` the world's up in it). None when no pair fits the span."""
+        ``fwd`` (object frame; ``up`` the world's up in it). None when no pair fits the span.
+
+        ``view`` (object frame, towards the camera; ``motion.grasp_view: across``): the pairs whose
+        closing line runs across the view are preferred instead of those along the reach, which
+        towards a camera facing the person put the fingers on the face the camera sees."""
         lo, hi = WIDTH_M[kind]
         ok = np.flatnonzero((pairs["width"] >= lo) & (pairs["width"] <= hi))
         if not len(ok):
@@ -81,8 +86,13 @@ class MeshGrasps:
         d_h /= np.maximum(np.linalg.norm(d_h, axis=1, keepdims=True), 1e-9)
         f_h = fwd - np.dot(fwd, up) * up
         f_h /= max(float(np.linalg.norm(f_h)), 1e-9)
-        # a closing line across the reach keeps the wrist straight; one sideways needs a turned hand
-        score = pairs["quality"][ok] * (0.3 + 0.7 * np.abs(d_h @ f_h))
+        if view is None:
+            # a closing line along the reach keeps the wrist straight; one sideways needs a turned hand
+            score = pairs["quality"][ok] * (0.3 + 0.7 * np.abs(d_h @ f_h))
+        else:
+            v_h = view - np.dot(view, up) * up
+            v_h /= max(float(np.linalg.norm(v_h)), 1e-9)
+            score = pairs["quality"][ok] * (0.3 + 0.7 * (1.0 - np.abs(d_h @ v_h)))
         top = ok[np.argsort(-score, kind="stable")[:TOP_PAIRS]]
         i = int(top[rng.integers(len(top))])
         axis = pairs["axis"][i]
@@ -132,10 +142,12 @@ def plan_grasp(
     clearance: float = 0.004,
     tries: int = 3,
     open_m: float = 0.025,
+    view_obj: np.ndarray | None = None,
 ) -> Grasp | None:
     """``grasps.plan_grasp`` for a mesh object resting with rotation ``R``, origin ``height`` above
-    the table: the best of ``tries`` templates drawn from its pairs; None if it has no pair."""
+    the table: the best of ``tries`` templates drawn from its pairs; None if it has no pair.
+    ``view_obj``: the direction to the camera (object frame), see ``MeshGrasps.template``."""
     pairs = planner.pairs(R, height)
     up = R.T @ np.array([0.0, 0, 1])
-    draw = lambda: planner.template(ik, kind, pairs, forward_obj, up, rng)  # noqa: E731
+    draw = lambda: planner.template(ik, kind, pairs, forward_obj, up, rng, view_obj)  # noqa: E731
     return best_of(ik, draw, rng, clearance, tries, open_m)

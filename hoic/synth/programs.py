@@ -150,8 +150,11 @@ def plan(ctx: Context, kind: str) -> tuple[grasp_mod.Grasp, np.ndarray]:
         yaw = ctx.rng.uniform(lo, hi)
         fwd_world = np.array([-np.sin(yaw), np.cos(yaw), 0.0])  # the person reaches along +y
         if ctx.mesh_grasps is not None:  # templates on the antipodal pairs as it lies now
+            view = None
+            if ctx.cfg["grasp_view"] == "across":
+                view = R.T @ (take.intr.world_from_camera[:3, 3] - T[:3, 3])
             g = mesh_grasps.plan_grasp(
-                ctx.ik, ctx.mesh_grasps, kind, R, float(T[2, 3]), R.T @ fwd_world, ctx.rng
+                ctx.ik, ctx.mesh_grasps, kind, R, float(T[2, 3]), R.T @ fwd_world, ctx.rng, view_obj=view
             )
             if g is None:
                 why.append(f"no {kind} pad pair within the hand's span")

@@ -152,3 +152,27 @@ def test_the_planner_grasps_the_demo_shapes_as_they_rest(shape, synth_cfg):
     for kind, lim in (("power", limit), ("precision", 0.5 * limit)):
         errors = _planned_ik_errors(mesh, REST_ROTATION[shape], kind)
         assert max(errors) < lim, (kind, errors)
+
+
+def test_grasp_view_across_turns_the_closing_line_away_from_the_camera(synth_cfg):
+    """motion.grasp_view: across - the box standing, reached along +y towards a camera at +y: the
+    planner's closing lines (thumb to fingers) run across the view instead of along it."""
+    mesh = make_mesh("box", synth_cfg["objects"]["box"]["extents_mm"])
+    R = REST_ROTATION["box"]
+    height = -(mesh.vertices @ R.T)[:, 2].min()
+    ik = GraspIK(mesh, np.concatenate([R.T @ [0, 0, 1.0], [height]]))
+    planner = mesh_grasps.MeshGrasps(mesh, samples=1000)
+    pairs = planner.pairs(R, height)
+    fwd = view = np.array([0.0, 1.0, 0.0])
+    up = np.array([0.0, 0.0, 1.0])
+
+    def along_view(v) -> float:  # mean |cos| between the closing line and the view, seen from above
+        rng = np.random.default_rng(0)
+        cos = []
+        for kind in ("power", "precision"):
+            for _ in range(10):
+                f = planner.template(ik, kind, pairs, fwd, up, rng, v).forward
+                cos.append(abs(f[:2] @ view[:2]) / np.linalg.norm(f[:2]))
+        return float(np.mean(cos))
+
+    assert along_view(None) > 0.9 and along_view(view) < 0.3
