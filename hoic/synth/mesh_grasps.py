@@ -81,18 +81,12 @@ class MeshGrasps:
         ok = np.flatnonzero((pairs["width"] >= lo) & (pairs["width"] <= hi))
         if not len(ok):
             return None
-        d = pairs["axis"][ok]
-        d_h = d - np.outer(d @ up, up)
-        d_h /= np.maximum(np.linalg.norm(d_h, axis=1, keepdims=True), 1e-9)
-        f_h = fwd - np.dot(fwd, up) * up
-        f_h /= max(float(np.linalg.norm(f_h)), 1e-9)
+        d_h, f_h = _horizontal(pairs["axis"][ok], up), _horizontal(fwd, up)
         if view is None:
             # a closing line along the reach keeps the wrist straight; one sideways needs a turned hand
             score = pairs["quality"][ok] * (0.3 + 0.7 * np.abs(d_h @ f_h))
         else:
-            v_h = view - np.dot(view, up) * up
-            v_h /= max(float(np.linalg.norm(v_h)), 1e-9)
-            score = pairs["quality"][ok] * (0.3 + 0.7 * (1.0 - np.abs(d_h @ v_h)))
+            score = pairs["quality"][ok] * (0.3 + 0.7 * (1.0 - np.abs(d_h @ _horizontal(view, up))))
         top = ok[np.argsort(-score, kind="stable")[:TOP_PAIRS]]
         i = int(top[rng.integers(len(top))])
         axis = pairs["axis"][i]
@@ -118,6 +112,12 @@ class MeshGrasps:
         pads[4] = _surface(ik, c, -xh * 0.012 * s, -f - 0.2 * a)
         tg = GraspTargets(pads, None, xh, RELAXED)  # the palm hovers (see the module's text)
         return Template("mesh_wrap", "power", tg, a, f, (0, 1, 2, 3, 4))
+
+
+def _horizontal(v: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Unit direction(s) of ``v`` (..., 3) in the plane normal to ``up``, the table's plane."""
+    h = v - (v @ up)[..., None] * up
+    return h / np.maximum(np.linalg.norm(h, axis=-1, keepdims=True), 1e-9)
 
 
 def _surface(ik: GraspIK, centre: np.ndarray, offset: np.ndarray, direction: np.ndarray):

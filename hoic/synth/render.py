@@ -24,6 +24,18 @@ class Frame:
     geom: np.ndarray  # (H, W) int32 geom id, -1 = nothing
 
 
+HIDDEN_GROUP = 5  # a geom group the camera never draws
+
+
+def _camera_option() -> mujoco.MjvOption:
+    """Draw the render groups only, no sites."""
+    opt = mujoco.MjvOption()
+    opt.geomgroup[:] = 0
+    opt.geomgroup[list(RENDER_GROUPS)] = 1
+    opt.sitegroup[:] = 0
+    return opt
+
+
 class CameraRenderer:
     """Renders the scene's fixed camera. Call ``close`` (or use as a context manager)."""
 
@@ -31,11 +43,7 @@ class CameraRenderer:
         self.scene = scene
         self.width, self.height = width, height
         self._r = mujoco.Renderer(scene.model, height, width)
-        self._opt = mujoco.MjvOption()
-        self._opt.geomgroup[:] = 0
-        for g in RENDER_GROUPS:
-            self._opt.geomgroup[g] = 1
-        self._opt.sitegroup[:] = 0
+        self._opt = _camera_option()
 
     def __enter__(self) -> CameraRenderer:
         return self
@@ -70,18 +78,15 @@ class CameraRenderer:
         return Frame(rgb, depth, geom)
 
 
-
 def object_visible_fraction(scene: Scene, data: mujoco.MjData, width: int = 160, height: int = 120) -> float:
     """The share of the object's silhouette in the camera that the hand leaves in view: object
     pixels with the hand drawn over those with the object drawn alone (segmentation passes at a
     small size: the same field of view, a coarser count). 1.0 when the object is out of view."""
     m = scene.model
-    opt = mujoco.MjvOption()
-    opt.geomgroup[:] = 0
-    for g in RENDER_GROUPS:
-        opt.geomgroup[g] = 1
-    opt.sitegroup[:] = 0
-    others = np.flatnonzero(np.isin(m.geom_group, RENDER_GROUPS) & (np.arange(m.ngeom) != scene.object_visual))
+    opt = _camera_option()
+    others = np.flatnonzero(
+        np.isin(m.geom_group, RENDER_GROUPS) & (np.arange(m.ngeom) != scene.object_visual)
+    )
     groups = m.geom_group[others].copy()
     counts = []
     with mujoco.Renderer(m, height, width) as r:
@@ -89,7 +94,7 @@ def object_visible_fraction(scene: Scene, data: mujoco.MjData, width: int = 160,
         try:
             for alone in (False, True):
                 if alone:  # everything but the object out of the drawn groups
-                    m.geom_group[others] = 5
+                    m.geom_group[others] = HIDDEN_GROUP
                 r.update_scene(data, scene.camera, opt)
                 seg = r.render()
                 obj = (seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM) & (seg[..., 0] == scene.object_visual)
